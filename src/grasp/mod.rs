@@ -1,0 +1,150 @@
+//! Grasp rectangles: the paper's 5-D representation (§4.1, eq. 13) and the rectangle metric.
+//!
+//! A [`Grasp`] lives in image pixels: centre (x, y) with pixel centres at integers, θ in degrees
+//! anticlockwise as seen in the image from the image's +u axis, wrapped to [−90, 90); `w` is the
+//! opening (the distance between the jaws, measured along θ) and `h` the jaw size (across θ).
+//!
+//! Cornell's files give four corners per rectangle. We read the first edge p0→p1 as the opening
+//! direction (length `w`) and p1→p2 as the jaw (length `h`), as ggcnn and GR-ConvNet do.
+
+pub mod metric;
+
+use serde::{Deserialize, Serialize};
+
+pub use metric::{iou, rectangle_score, RectScore, ANGLE_TOLERANCE_DEG, IOU_THRESHOLD};
+
+/// A grasp rectangle in image pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Grasp {
+    pub x: f32,
+    pub y: f32,
+    pub theta_deg: f32,
+    /// Jaw (finger pad) size, across the opening, px.
+    pub h: f32,
+    /// Opening width, along θ, px.
+    pub w: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<f32>,
+}
+
+/// Wraps an angle in degrees to [−90, 90): a rectangle turned by 180° is the same rectangle.
+pub fn wrap_angle_deg(a: f32) -> f32 {
+    let r = (a + 90.0).rem_euclid(180.0) - 90.0;
+    // rem_euclid can return exactly 180 for tiny negative inputs after rounding.
+    if r >= 90.0 {
+        r - 180.0
+    } else {
+        r
+    }
+}
+
+/// The angle between two grasp axes, in [0, 90]: differences are taken modulo 180°.
+pub fn angle_diff_deg(a: f32, b: f32) -> f32 {
+    wrap_angle_deg(a - b).abs()
+}
+
+impl Grasp {
+    /// A grasp without a score; θ is wrapped.
+    pub fn new(x: f32, y: f32, theta_deg: f32, h: f32, w: f32) -> Grasp {
+        Grasp { x, y, theta_deg: wrap_angle_deg(theta_deg), h, w, score: None }
+    }
+
+    pub fn with_score(mut self, score: f32) -> Grasp {
+        self.score = Some(score);
+        self
+    }
+
+    /// Unit vector along the opening, in image (u, v) coordinates (v points down).
+    pub fn opening_axis(&self) -> [f32; 2] {
+        let t = self.theta_deg.to_radians();
+        [t.cos(), -t.sin()]
+    }
+
+    /// The four corners in Cornell's order: p0→p1 along the opening, p1→p2 along the jaw.
+    pub fn corners(&self) -> [[f32; 2]; 4] {
+        let [ax, ay] = self.opening_axis();
+        // The jaw axis: the opening axis turned a quarter anticlockwise as seen in the image.
+        let (bx, by) = (ay, -ax);
+        let (hw, hh) = (self.w / 2.0, self.h / 2.0);
+        let p = |sa: f32, sb: f32| [self.x + sa * hw * ax + sb * hh * bx, self.y + sa * hw * ay + sb * hh * by];
+        [p(-1.0, -1.0), p(1.0, -1.0), p(1.0, 1.0), p(-1.0, 1.0)]
+    }
+
+    /// From Cornell's four corners. `None` when a corner is not finite or the rectangle has no area.
+    pub fn from_corners(c: &[[f32; 2]; 4]) -> Option<Grasp> {
+        if c.iter().flatten().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let x = c.iter().map(|p| p[0]).sum::<f32>() / 4.0;
+        let y = c.iter().map(|p| p[1]).sum::<f32>() / 4.0;
+        let (dx, dy) = (c[1][0] - c[0][0], c[1][1] - c[0][1]);
+        let w = dx.hypot(dy);
+        let h = (c[2][0] - c[1][0]).hypot(c[2][1] - c[1][1]);
+        if !(w > 0.0 && h > 0.0) {
+            return None;
+        }
+        Some(Grasp::new(x, y, (-dy).atan2(dx).to_degrees(), h, w))
+    }
+
+    /// The same rectangle after the image is cropped at (`x0`, `y0`) and then scaled by `scale`
+    /// (e.g. Cornell's 300 px centre crop resized to 224: §5.2).
+    pub fn crop_scale(&self, x0: f32, y0: f32, scale: f32) -> Grasp {
+        Grasp {
+            x: (self.x - x0) * scale,
+            y: (self.y - y0) * scale,
+            h: self.h * scale,
+            w: self.w * scale,
+            ..*self
+        }
+    }
+
+    /// Undoes [`Self::crop_scale`].
+    pub fn uncrop_scale(&self, x0: f32, y0: f32, scale: f32) -> Grasp {
+        Grasp { x: self.x / scale + x0, y: self.y / scale + y0, h: self.h / scale, w: self.w / scale, ..*self }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        [self.x, self.y, self.theta_deg, self.h, self.w].iter().all(|v| v.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angles_wrap_into_minus_90_to_90() {
+        assert_eq!(wrap_angle_deg(90.0), -90.0);
+        assert_eq!(wrap_angle_deg(-90.0), -90.0);
+        assert!((wrap_angle_deg(100.0) - -80.0).abs() < 1e-5);
+        assert!((wrap_angle_deg(-181.0) - -1.0).abs() < 1e-4);
+        assert!((angle_diff_deg(89.0, -89.0) - 2.0).abs() < 1e-4);
+        assert!((angle_diff_deg(10.0, 190.0)).abs() < 1e-4);
+    }
+
+    #[test]
+    fn corners_follow_cornell_order_with_opening_first() {
+        let g = Grasp::new(10.0, 20.0, 0.0, 4.0, 8.0);
+        let c = g.corners();
+        // p0→p1 runs along +u for θ = 0 and has the opening's length.
+        assert_eq!(c[0], [6.0, 22.0]);
+        assert_eq!(c[1], [14.0, 22.0]);
+        assert_eq!(c[2], [14.0, 18.0]);
+        // θ near 90° turns the opening towards the top of the image (−v).
+        let c = Grasp::new(0.0, 0.0, 89.0, 2.0, 10.0).corners();
+        assert!(c[1][1] - c[0][1] < -9.9, "{c:?}");
+    }
+
+    #[test]
+    fn nan_or_flat_corners_are_rejected() {
+        assert!(Grasp::from_corners(&[[f32::NAN, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_none());
+        assert!(Grasp::from_corners(&[[0.0, 0.0], [0.0, 0.0], [0.0, 1.0], [0.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn crop_scale_round_trips() {
+        let g = Grasp::new(160.0, 140.0, 30.0, 20.0, 45.0);
+        let back = g.crop_scale(100.0, 90.0, 224.0 / 300.0).uncrop_scale(100.0, 90.0, 224.0 / 300.0);
+        assert!((back.x - g.x).abs() < 1e-3 && (back.w - g.w).abs() < 1e-3 && back.theta_deg == g.theta_deg);
+    }
+}

@@ -1,0 +1,15 @@
+//! graspsim: validate robotic grasps in simulation.
+//!
+//! The modules follow the pipeline: [`scene`] builds and settles a world, [`render`] images it,
+//! [`grasp`] holds the rectangles detectors propose and the metric that scores them, and
+//! [`cornell`] reads and writes labelled datasets in the Cornell format.
+
+pub mod cornell;
+pub mod eval;
+pub mod grasp;
+pub mod render;
+pub mod scene;
+pub mod util;
+
+/// The graspsim version, recorded in every output.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

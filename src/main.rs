@@ -1,0 +1,139 @@
+//! The `graspsim` command line: parses flags and hands each command to the library.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+use graspsim::cornell::{Split, SplitKind};
+use graspsim::render::{self, Camera};
+use graspsim::scene::{MeshCache, Suite, World};
+
+#[derive(Parser)]
+#[command(name = "graspsim", version, about = "Validate robotic grasps in simulation", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List a suite's scenes and their objects.
+    Scenes {
+        /// Suite file (TOML).
+        suite: PathBuf,
+    },
+    /// Settle one scene and write rgb.png, depth.png, mask.png and camera.json.
+    Render {
+        /// Suite file (TOML).
+        suite: PathBuf,
+        /// Scene name or index (default: the first).
+        #[arg(long)]
+        scene: Option<String>,
+        /// Output folder.
+        #[arg(long, default_value = "logs/render")]
+        out: PathBuf,
+        /// Seed for domain randomisation (default: the suite's seed mixed with the scene index).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Score predicted grasps against a Cornell-format dataset with the rectangle metric.
+    Eval {
+        /// Dataset folder (pcdNNNNr.png, pcdNNNNcpos.txt, ...).
+        data_dir: PathBuf,
+        /// Predictions, one JSON line per image, grasps best first.
+        #[arg(long)]
+        predictions: PathBuf,
+        /// Also report whether any of the top K grasps is correct (the paper's multigrasp measure).
+        #[arg(long, default_value_t = 5)]
+        top_k: usize,
+        /// Evaluate only the test fold of an image-wise or object-wise split.
+        #[arg(long, value_enum)]
+        split: Option<SplitKind>,
+        #[arg(long, default_value_t = 5)]
+        folds: usize,
+        #[arg(long, default_value_t = 0)]
+        fold: usize,
+        /// Write per-image results as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The main job: run a suite end to end (detect, execute, judge, record).
+    Run {
+        /// Suite file (default: scenes/default.toml).
+        suite: Option<PathBuf>,
+    },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("GRASPSIM_LOG").unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .without_time()
+        .init();
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn dispatch(cmd: Command) -> Result<ExitCode> {
+    match cmd {
+        Command::Scenes { suite } => {
+            let suite = Suite::load(&suite)?;
+            print!("{}", graspsim::scene::suite::describe(&suite));
+        }
+        Command::Render { suite, scene, out, seed } => {
+            let suite = Suite::load(&suite)?;
+            let scene = suite.scene(scene.as_deref().unwrap_or("0"))?;
+            let mut world = World::build(&suite, scene, &MeshCache::from_env())?;
+            let settle = world.settle(&suite.spec.physics);
+            if !settle.fell_off.is_empty() {
+                eprintln!("warning: objects fell off the table: {}", settle.fell_off.join(", "));
+            }
+            if !settle.at_rest {
+                eprintln!("warning: the scene did not come to rest in {:.1} s", settle.time_s);
+            }
+            world.update_queries();
+            let camera = Camera::from(&suite.spec.camera);
+            let seed = seed.unwrap_or_else(|| graspsim::scene::suite::mix_seed(suite.spec.seed, scene.index as u64));
+            let frame = render::render(&world, &camera, &suite.spec.render, seed);
+            frame.write_dir(&out)?;
+            println!(
+                "scene {:?}: settled in {:.2} s; wrote {}/{{rgb,depth,mask}}.png and camera.json",
+                scene.name,
+                settle.time_s,
+                out.display()
+            );
+        }
+        Command::Eval { data_dir, predictions, top_k, split, folds, fold, json } => {
+            let split = split.map(|kind| Split { kind, folds, fold });
+            let report = graspsim::eval::evaluate(&data_dir, &predictions, top_k, split)?;
+            print!("{}", report.summary());
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
+                graspsim::util::write_atomic(&path, text.as_bytes())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        Command::Run { suite } => {
+            let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
+            eprintln!(
+                "graspsim run {}: not built yet. The pipeline's stages land issue by issue: \
+                 scenes and rendering (`graspsim render`) and the rectangle metric (`graspsim eval`) \
+                 work now; the gripper trial, labelling, the CNN, the PSO detector and the recorder \
+                 come next.",
+                suite.display()
+            );
+            return Ok(ExitCode::from(3));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

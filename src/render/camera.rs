@@ -1,0 +1,86 @@
+//! The top-down orthographic camera and its pixel ↔ world mapping.
+
+use serde::{Deserialize, Serialize};
+
+use crate::scene::CameraSpec;
+
+/// An orthographic camera looking straight down (−Z) at the table.
+///
+/// Image coordinates are continuous with pixel centres at integers: pixel (u, v) — column u,
+/// row v, origin top-left — covers [u − ½, u + ½) × [v − ½, v + ½). The image's right is world +x
+/// and its up is world +y, so an angle measured anticlockwise in the image is the same yaw
+/// measured anticlockwise about world +Z.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub width_px: u32,
+    pub height_px: u32,
+    pub m_per_px: f32,
+    /// World (x, y) seen at the image centre.
+    pub center_m: [f32; 2],
+    /// Height of the image plane above the table top (z = 0).
+    pub height_m: f32,
+}
+
+impl From<&CameraSpec> for Camera {
+    fn from(s: &CameraSpec) -> Self {
+        Camera {
+            width_px: s.width_px,
+            height_px: s.height_px,
+            m_per_px: s.m_per_px,
+            center_m: s.center_m,
+            height_m: s.height_m,
+        }
+    }
+}
+
+impl Camera {
+    /// World (x, y) on the table under image point (u, v).
+    pub fn pixel_to_world(&self, u: f32, v: f32) -> [f32; 2] {
+        let cu = (self.width_px as f32 - 1.0) / 2.0;
+        let cv = (self.height_px as f32 - 1.0) / 2.0;
+        [self.center_m[0] + (u - cu) * self.m_per_px, self.center_m[1] - (v - cv) * self.m_per_px]
+    }
+
+    /// Image point (u, v) over world (x, y); the inverse of [`Self::pixel_to_world`].
+    pub fn world_to_pixel(&self, x: f32, y: f32) -> [f32; 2] {
+        let cu = (self.width_px as f32 - 1.0) / 2.0;
+        let cv = (self.height_px as f32 - 1.0) / 2.0;
+        [cu + (x - self.center_m[0]) / self.m_per_px, cv - (y - self.center_m[1]) / self.m_per_px]
+    }
+
+    /// A length in the table plane, metres to pixels.
+    pub fn m_to_px(&self, m: f32) -> f32 {
+        m / self.m_per_px
+    }
+
+    pub fn px_to_m(&self, px: f32) -> f32 {
+        px * self.m_per_px
+    }
+
+    pub fn pixel_count(&self) -> usize {
+        self.width_px as usize * self.height_px as usize
+    }
+}
+
+/// `camera.json`: the mapping plus a sentence saying how to use it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CameraFile {
+    #[serde(flatten)]
+    pub camera: Camera,
+    pub convention: String,
+    pub depth_png: String,
+}
+
+impl CameraFile {
+    pub fn new(camera: Camera) -> CameraFile {
+        CameraFile {
+            camera,
+            convention: "pixel (u, v) = (column, row), origin top-left, pixel centres at integers; \
+                         x = center_m[0] + (u - (width_px - 1) / 2) * m_per_px; \
+                         y = center_m[1] - (v - (height_px - 1) / 2) * m_per_px; table top at z = 0, Z up; \
+                         image angles anticlockwise equal world yaw about +Z"
+                .into(),
+            depth_png: "16-bit grey, height above the table top in units of 0.1 mm".into(),
+        }
+    }
+}

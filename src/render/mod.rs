@@ -1,0 +1,233 @@
+//! Stage 2, rendering: a top-down orthographic RGB-D camera over the settled world, one ray per
+//! pixel through rapier's query pipeline.
+
+pub mod camera;
+
+use std::path::{Path, PathBuf};
+
+use image::{ImageBuffer, Luma, RgbImage};
+use rapier3d::math::Vector;
+use rapier3d::prelude::*;
+use rayon::prelude::*;
+
+pub use camera::{Camera, CameraFile};
+
+use crate::scene::world::{decode_user_data, ColliderRole, World};
+use crate::scene::RenderSpec;
+
+/// Depth PNGs store height above the table in tenths of a millimetre.
+pub const DEPTH_PNG_UNITS_PER_M: f32 = 10_000.0;
+
+/// Colour of what lies beyond the table edge.
+const BACKGROUND: [f32; 3] = [0.12, 0.12, 0.13];
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("cannot write {}: {source}", path.display())]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("cannot encode {}: {message}", path.display())]
+    Encode { path: PathBuf, message: String },
+    #[error("{}: {message}", path.display())]
+    Read { path: PathBuf, message: String },
+}
+
+/// What the camera saw.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub camera: Camera,
+    pub rgb: RgbImage,
+    /// Height above the table top in metres, row-major; 0 on the table and off it.
+    pub depth_m: Vec<f32>,
+    /// Instance ids, row-major: 0 for the table or background, k for the world's object k − 1.
+    /// For labelling and evaluation only: detectors never see it (DESIGN.md, fairness rule).
+    pub mask: Vec<u32>,
+}
+
+impl Frame {
+    pub fn index(&self, u: u32, v: u32) -> usize {
+        v as usize * self.camera.width_px as usize + u as usize
+    }
+    pub fn depth_at(&self, u: u32, v: u32) -> f32 {
+        self.depth_m[self.index(u, v)]
+    }
+    pub fn mask_at(&self, u: u32, v: u32) -> u32 {
+        self.mask[self.index(u, v)]
+    }
+
+    /// Depth as the 16-bit PNG image (0.1 mm units, saturating at 6.5 m).
+    pub fn depth_image(&self) -> ImageBuffer<Luma<u16>, Vec<u16>> {
+        let data = self
+            .depth_m
+            .iter()
+            .map(|d| (d.max(0.0) * DEPTH_PNG_UNITS_PER_M).round().min(u16::MAX as f32) as u16)
+            .collect();
+        ImageBuffer::from_raw(self.camera.width_px, self.camera.height_px, data)
+            .expect("buffer size matches the camera")
+    }
+
+    pub fn mask_image(&self) -> ImageBuffer<Luma<u16>, Vec<u16>> {
+        let data = self.mask.iter().map(|&m| m.min(u16::MAX as u32) as u16).collect();
+        ImageBuffer::from_raw(self.camera.width_px, self.camera.height_px, data)
+            .expect("buffer size matches the camera")
+    }
+
+    /// Writes `rgb.png`, `depth.png`, `mask.png` and `camera.json` into `dir`, each whole or not
+    /// at all.
+    pub fn write_dir(&self, dir: &Path) -> Result<(), RenderError> {
+        std::fs::create_dir_all(dir).map_err(|e| RenderError::Write { path: dir.into(), source: e })?;
+        write_png(&dir.join("rgb.png"), &self.rgb)?;
+        write_png(&dir.join("depth.png"), &self.depth_image())?;
+        write_png(&dir.join("mask.png"), &self.mask_image())?;
+        let json = serde_json::to_string_pretty(&CameraFile::new(self.camera)).expect("plain data serialises");
+        let path = dir.join("camera.json");
+        crate::util::write_atomic(&path, json.as_bytes()).map_err(|e| RenderError::Write { path, source: e })
+    }
+}
+
+/// Encodes any PNG-able image to memory and writes it atomically.
+pub fn write_png<P, C>(path: &Path, img: &ImageBuffer<P, C>) -> Result<(), RenderError>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+{
+    let mut buf = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut buf, image::ImageFormat::Png)
+        .map_err(|e| RenderError::Encode { path: path.into(), message: e.to_string() })?;
+    crate::util::write_atomic(path, buf.get_ref()).map_err(|e| RenderError::Write { path: path.into(), source: e })
+}
+
+/// Reads a depth PNG written by [`Frame::depth_image`] back to metres.
+pub fn read_depth_png(path: &Path) -> Result<(u32, u32, Vec<f32>), RenderError> {
+    let img = image::open(path).map_err(|e| RenderError::Read { path: path.into(), message: e.to_string() })?;
+    let g = img.to_luma16();
+    Ok((g.width(), g.height(), g.pixels().map(|p| p.0[0] as f32 / DEPTH_PNG_UNITS_PER_M).collect()))
+}
+
+/// A deterministic hash of integers to [0, 1).
+fn hash01(seed: u64, a: u64, b: u64) -> f32 {
+    let h = crate::scene::suite::mix_seed(crate::scene::suite::mix_seed(seed, a), b);
+    (h >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// Smooth value noise in [0, 1) with cells of `cell` pixels.
+fn value_noise(seed: u64, u: f32, v: f32, cell: f32) -> f32 {
+    let (x, y) = (u / cell, v / cell);
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
+    let c = |dx: f32, dy: f32| hash01(seed, (x0 + dx) as i64 as u64, (y0 + dy) as i64 as u64);
+    let top = c(0.0, 0.0) * (1.0 - sx) + c(1.0, 0.0) * sx;
+    let bottom = c(0.0, 1.0) * (1.0 - sx) + c(1.0, 1.0) * sx;
+    top * (1.0 - sy) + bottom * sy
+}
+
+/// Lighting and colours for one frame, after domain randomisation.
+struct Look {
+    light: Vector,
+    ambient: f32,
+    table: [f32; 3],
+    objects: Vec<[f32; 3]>,
+    table_noise: f32,
+    seed: u64,
+}
+
+impl Look {
+    fn new(world: &World, spec: &RenderSpec, seed: u64) -> Look {
+        let mut light = Vector::from(spec.light_dir);
+        let mut objects: Vec<[f32; 3]> = world.objects.iter().map(|o| o.color).collect();
+        let mut table = world.table_spec.color;
+        if spec.randomize {
+            let j = |k: u64| hash01(seed, 1, k) * 2.0 - 1.0;
+            light += Vector::new(j(0), j(1), 0.0) * spec.light_jitter;
+            for (i, c) in objects.iter_mut().enumerate() {
+                for (ch, v) in c.iter_mut().enumerate() {
+                    *v = (*v + spec.color_jitter * j(10 + 3 * i as u64 + ch as u64)).clamp(0.0, 1.0);
+                }
+            }
+            let t = spec.color_jitter * j(2);
+            table = table.map(|v| (v + t).clamp(0.0, 1.0));
+        }
+        if light.z <= 0.05 {
+            light.z = 0.05;
+        }
+        Look {
+            light: light.normalize(),
+            ambient: spec.ambient,
+            table,
+            objects,
+            table_noise: if spec.randomize { spec.table_noise } else { 0.0 },
+            seed,
+        }
+    }
+
+    fn shade(&self, base: [f32; 3], normal: Vector) -> [f32; 3] {
+        let lambert = normal.dot(self.light).max(0.0);
+        let k = self.ambient + (1.0 - self.ambient) * lambert;
+        base.map(|c| c * k)
+    }
+}
+
+/// Renders RGB, depth and mask. `seed` drives domain randomisation when the spec enables it.
+/// The world's broad phase must be current: call [`World::update_queries`] after moving bodies.
+pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> Frame {
+    let look = Look::new(world, spec, seed);
+    let (w, h) = (camera.width_px as usize, camera.height_px as usize);
+    let mut rgb = vec![0u8; w * h * 3];
+    let mut depth_m = vec![0f32; w * h];
+    let mut mask = vec![0u32; w * h];
+    let pw = &world.physics;
+    let max_toi = camera.height_m + world.table_spec.thickness_m + 1.0;
+    let seen = |_: ColliderHandle, c: &Collider| {
+        let (_, role) = decode_user_data(c.user_data);
+        matches!(role, ColliderRole::Solid | ColliderRole::VisualOnly)
+    };
+    rgb.par_chunks_mut(w * 3)
+        .zip(depth_m.par_chunks_mut(w))
+        .zip(mask.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(v, ((rgb_row, depth_row), mask_row))| {
+            let filter = QueryFilter { predicate: Some(&seen), ..QueryFilter::default() };
+            let qp = pw.broad_phase.as_query_pipeline(pw.narrow_phase.query_dispatcher(), &pw.bodies, &pw.colliders, filter);
+            for u in 0..w {
+                let [x, y] = camera.pixel_to_world(u as f32, v as f32);
+                let ray = Ray::new(Vector::new(x, y, camera.height_m), Vector::new(0.0, 0.0, -1.0));
+                let (color, d, id) = match qp.cast_ray_and_get_normal(&ray, max_toi, true) {
+                    Some((handle, hit)) => {
+                        let (id, _) = decode_user_data(pw.colliders[handle].user_data);
+                        let z = camera.height_m - hit.time_of_impact;
+                        let mut n = hit.normal;
+                        if n.z < 0.0 && id != 0 {
+                            // Rays starting inside nothing hit outer faces; a back face means a
+                            // thin or open mesh seen from inside: light it as its front.
+                            n = -n;
+                        }
+                        let base = if id == 0 {
+                            let mut c = look.table;
+                            if look.table_noise > 0.0 {
+                                let nz = value_noise(look.seed, u as f32, v as f32, 9.0) - 0.5
+                                    + 0.5 * (hash01(look.seed ^ 0x55, u as u64, v as u64) - 0.5);
+                                c = c.map(|x| (x + look.table_noise * nz).clamp(0.0, 1.0));
+                            }
+                            c
+                        } else {
+                            look.objects.get(id as usize - 1).copied().unwrap_or([1.0, 0.0, 1.0])
+                        };
+                        (look.shade(base, n), z.max(0.0), id)
+                    }
+                    None => (BACKGROUND, 0.0, 0),
+                };
+                for (ch, c) in color.iter().enumerate() {
+                    rgb_row[u * 3 + ch] = (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+                }
+                depth_row[u] = d;
+                mask_row[u] = id;
+            }
+        });
+    Frame {
+        camera: *camera,
+        rgb: RgbImage::from_raw(camera.width_px, camera.height_px, rgb).expect("buffer size matches the camera"),
+        depth_m,
+        mask,
+    }
+}

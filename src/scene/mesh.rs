@@ -1,0 +1,223 @@
+//! Mesh files (OBJ, STL) and their convex decomposition, cached on disk.
+//!
+//! VHACD costs 150–400 ms for a 2k-triangle mesh, far more than settling a scene, so hulls are
+//! computed once per (file content, scale, parameters) and kept in a cache folder.
+
+use std::fs;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use rapier3d::math::Vector;
+use rapier3d::prelude::SharedShape;
+use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::SceneError;
+
+/// How a mesh collides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshCollision {
+    /// Convex decomposition (parry's VHACD): non-convex objects keep their concavities.
+    Vhacd,
+    /// One convex hull: fast, exact for convex meshes.
+    Hull,
+}
+
+/// A triangle mesh in metres, in the object frame.
+#[derive(Debug, Clone)]
+pub struct TriMeshData {
+    pub vertices: Vec<Vector>,
+    pub indices: Vec<[u32; 3]>,
+}
+
+fn mesh_err(path: &Path, message: impl Into<String>) -> SceneError {
+    SceneError::Mesh { path: path.to_path_buf(), message: message.into() }
+}
+
+/// Loads an OBJ or STL file (by extension) and scales it.
+pub fn load_mesh(path: &Path, scale: Vector) -> Result<TriMeshData, SceneError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    let mut m = match ext.as_str() {
+        "obj" => load_obj(path)?,
+        "stl" => load_stl(path)?,
+        _ => {
+            return Err(mesh_err(
+                path,
+                format!("unsupported mesh format {ext:?}: use .obj or .stl"),
+            ))
+        }
+    };
+    for v in &mut m.vertices {
+        *v *= scale;
+    }
+    m.validate(path)?;
+    Ok(m)
+}
+
+fn load_obj(path: &Path) -> Result<TriMeshData, SceneError> {
+    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, _materials) =
+        tobj::load_obj(path, &opts).map_err(|e| mesh_err(path, format!("cannot read OBJ: {e}")))?;
+    let mut data = TriMeshData { vertices: Vec::new(), indices: Vec::new() };
+    for model in models {
+        let base = data.vertices.len() as u32;
+        let m = &model.mesh;
+        data.vertices.extend(m.positions.chunks_exact(3).map(|p| Vector::new(p[0], p[1], p[2])));
+        for tri in m.indices.chunks_exact(3) {
+            data.indices.push([base + tri[0], base + tri[1], base + tri[2]]);
+        }
+    }
+    Ok(data)
+}
+
+fn load_stl(path: &Path) -> Result<TriMeshData, SceneError> {
+    let file = fs::File::open(path).map_err(|e| mesh_err(path, format!("cannot open: {e}")))?;
+    let mesh = stl_io::read_stl(&mut BufReader::new(file))
+        .map_err(|e| mesh_err(path, format!("cannot read STL: {e}")))?;
+    Ok(TriMeshData {
+        vertices: mesh.vertices.iter().map(|v| Vector::new(v.0[0], v.0[1], v.0[2])).collect(),
+        indices: mesh
+            .faces
+            .iter()
+            .map(|f| f.vertices.map(|i| i as u32))
+            .collect(),
+    })
+}
+
+impl TriMeshData {
+    fn validate(&self, path: &Path) -> Result<(), SceneError> {
+        if self.indices.is_empty() {
+            return Err(mesh_err(path, "the mesh has no triangles"));
+        }
+        if self.vertices.iter().any(|v| !v.is_finite()) {
+            return Err(mesh_err(path, "the mesh has a vertex that is not a finite number"));
+        }
+        let n = self.vertices.len() as u32;
+        if let Some(t) = self.indices.iter().find(|t| t.iter().any(|&i| i >= n)) {
+            return Err(mesh_err(path, format!("triangle {t:?} refers to a missing vertex")));
+        }
+        Ok(())
+    }
+
+    /// The exact surface, for rendering.
+    pub fn visual_shape(&self, path: &Path) -> Result<SharedShape, SceneError> {
+        SharedShape::trimesh(self.vertices.clone(), self.indices.clone())
+            .map_err(|e| mesh_err(path, format!("not a usable triangle mesh: {e}")))
+    }
+
+    fn convex_hull(&self, path: &Path) -> Result<SharedShape, SceneError> {
+        SharedShape::convex_hull(&self.vertices)
+            .ok_or_else(|| mesh_err(path, "the mesh has no volume (flat or degenerate)"))
+    }
+}
+
+/// Parameters of the decomposition; part of the cache key.
+fn vhacd_params() -> VHACDParameters {
+    VHACDParameters { resolution: 64, max_convex_hulls: 16, ..Default::default() }
+}
+
+#[derive(Serialize, Deserialize)]
+struct CachedHulls {
+    key: String,
+    hulls: Vec<Vec<[f32; 3]>>,
+}
+
+/// Where decompositions are kept. `None` disables the disk cache (decompose every time).
+#[derive(Debug, Clone, Default)]
+pub struct MeshCache {
+    pub dir: Option<PathBuf>,
+}
+
+impl MeshCache {
+    /// `$GRASPSIM_CACHE`, else `$XDG_CACHE_HOME/graspsim`, else `~/.cache/graspsim`.
+    pub fn from_env() -> MeshCache {
+        let dir = std::env::var_os("GRASPSIM_CACHE")
+            .map(PathBuf::from)
+            .or_else(|| std::env::var_os("XDG_CACHE_HOME").map(|d| PathBuf::from(d).join("graspsim")))
+            .or_else(|| std::env::var_os("HOME").map(|d| PathBuf::from(d).join(".cache/graspsim")));
+        MeshCache { dir }
+    }
+
+    /// Convex pieces for a mesh.
+    pub fn collision_hulls(
+        &self,
+        path: &Path,
+        scale: Vector,
+        mode: MeshCollision,
+        mesh: &TriMeshData,
+    ) -> Result<Vec<SharedShape>, SceneError> {
+        if mode == MeshCollision::Hull {
+            return Ok(vec![mesh.convex_hull(path)?]);
+        }
+        let bytes = fs::read(path).map_err(|e| mesh_err(path, format!("cannot read: {e}")))?;
+        let params = vhacd_params();
+        let mut h = Sha256::new();
+        h.update(&bytes);
+        for c in scale.to_array() {
+            h.update(c.to_le_bytes());
+        }
+        h.update(format!("{:?}/{}/{}", mode, params.resolution, params.max_convex_hulls));
+        let key = format!("{:x}", h.finalize());
+        let file = self.dir.as_ref().map(|d| d.join("vhacd").join(format!("{key}.json")));
+
+        if let Some(f) = &file {
+            if let Ok(text) = fs::read_to_string(f) {
+                if let Ok(c) = serde_json::from_str::<CachedHulls>(&text) {
+                    if c.key == key {
+                        let shapes = hulls_to_shapes(&c.hulls);
+                        if !shapes.is_empty() {
+                            return Ok(shapes);
+                        }
+                    }
+                }
+            }
+        }
+        let decomp = VHACD::decompose(&params, &mesh.vertices, &mesh.indices, true);
+        let hulls: Vec<Vec<[f32; 3]>> = decomp
+            .compute_exact_convex_hulls(&mesh.vertices, &mesh.indices)
+            .into_iter()
+            .map(|(pts, _)| pts.iter().map(|p| p.to_array()).collect())
+            .collect();
+        let shapes = hulls_to_shapes(&hulls);
+        if shapes.is_empty() {
+            // VHACD finds no volume in open or flat meshes; one hull is the honest fallback.
+            return Ok(vec![mesh.convex_hull(path)?]);
+        }
+        if let Some(f) = &file {
+            // A cache write failure costs time next run, nothing else: not an error.
+            let c = CachedHulls { key, hulls };
+            if let Ok(text) = serde_json::to_string(&c) {
+                let _ = crate::util::write_atomic(f, text.as_bytes());
+            }
+        }
+        Ok(shapes)
+    }
+}
+
+fn hulls_to_shapes(hulls: &[Vec<[f32; 3]>]) -> Vec<SharedShape> {
+    hulls
+        .iter()
+        .filter_map(|h| {
+            let pts: Vec<Vector> = h.iter().map(|p| Vector::from(*p)).collect();
+            SharedShape::convex_hull(&pts)
+        })
+        .collect()
+}
+
+/// Writes a triangle mesh as OBJ text (used for generated objects shipped with the suites).
+pub fn to_obj(mesh: &TriMeshData) -> String {
+    let mut s = String::new();
+    for v in &mesh.vertices {
+        s.push_str(&format!("v {:.6} {:.6} {:.6}\n", v.x, v.y, v.z));
+    }
+    for t in &mesh.indices {
+        s.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+    }
+    s
+}

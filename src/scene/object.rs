@@ -1,0 +1,306 @@
+//! Validated object definitions and their physical geometry.
+
+use std::path::{Path, PathBuf};
+
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::prelude::SharedShape;
+use serde::{Deserialize, Serialize};
+
+use super::mesh::{self, MeshCache, MeshCollision};
+use super::spec::ObjectSpec;
+use super::urdf_object;
+use super::SceneError;
+
+/// Sides of the convex hull standing in for a cylinder: parry's exact cylinder rolls on a flat
+/// table by itself, a 32-sided prism does not.
+pub const CYLINDER_SIDES: usize = 32;
+
+/// A box that is one part of a compound object, in the object frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxPart {
+    pub size_m: [f32; 3],
+    pub offset_m: [f32; 3],
+    #[serde(default)]
+    pub yaw_deg: f32,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    Box { size_m: Vector },
+    Cylinder { radius_m: f32, height_m: f32 },
+    Capsule { radius_m: f32, height_m: f32 },
+    Sphere { radius_m: f32 },
+    Hull { points_m: Vec<Vector> },
+    Compound { parts: Vec<BoxPart> },
+    Mesh { path: PathBuf, scale: f32, collision: MeshCollision },
+    Urdf { path: PathBuf },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MassSpec {
+    Mass(f32),
+    Density(f32),
+}
+
+/// Default density: a light plastic or wooden household object.
+pub const DEFAULT_DENSITY_KGPM3: f32 = 500.0;
+pub const DEFAULT_FRICTION: f32 = 0.8;
+
+/// An object after validation: every field present, positive and finite.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectDef {
+    pub name: String,
+    /// The procedural family that made it, if any; groups objects for splits and reports.
+    pub family: Option<String>,
+    pub shape: Shape,
+    pub position_m: [f32; 2],
+    /// `None`: resting on the table.
+    pub z_m: Option<f32>,
+    /// Roll, pitch, yaw in degrees (extrinsic X, Y, Z).
+    pub rpy_deg: [f32; 3],
+    pub color: Option<[f32; 3]>,
+    pub mass: MassSpec,
+    pub friction: f32,
+}
+
+/// The physical make-up of an object in its own frame.
+pub struct ObjectGeometry {
+    pub collision: Vec<(Pose, SharedShape)>,
+    /// A finer shape for the camera when the collision shape is an approximation (meshes).
+    pub visual: Option<SharedShape>,
+    pub color: Option<[f32; 3]>,
+    pub mass_kg: Option<f32>,
+}
+
+fn positive(v: f32, field: &str) -> Result<f32, String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("`{field}` must be a positive number, got {v}"))
+    }
+}
+
+fn finite(v: f32, field: &str) -> Result<f32, String> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("`{field}` must be a finite number, got {v}"))
+    }
+}
+
+fn need<T: Clone>(v: &Option<T>, field: &str, shape: &str) -> Result<T, String> {
+    v.clone()
+        .ok_or_else(|| format!("shape `{shape}` needs `{field}`"))
+}
+
+impl ObjectDef {
+    /// Validates `spec`; relative paths resolve against `base_dir`. The error is a plain message;
+    /// the caller adds which suite, scene and object it concerns.
+    pub fn from_spec(
+        spec: &ObjectSpec,
+        base_dir: &Path,
+        default_name: &str,
+        family: Option<&str>,
+    ) -> Result<ObjectDef, String> {
+        let s = spec.shape.as_str();
+        let shape = match s {
+            "box" => {
+                let size = need(&spec.size_m, "size_m", s)?;
+                for (i, v) in size.iter().enumerate() {
+                    positive(*v, &format!("size_m[{i}]"))?;
+                }
+                Shape::Box { size_m: Vector::from(size) }
+            }
+            "cylinder" | "capsule" => {
+                let radius_m = positive(need(&spec.radius_m, "radius_m", s)?, "radius_m")?;
+                let height_m = positive(need(&spec.height_m, "height_m", s)?, "height_m")?;
+                if s == "cylinder" {
+                    Shape::Cylinder { radius_m, height_m }
+                } else {
+                    Shape::Capsule { radius_m, height_m }
+                }
+            }
+            "sphere" => Shape::Sphere {
+                radius_m: positive(need(&spec.radius_m, "radius_m", s)?, "radius_m")?,
+            },
+            "hull" => {
+                let pts = need(&spec.points_m, "points_m", s)?;
+                if pts.len() < 4 {
+                    return Err(format!(
+                        "shape `hull` needs at least 4 points in `points_m`, got {}",
+                        pts.len()
+                    ));
+                }
+                for (i, p) in pts.iter().enumerate() {
+                    for v in p {
+                        finite(*v, &format!("points_m[{i}]"))?;
+                    }
+                }
+                Shape::Hull { points_m: pts.iter().map(|p| Vector::from(*p)).collect() }
+            }
+            "compound" => {
+                let parts = need(&spec.parts, "parts", s)?;
+                if parts.is_empty() {
+                    return Err("shape `compound` needs at least one entry in `parts`".into());
+                }
+                for (i, p) in parts.iter().enumerate() {
+                    for v in p.size_m {
+                        positive(v, &format!("parts[{i}].size_m"))?;
+                    }
+                    for v in p.offset_m.iter().chain([&p.yaw_deg]) {
+                        finite(*v, &format!("parts[{i}]"))?;
+                    }
+                }
+                Shape::Compound { parts }
+            }
+            "mesh" | "urdf" => {
+                let rel = need(&spec.path, "path", s)?;
+                let path = base_dir.join(&rel);
+                if !path.is_file() {
+                    return Err(format!("{s} file not found: {}", path.display()));
+                }
+                if s == "urdf" {
+                    Shape::Urdf { path }
+                } else {
+                    let scale = positive(spec.scale.unwrap_or(1.0), "scale")?;
+                    let collision = match spec.collision.as_deref().unwrap_or("vhacd") {
+                        "vhacd" => MeshCollision::Vhacd,
+                        "hull" => MeshCollision::Hull,
+                        other => {
+                            return Err(format!(
+                                "unknown `collision` {other:?}: use \"vhacd\" or \"hull\""
+                            ))
+                        }
+                    };
+                    Shape::Mesh { path, scale, collision }
+                }
+            }
+            other => {
+                return Err(format!(
+                    "unknown shape {other:?}: use box, cylinder, capsule, sphere, hull, compound, mesh or urdf"
+                ))
+            }
+        };
+        let mass = match (spec.mass_kg, spec.density_kgpm3) {
+            (Some(_), Some(_)) => return Err("give `mass_kg` or `density_kgpm3`, not both".into()),
+            (Some(m), None) => MassSpec::Mass(positive(m, "mass_kg")?),
+            (None, Some(d)) => MassSpec::Density(positive(d, "density_kgpm3")?),
+            (None, None) => MassSpec::Density(DEFAULT_DENSITY_KGPM3),
+        };
+        let friction = spec.friction.unwrap_or(DEFAULT_FRICTION);
+        if !(friction.is_finite() && friction >= 0.0) {
+            return Err(format!("`friction` must be ≥ 0, got {friction}"));
+        }
+        if let Some(c) = spec.color {
+            if c.iter().any(|v| !(0.0..=1.0).contains(v)) {
+                return Err(format!("`color` components must be in [0, 1], got {c:?}"));
+            }
+        }
+        let z_m = match spec.z_m {
+            Some(z) => Some(finite(z, "z_m")?),
+            None => None,
+        };
+        Ok(ObjectDef {
+            name: spec.name.clone().unwrap_or_else(|| default_name.to_string()),
+            family: family.map(str::to_string),
+            shape,
+            position_m: [finite(spec.x_m, "x_m")?, finite(spec.y_m, "y_m")?],
+            z_m,
+            rpy_deg: [
+                finite(spec.roll_deg, "roll_deg")?,
+                finite(spec.pitch_deg, "pitch_deg")?,
+                finite(spec.yaw_deg, "yaw_deg")?,
+            ],
+            color: spec.color,
+            mass,
+            friction,
+        })
+    }
+
+    /// The orientation from roll, pitch and yaw (applied in that order, about fixed axes).
+    pub fn rotation(&self) -> Rotation {
+        let [r, p, y] = self.rpy_deg.map(f32::to_radians);
+        rpy_rotation(r, p, y)
+    }
+
+    /// Builds the collision (and visual) shapes; meshes are loaded and decomposed here.
+    pub fn geometry(&self, cache: &MeshCache) -> Result<ObjectGeometry, SceneError> {
+        let plain = |shape: SharedShape| ObjectGeometry {
+            collision: vec![(Pose::IDENTITY, shape)],
+            visual: None,
+            color: None,
+            mass_kg: None,
+        };
+        Ok(match &self.shape {
+            Shape::Box { size_m } => plain(SharedShape::cuboid(
+                size_m.x / 2.0,
+                size_m.y / 2.0,
+                size_m.z / 2.0,
+            )),
+            Shape::Cylinder { radius_m, height_m } => {
+                plain(cylinder_hull(*radius_m, *height_m).ok_or_else(|| {
+                    SceneError::Geometry(format!("object `{}`: degenerate cylinder", self.name))
+                })?)
+            }
+            Shape::Capsule { radius_m, height_m } => plain(SharedShape::capsule_z(
+                height_m / 2.0,
+                *radius_m,
+            )),
+            Shape::Sphere { radius_m } => plain(SharedShape::ball(*radius_m)),
+            Shape::Hull { points_m } => {
+                plain(SharedShape::convex_hull(points_m).ok_or_else(|| {
+                    SceneError::Geometry(format!(
+                        "object `{}`: the hull points have no volume (coplanar or repeated)",
+                        self.name
+                    ))
+                })?)
+            }
+            Shape::Compound { parts } => ObjectGeometry {
+                collision: parts
+                    .iter()
+                    .map(|p| {
+                        let pose = Pose::from_parts(
+                            Vector::from(p.offset_m),
+                            Rotation::from_rotation_z(p.yaw_deg.to_radians()),
+                        );
+                        let [x, y, z] = p.size_m;
+                        (pose, SharedShape::cuboid(x / 2.0, y / 2.0, z / 2.0))
+                    })
+                    .collect(),
+                visual: None,
+                color: None,
+                mass_kg: None,
+            },
+            Shape::Mesh { path, scale, collision } => {
+                let scale = Vector::splat(*scale);
+                let m = mesh::load_mesh(path, scale)?;
+                let hulls = cache.collision_hulls(path, scale, *collision, &m)?;
+                ObjectGeometry {
+                    collision: hulls.into_iter().map(|h| (Pose::IDENTITY, h)).collect(),
+                    visual: Some(m.visual_shape(path)?),
+                    color: None,
+                    mass_kg: None,
+                }
+            }
+            Shape::Urdf { path } => urdf_object::load(path, cache)?,
+        })
+    }
+}
+
+/// Rotation from roll (X), pitch (Y), yaw (Z) in radians, the URDF convention.
+pub fn rpy_rotation(roll: f32, pitch: f32, yaw: f32) -> Rotation {
+    Rotation::from_rotation_z(yaw) * Rotation::from_rotation_y(pitch) * Rotation::from_rotation_x(roll)
+}
+
+/// A cylinder along z as a convex prism of [`CYLINDER_SIDES`] sides.
+pub fn cylinder_hull(radius_m: f32, height_m: f32) -> Option<SharedShape> {
+    let mut pts = Vec::with_capacity(CYLINDER_SIDES * 2);
+    for i in 0..CYLINDER_SIDES {
+        let a = i as f32 / CYLINDER_SIDES as f32 * std::f32::consts::TAU;
+        for z in [-height_m / 2.0, height_m / 2.0] {
+            pts.push(Vector::new(radius_m * a.cos(), radius_m * a.sin(), z));
+        }
+    }
+    SharedShape::convex_hull(&pts)
+}

@@ -1,0 +1,231 @@
+//! The suite file: what a user writes in TOML, before validation.
+//!
+//! Every struct here denies unknown fields so that a typo (`sise_m`) is an error naming the field
+//! rather than a silently ignored setting. Validation into the typed [`super::ObjectDef`] happens
+//! in [`super::suite`], where the scene and object are known and can be named in the message.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole suite file as parsed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuiteSpec {
+    pub name: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Gripper config (TOML), relative to the suite file.
+    #[serde(default)]
+    pub gripper: Option<String>,
+    /// Cached ground truth (a Cornell-format folder), relative to the suite file.
+    #[serde(default)]
+    pub ground_truth: Option<String>,
+    #[serde(default)]
+    pub camera: CameraSpec,
+    #[serde(default)]
+    pub table: TableSpec,
+    #[serde(default)]
+    pub physics: PhysicsSpec,
+    #[serde(default)]
+    pub render: RenderSpec,
+    #[serde(default)]
+    pub scenes: Vec<SceneSpec>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub width_px: u32,
+    pub height_px: u32,
+    /// Ground sampling distance of the orthographic camera.
+    pub m_per_px: f32,
+    /// World (x, y) under the image centre.
+    pub center_m: [f32; 2],
+    /// Height of the image plane above the table; rays start there, so it bounds object height.
+    pub height_m: f32,
+}
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        // 224 px at 1 mm per pixel: a 22.4 cm field, the input size of the paper's detector
+        // (§5.2) with objects of a few centimetres spanning tens of pixels.
+        Self {
+            width_px: 224,
+            height_px: 224,
+            m_per_px: 0.001,
+            center_m: [0.0, 0.0],
+            height_m: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Extent of the table top in x and y.
+    pub size_m: [f32; 2],
+    pub thickness_m: f32,
+    pub friction: f32,
+    pub color: [f32; 3],
+}
+
+impl Default for TableSpec {
+    fn default() -> Self {
+        Self {
+            size_m: [0.6, 0.6],
+            thickness_m: 0.04,
+            friction: 0.8,
+            color: [0.93, 0.93, 0.9],
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsSpec {
+    pub dt_s: f32,
+    pub solver_iterations: usize,
+    pub pgs_iterations: usize,
+    /// Contact stiffness as a natural frequency. rapier's default (30 Hz) lets 50 g fingers sink
+    /// ~25 mm into an object under grip force; 1 kHz keeps penetration sub-millimetre.
+    pub contact_natural_frequency: f32,
+    pub contact_damping_ratio: f32,
+    /// Stale recycled contacts produced 100–300 N phantom forces in grip prototypes.
+    pub contact_recycling: bool,
+    /// Settling ends when every object is slower than these for `settle_quiet_s`.
+    pub settle_linear_mps: f32,
+    pub settle_angular_radps: f32,
+    pub settle_quiet_s: f32,
+    pub settle_max_s: f32,
+    /// Height above the table at which generated objects are released.
+    pub drop_height_m: f32,
+}
+
+impl Default for PhysicsSpec {
+    fn default() -> Self {
+        Self {
+            dt_s: 1.0 / 240.0,
+            solver_iterations: 8,
+            pgs_iterations: 1,
+            contact_natural_frequency: 1000.0,
+            contact_damping_ratio: 5.0,
+            contact_recycling: false,
+            settle_linear_mps: 0.005,
+            settle_angular_radps: 0.05,
+            settle_quiet_s: 0.25,
+            settle_max_s: 5.0,
+            drop_height_m: 0.005,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderSpec {
+    /// Direction towards the light (need not be normalised).
+    pub light_dir: [f32; 3],
+    /// Fraction of light that reaches surfaces facing away from the light.
+    pub ambient: f32,
+    /// Seeded domain randomisation: light direction, object colour jitter, table texture noise.
+    pub randomize: bool,
+    pub light_jitter: f32,
+    pub color_jitter: f32,
+    pub table_noise: f32,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        Self {
+            light_dir: [0.3, 0.2, 1.0],
+            ambient: 0.35,
+            randomize: false,
+            light_jitter: 0.3,
+            color_jitter: 0.08,
+            table_noise: 0.04,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    pub name: String,
+    /// Explicit objects.
+    #[serde(default)]
+    pub objects: Vec<ObjectSpec>,
+    /// Procedural objects.
+    #[serde(default)]
+    pub generate: Vec<GenerateSpec>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateSpec {
+    pub family: String,
+    #[serde(default = "one")]
+    pub count: usize,
+    /// Defaults to one derived from the suite seed and the scene's index.
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+fn one() -> usize {
+    1
+}
+
+/// One object as written. Which fields are needed depends on `shape`; see
+/// [`super::ObjectDef::from_spec`].
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    #[serde(default)]
+    pub name: Option<String>,
+    /// `box`, `cylinder`, `capsule`, `sphere`, `hull`, `mesh` or `urdf`.
+    pub shape: String,
+    /// box: full extents.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size_m: Option<[f32; 3]>,
+    /// cylinder, capsule, sphere.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f32>,
+    /// cylinder: full height; capsule: length of the straight part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_m: Option<f32>,
+    /// hull: points in the object frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points_m: Option<Vec<[f32; 3]>>,
+    /// compound: boxes in the object frame (the non-convex family: L, T, U shapes, handles).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parts: Option<Vec<super::object::BoxPart>>,
+    /// mesh, urdf: file path, relative to the suite file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+    /// mesh: uniform scale applied to the file's coordinates.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f32>,
+    /// mesh: `vhacd` (convex decomposition, default) or `hull` (one convex hull).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collision: Option<String>,
+    /// Position on the table; z defaults to resting on the table (plus the drop height).
+    #[serde(default)]
+    pub x_m: f32,
+    #[serde(default)]
+    pub y_m: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub z_m: Option<f32>,
+    #[serde(default)]
+    pub yaw_deg: f32,
+    #[serde(default)]
+    pub pitch_deg: f32,
+    #[serde(default)]
+    pub roll_deg: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub color: Option<[f32; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_kg: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_kgpm3: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f32>,
+}

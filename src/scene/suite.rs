@@ -1,0 +1,225 @@
+//! Loading and validating a suite file.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use super::family;
+use super::object::ObjectDef;
+use super::spec::{ObjectSpec, SuiteSpec};
+use super::SceneError;
+
+/// One scene, expanded: explicit objects followed by generated ones.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub index: usize,
+    pub name: String,
+    /// The objects as specs (generated ones written out), for records and reproduction.
+    pub specs: Vec<ObjectSpec>,
+    pub objects: Vec<ObjectDef>,
+}
+
+impl Scene {
+    /// The family of the scene's first object (`explicit` for hand-written objects): the row a
+    /// report groups it under.
+    pub fn family(&self) -> &str {
+        self.objects.first().and_then(|o| o.family.as_deref()).unwrap_or("explicit")
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Suite {
+    pub path: PathBuf,
+    /// Folder that relative paths in the suite resolve against.
+    pub dir: PathBuf,
+    pub spec: SuiteSpec,
+    pub scenes: Vec<Scene>,
+    /// SHA-256 of the suite file's bytes.
+    pub hash: String,
+}
+
+/// SplitMix64: derives independent seeds from (suite seed, scene, generator).
+pub fn mix_seed(a: u64, b: u64) -> u64 {
+    let mut z = a ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl Suite {
+    pub fn load(path: &Path) -> Result<Suite, SceneError> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| SceneError::Io { path: path.to_path_buf(), source: e })?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| SceneError::Toml { path: path.to_path_buf(), message: "not UTF-8 text".into() })?;
+        Suite::from_toml(&text, path)
+    }
+
+    /// Parses `text` as if read from `path` (used for messages and relative paths).
+    pub fn from_toml(text: &str, path: &Path) -> Result<Suite, SceneError> {
+        let spec: SuiteSpec = toml::from_str(text)
+            .map_err(|e| SceneError::Toml { path: path.to_path_buf(), message: e.to_string() })?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+        let invalid = |context: String, message: String| SceneError::Invalid {
+            path: path.to_path_buf(),
+            context,
+            message,
+        };
+        validate_settings(&spec).map_err(|(c, m)| invalid(c, m))?;
+        if spec.scenes.is_empty() {
+            return Err(invalid("suite".into(), "it has no scenes: add at least one [[scenes]] table".into()));
+        }
+        let cam = &spec.camera;
+        let field_radius = 0.3 * cam.width_px.min(cam.height_px) as f32 * cam.m_per_px;
+        let mut names = HashSet::new();
+        let mut scenes = Vec::with_capacity(spec.scenes.len());
+        for (si, s) in spec.scenes.iter().enumerate() {
+            let ctx = format!("scene {} ({:?})", si, s.name);
+            if !names.insert(s.name.clone()) {
+                return Err(invalid(ctx, "another scene has the same name".into()));
+            }
+            let mut specs: Vec<(ObjectSpec, Option<String>)> =
+                s.objects.iter().cloned().map(|o| (o, None)).collect();
+            for (gi, g) in s.generate.iter().enumerate() {
+                let seed = g.seed.unwrap_or_else(|| mix_seed(mix_seed(spec.seed, si as u64), gi as u64));
+                let objs = family::generate(&g.family, g.count, seed, cam.center_m, field_radius, "")
+                    .ok_or_else(|| {
+                        let known: Vec<&str> = family::FAMILIES.iter().map(|f| f.0).collect();
+                        invalid(
+                            format!("{ctx}, generator {gi}"),
+                            format!("unknown family {:?}: use one of {}", g.family, known.join(", ")),
+                        )
+                    })?;
+                specs.extend(objs.into_iter().map(|o| (o, Some(g.family.clone()))));
+            }
+            if specs.is_empty() {
+                return Err(invalid(ctx, "it has no objects: add [[scenes.objects]] or [[scenes.generate]]".into()));
+            }
+            let mut objects = Vec::with_capacity(specs.len());
+            for (oi, (o, fam)) in specs.iter().enumerate() {
+                let def = ObjectDef::from_spec(o, &dir, &format!("object-{oi}"), fam.as_deref())
+                    .map_err(|m| invalid(format!("{ctx}, object {oi}"), m))?;
+                objects.push(def);
+            }
+            scenes.push(Scene {
+                index: si,
+                name: s.name.clone(),
+                specs: specs.into_iter().map(|(o, _)| o).collect(),
+                objects,
+            });
+        }
+        Ok(Suite {
+            path: path.to_path_buf(),
+            dir,
+            hash: crate::util::sha256_hex(text.as_bytes()),
+            spec,
+            scenes,
+        })
+    }
+
+    /// A scene by name, or by index when `sel` is a number that names no scene.
+    pub fn scene(&self, sel: &str) -> Result<&Scene, SceneError> {
+        if let Some(s) = self.scenes.iter().find(|s| s.name == sel) {
+            return Ok(s);
+        }
+        if let Ok(i) = sel.parse::<usize>() {
+            if let Some(s) = self.scenes.get(i) {
+                return Ok(s);
+            }
+        }
+        Err(SceneError::NoSuchScene {
+            path: self.path.clone(),
+            selector: sel.to_string(),
+            count: self.scenes.len(),
+        })
+    }
+
+    /// Resolves a path written in the suite.
+    pub fn resolve(&self, rel: &str) -> PathBuf {
+        self.dir.join(rel)
+    }
+}
+
+fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
+    let pos = |v: f32, what: &str| -> Result<(), (String, String)> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err((what.to_string(), format!("must be a positive number, got {v}")))
+        }
+    };
+    let c = &s.camera;
+    if c.width_px == 0 || c.height_px == 0 || c.width_px > 8192 || c.height_px > 8192 {
+        return Err(("camera".into(), format!("image size must be 1..8192 px, got {}×{}", c.width_px, c.height_px)));
+    }
+    pos(c.m_per_px, "camera.m_per_px")?;
+    pos(c.height_m, "camera.height_m")?;
+    if c.center_m.iter().any(|v| !v.is_finite()) {
+        return Err(("camera.center_m".into(), "must be finite".into()));
+    }
+    let t = &s.table;
+    pos(t.size_m[0], "table.size_m")?;
+    pos(t.size_m[1], "table.size_m")?;
+    pos(t.thickness_m, "table.thickness_m")?;
+    if !(t.friction.is_finite() && t.friction >= 0.0) {
+        return Err(("table.friction".into(), format!("must be ≥ 0, got {}", t.friction)));
+    }
+    let p = &s.physics;
+    pos(p.dt_s, "physics.dt_s")?;
+    pos(p.contact_natural_frequency, "physics.contact_natural_frequency")?;
+    pos(p.contact_damping_ratio, "physics.contact_damping_ratio")?;
+    pos(p.settle_max_s, "physics.settle_max_s")?;
+    pos(p.settle_linear_mps, "physics.settle_linear_mps")?;
+    pos(p.settle_angular_radps, "physics.settle_angular_radps")?;
+    if p.solver_iterations == 0 || p.pgs_iterations == 0 {
+        return Err(("physics".into(), "solver_iterations and pgs_iterations must be ≥ 1".into()));
+    }
+    if !(p.drop_height_m.is_finite() && p.drop_height_m >= 0.0) || !(p.settle_quiet_s.is_finite() && p.settle_quiet_s >= 0.0) {
+        return Err(("physics".into(), "drop_height_m and settle_quiet_s must be ≥ 0".into()));
+    }
+    let r = &s.render;
+    if r.light_dir.iter().any(|v| !v.is_finite()) || r.light_dir.iter().all(|v| *v == 0.0) {
+        return Err(("render.light_dir".into(), "must be a finite, non-zero vector".into()));
+    }
+    if !(0.0..=1.0).contains(&r.ambient) {
+        return Err(("render.ambient".into(), format!("must be in [0, 1], got {}", r.ambient)));
+    }
+    Ok(())
+}
+
+/// A human-readable listing of a suite's scenes and objects.
+pub fn describe(suite: &Suite) -> String {
+    use super::object::Shape;
+    let mut s = format!(
+        "suite {:?} ({}), seed {}, {} scenes\n",
+        suite.spec.name,
+        suite.path.display(),
+        suite.spec.seed,
+        suite.scenes.len()
+    );
+    for scene in &suite.scenes {
+        s.push_str(&format!("{:>4}  {}\n", scene.index, scene.name));
+        for o in &scene.objects {
+            let shape = match &o.shape {
+                Shape::Box { size_m } => format!("box {:.3}×{:.3}×{:.3} m", size_m.x, size_m.y, size_m.z),
+                Shape::Cylinder { radius_m, height_m } => format!("cylinder r {radius_m:.3} h {height_m:.3} m"),
+                Shape::Capsule { radius_m, height_m } => format!("capsule r {radius_m:.3} h {height_m:.3} m"),
+                Shape::Sphere { radius_m } => format!("sphere r {radius_m:.3} m"),
+                Shape::Hull { points_m } => format!("hull of {} points", points_m.len()),
+                Shape::Compound { parts } => format!("compound of {} boxes", parts.len()),
+                Shape::Mesh { path, .. } => format!("mesh {}", path.display()),
+                Shape::Urdf { path } => format!("urdf {}", path.display()),
+            };
+            s.push_str(&format!(
+                "        {:<22} {:<12} {}  at ({:+.3}, {:+.3}) yaw {:.0}°\n",
+                o.name,
+                o.family.as_deref().unwrap_or("-"),
+                shape,
+                o.position_m[0],
+                o.position_m[1],
+                o.rpy_deg[2]
+            ));
+        }
+    }
+    s
+}

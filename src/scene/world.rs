@@ -1,0 +1,272 @@
+//! The physical world of a scene: a table, the objects, and settling under gravity.
+
+use rapier3d::math::{Pose, Vector};
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::mesh::MeshCache;
+use super::spec::{PhysicsSpec, TableSpec};
+use super::suite::{Scene, Suite};
+use super::SceneError;
+
+/// What a collider is for, kept in the high bits of its `user_data` (the low 32 bits hold the
+/// object's mask id, 0 for the table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColliderRole {
+    /// Collides and is seen by the camera.
+    Solid = 0,
+    /// Collides; the camera sees a finer visual shape instead.
+    CollisionOnly = 1,
+    /// Seen by the camera only (a sensor in no collision group).
+    VisualOnly = 2,
+    /// Part of the robot: never in the camera's image of the scene.
+    Robot = 3,
+}
+
+pub fn user_data(mask_id: u32, role: ColliderRole) -> u128 {
+    mask_id as u128 | ((role as u128) << 32)
+}
+
+pub fn decode_user_data(data: u128) -> (u32, ColliderRole) {
+    let role = match (data >> 32) as u32 {
+        1 => ColliderRole::CollisionOnly,
+        2 => ColliderRole::VisualOnly,
+        3 => ColliderRole::Robot,
+        _ => ColliderRole::Solid,
+    };
+    (data as u32, role)
+}
+
+/// Colours for objects that name none, distinct on a light table.
+const PALETTE: [[f32; 3]; 8] = [
+    [0.85, 0.33, 0.24],
+    [0.22, 0.49, 0.72],
+    [0.30, 0.69, 0.29],
+    [0.60, 0.31, 0.64],
+    [1.00, 0.50, 0.00],
+    [0.65, 0.34, 0.16],
+    [0.97, 0.51, 0.75],
+    [0.40, 0.40, 0.40],
+];
+
+#[derive(Debug, Clone)]
+pub struct SceneObject {
+    pub name: String,
+    pub family: Option<String>,
+    pub body: RigidBodyHandle,
+    pub color: [f32; 3],
+    /// The object's value in the instance mask (1-based; 0 is the table or background).
+    pub mask_id: u32,
+    pub mass_kg: f32,
+}
+
+/// A settled pose, as stored in records.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ObjectPose {
+    pub position_m: [f32; 3],
+    /// Quaternion (x, y, z, w).
+    pub orientation: [f32; 4],
+}
+
+impl ObjectPose {
+    pub fn from_pose(p: &Pose) -> ObjectPose {
+        ObjectPose { position_m: p.translation.to_array(), orientation: p.rotation.to_array() }
+    }
+    pub fn to_pose(self) -> Pose {
+        Pose::from_parts(Vector::from(self.position_m), rapier3d::math::Rotation::from_array(self.orientation).normalize())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettleReport {
+    /// True when every object came to rest before the time limit.
+    pub at_rest: bool,
+    pub time_s: f32,
+    /// Names of objects that left the table top.
+    pub fell_off: Vec<String>,
+    /// Names of objects whose state became non-finite.
+    pub unstable: Vec<String>,
+}
+
+pub struct World {
+    pub physics: PhysicsWorld,
+    pub table: RigidBodyHandle,
+    pub table_spec: TableSpec,
+    pub objects: Vec<SceneObject>,
+    pub time_s: f32,
+}
+
+/// rapier's settings from the suite's physics section, Z up.
+pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
+    IntegrationParameters {
+        dt: p.dt_s,
+        num_solver_iterations: p.solver_iterations,
+        num_internal_pgs_iterations: p.pgs_iterations,
+        contact_softness: SpringCoefficients::new(p.contact_natural_frequency, p.contact_damping_ratio),
+        contact_recycling: p.contact_recycling,
+        ..IntegrationParameters::default()
+    }
+}
+
+impl World {
+    /// An empty world with the suite's table and physics settings.
+    pub fn with_table(table: &TableSpec, physics: &PhysicsSpec) -> World {
+        let mut pw = PhysicsWorld { gravity: Vector::new(0.0, 0.0, -9.81), ..PhysicsWorld::default() };
+        pw.integration_parameters = integration_parameters(physics);
+        let (table_h, _) = pw.insert(
+            RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -table.thickness_m / 2.0)),
+            ColliderBuilder::cuboid(table.size_m[0] / 2.0, table.size_m[1] / 2.0, table.thickness_m / 2.0)
+                .friction(table.friction)
+                .user_data(user_data(0, ColliderRole::Solid)),
+        );
+        World { physics: pw, table: table_h, table_spec: table.clone(), objects: Vec::new(), time_s: 0.0 }
+    }
+
+    /// Builds a scene's world with its objects at their initial (unsettled) poses.
+    pub fn build(suite: &Suite, scene: &Scene, cache: &MeshCache) -> Result<World, SceneError> {
+        let mut w = World::with_table(&suite.spec.table, &suite.spec.physics);
+        for (i, def) in scene.objects.iter().enumerate() {
+            let geom = def.geometry(cache)?;
+            let rot = def.rotation();
+            let shape = if geom.collision.len() == 1 && geom.collision[0].0 == Pose::IDENTITY {
+                geom.collision[0].1.clone()
+            } else {
+                SharedShape::compound(geom.collision.clone())
+            };
+            let z = match def.z_m {
+                Some(z) => z,
+                None => {
+                    let aabb = shape.compute_aabb(&Pose::from_rotation(rot));
+                    -aabb.mins.z + suite.spec.physics.drop_height_m
+                }
+            };
+            let pose = Pose::from_parts(Vector::new(def.position_m[0], def.position_m[1], z), rot);
+            let mask_id = (i + 1) as u32;
+            let has_visual = geom.visual.is_some();
+            let mut cb = ColliderBuilder::new(shape)
+                .friction(def.friction)
+                .user_data(user_data(
+                    mask_id,
+                    if has_visual { ColliderRole::CollisionOnly } else { ColliderRole::Solid },
+                ));
+            let mass_kg = match (def.mass, geom.mass_kg) {
+                (super::object::MassSpec::Mass(m), _) => Some(m),
+                (_, Some(m)) => Some(m),
+                (super::object::MassSpec::Density(d), None) => {
+                    cb = cb.density(d);
+                    None
+                }
+            };
+            if let Some(m) = mass_kg {
+                cb = cb.mass(m);
+            }
+            let body = w.physics.insert_body(RigidBodyBuilder::dynamic().pose(pose));
+            w.physics.insert_collider(cb, Some(body));
+            if let Some(v) = geom.visual {
+                w.physics.insert_collider(
+                    ColliderBuilder::new(v)
+                        .sensor(true)
+                        .density(0.0)
+                        .collision_groups(InteractionGroups::none())
+                        .user_data(user_data(mask_id, ColliderRole::VisualOnly)),
+                    Some(body),
+                );
+            }
+            let mass = w.physics.bodies[body].mass();
+            w.objects.push(SceneObject {
+                name: def.name.clone(),
+                family: def.family.clone(),
+                body,
+                color: def.color.or(geom.color).unwrap_or(PALETTE[i % PALETTE.len()]),
+                mask_id,
+                mass_kg: mass,
+            });
+        }
+        Ok(w)
+    }
+
+    pub fn step(&mut self) {
+        self.physics.step();
+        self.time_s += self.physics.integration_parameters.dt;
+    }
+
+    /// Steps until every object has been slower than the thresholds for `settle_quiet_s`, or
+    /// `settle_max_s` has passed.
+    pub fn settle(&mut self, p: &PhysicsSpec) -> SettleReport {
+        let dt = self.physics.integration_parameters.dt;
+        let max_steps = (p.settle_max_s / dt).ceil() as usize;
+        let quiet_steps = (p.settle_quiet_s / dt).ceil().max(1.0) as usize;
+        let mut quiet = 0;
+        let mut at_rest = false;
+        let start = self.time_s;
+        for _ in 0..max_steps {
+            self.step();
+            let moving = self.objects.iter().any(|o| {
+                let b = &self.physics.bodies[o.body];
+                !(b.linvel().length() < p.settle_linear_mps && b.angvel().length() < p.settle_angular_radps)
+                    && b.translation().is_finite()
+            });
+            quiet = if moving { 0 } else { quiet + 1 };
+            if quiet >= quiet_steps {
+                at_rest = true;
+                break;
+            }
+        }
+        // Let a settled world start every later stage from zero velocity.
+        for o in &self.objects {
+            if let Some(b) = self.physics.bodies.get_mut(o.body) {
+                b.set_linvel(Vector::ZERO, false);
+                b.set_angvel(Vector::ZERO, false);
+            }
+        }
+        SettleReport {
+            at_rest,
+            time_s: self.time_s - start,
+            fell_off: self.objects_off_table().into_iter().map(|i| self.objects[i].name.clone()).collect(),
+            unstable: self
+                .objects
+                .iter()
+                .filter(|o| !self.physics.bodies[o.body].position().is_finite())
+                .map(|o| o.name.clone())
+                .collect(),
+        }
+    }
+
+    /// Indices of objects whose centre is below the table top or outside its extent.
+    pub fn objects_off_table(&self) -> Vec<usize> {
+        let [hx, hy] = [self.table_spec.size_m[0] / 2.0, self.table_spec.size_m[1] / 2.0];
+        self.objects
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| {
+                let t = self.physics.bodies[o.body].translation();
+                t.is_finite() && (t.z < 0.0 || t.x.abs() > hx || t.y.abs() > hy)
+            })
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    pub fn object_pose(&self, i: usize) -> Pose {
+        *self.physics.bodies[self.objects[i].body].position()
+    }
+
+    pub fn object_poses(&self) -> Vec<ObjectPose> {
+        (0..self.objects.len()).map(|i| ObjectPose::from_pose(&self.object_pose(i))).collect()
+    }
+
+    /// Puts objects at given poses, at rest (to reproduce a recorded settled scene).
+    pub fn set_object_poses(&mut self, poses: &[ObjectPose]) {
+        for (o, p) in self.objects.iter().zip(poses) {
+            if let Some(b) = self.physics.bodies.get_mut(o.body) {
+                b.set_position(p.to_pose(), true);
+                b.set_linvel(Vector::ZERO, true);
+                b.set_angvel(Vector::ZERO, true);
+            }
+        }
+    }
+
+    /// Brings the broad phase up to date without advancing time; ray casts need it.
+    pub fn update_queries(&mut self) {
+        self.physics.detect_collisions(&(), &());
+    }
+}
