@@ -99,7 +99,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 eprintln!("warning: objects fell off the table: {}", settle.fell_off.join(", "));
             }
             if !settle.at_rest {
-                eprintln!("warning: the scene did not come to rest in {:.1} s", settle.time_s);
+                eprintln!(
+                    "warning: the scene did not come to rest in {:.1} s (still moving: {})",
+                    settle.time_s,
+                    settle.moving.join(", ")
+                );
             }
             world.update_queries();
             let camera = Camera::from(&suite.spec.camera);

@@ -188,32 +188,40 @@ fn footprint_radius(o: &ObjectSpec) -> f32 {
     r.unwrap_or(0.05)
 }
 
-/// `count` objects of `family`, placed without overlap within `area_radius_m` of `center_m`.
-/// Returns `None` for an unknown family.
-pub fn generate(
-    family: &str,
-    count: usize,
-    seed: u64,
-    center_m: [f32; 2],
-    area_radius_m: f32,
-    name_prefix: &str,
-) -> Option<Vec<ObjectSpec>> {
+/// `count` objects of `family` at the origin, named `{family}-{i}`; `None` for an unknown family.
+pub fn generate(family: &str, count: usize, seed: u64) -> Option<Vec<ObjectSpec>> {
     if !is_family(family) {
         return None;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut placed: Vec<([f32; 2], f32)> = Vec::new();
-    let mut out = Vec::with_capacity(count);
-    for i in 0..count {
-        let mut o = make(family, &mut rng);
-        let r = footprint_radius(&o);
+    Some(
+        (0..count)
+            .map(|i| {
+                let mut o = make(family, &mut rng);
+                o.name = Some(format!("{family}-{i}"));
+                o
+            })
+            .collect(),
+    )
+}
+
+/// Places `objects` without overlap within `area_radius_m` of `center_m`, keeping clear of the
+/// `fixed` (hand-placed) objects. A lone object goes near the centre.
+pub fn place(objects: &mut [ObjectSpec], fixed: &[ObjectSpec], center_m: [f32; 2], area_radius_m: f32, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut placed: Vec<([f32; 2], f32)> = fixed.iter().map(|o| ([o.x_m, o.y_m], footprint_radius(o))).collect();
+    let alone = objects.len() == 1 && fixed.is_empty();
+    for o in objects.iter_mut() {
+        let r = footprint_radius(o);
         let mut pos = [center_m[0] + uniform(&mut rng, -0.01, 0.01), center_m[1] + uniform(&mut rng, -0.01, 0.01)];
-        if count > 1 {
-            // Rejection sampling; after many tries the object goes where it overlaps least.
+        if !alone {
+            // Rejection sampling, growing the area when crowded; failing that, the spot with the
+            // most clearance.
             let mut best = (f32::MIN, pos);
-            for _ in 0..200 {
+            for attempt in 0..400 {
+                let grow = 1.0 + attempt as f32 / 200.0;
                 let a = uniform(&mut rng, 0.0, std::f32::consts::TAU);
-                let d = area_radius_m * uniform(&mut rng, 0.0, 1.0f32).sqrt();
+                let d = (area_radius_m * grow - r).max(0.0) * uniform(&mut rng, 0.0, 1.0f32).sqrt();
                 let p = [center_m[0] + d * a.cos(), center_m[1] + d * a.sin()];
                 let clearance = placed
                     .iter()
@@ -231,8 +239,5 @@ pub fn generate(
         placed.push((pos, r));
         o.x_m = pos[0];
         o.y_m = pos[1];
-        o.name = Some(format!("{name_prefix}{family}-{i}"));
-        out.push(o);
     }
-    Some(out)
 }

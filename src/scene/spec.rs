@@ -93,6 +93,10 @@ pub struct PhysicsSpec {
     pub contact_damping_ratio: f32,
     /// Stale recycled contacts produced 100–300 N phantom forces in grip prototypes.
     pub contact_recycling: bool,
+    /// rapier 0.36 skips friction in the bias (penetration-correction) pass by default; measured
+    /// here, a 32-sided standing cylinder then rocks and walks across the table for ever. Solving
+    /// friction in both passes lets it settle in under a second.
+    pub friction_in_bias_pass: bool,
     /// Settling ends when every object is slower than these for `settle_quiet_s`.
     pub settle_linear_mps: f32,
     pub settle_angular_radps: f32,
@@ -111,6 +115,7 @@ impl Default for PhysicsSpec {
             contact_natural_frequency: 1000.0,
             contact_damping_ratio: 5.0,
             contact_recycling: false,
+            friction_in_bias_pass: true,
             settle_linear_mps: 0.005,
             settle_angular_radps: 0.05,
             settle_quiet_s: 0.25,

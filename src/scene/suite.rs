@@ -78,11 +78,11 @@ impl Suite {
             if !names.insert(s.name.clone()) {
                 return Err(invalid(ctx, "another scene has the same name".into()));
             }
-            let mut specs: Vec<(ObjectSpec, Option<String>)> =
-                s.objects.iter().cloned().map(|o| (o, None)).collect();
+            let mut generated: Vec<(ObjectSpec, Option<String>)> = Vec::new();
+            let scene_seed = mix_seed(spec.seed, si as u64);
             for (gi, g) in s.generate.iter().enumerate() {
-                let seed = g.seed.unwrap_or_else(|| mix_seed(mix_seed(spec.seed, si as u64), gi as u64));
-                let objs = family::generate(&g.family, g.count, seed, cam.center_m, field_radius, "")
+                let seed = g.seed.unwrap_or_else(|| mix_seed(scene_seed, gi as u64));
+                let objs = family::generate(&g.family, g.count, seed)
                     .ok_or_else(|| {
                         let known: Vec<&str> = family::FAMILIES.iter().map(|f| f.0).collect();
                         invalid(
@@ -90,8 +90,12 @@ impl Suite {
                             format!("unknown family {:?}: use one of {}", g.family, known.join(", ")),
                         )
                     })?;
-                specs.extend(objs.into_iter().map(|o| (o, Some(g.family.clone()))));
+                generated.extend(objs.into_iter().map(|o| (o, Some(g.family.clone()))));
             }
+            let mut to_place: Vec<ObjectSpec> = generated.iter().map(|(o, _)| o.clone()).collect();
+            family::place(&mut to_place, &s.objects, cam.center_m, field_radius, mix_seed(scene_seed, u64::MAX));
+            let mut specs: Vec<(ObjectSpec, Option<String>)> = s.objects.iter().cloned().map(|o| (o, None)).collect();
+            specs.extend(to_place.into_iter().zip(generated).map(|(o, (_, f))| (o, f)));
             if specs.is_empty() {
                 return Err(invalid(ctx, "it has no objects: add [[scenes.objects]] or [[scenes.generate]]".into()));
             }

@@ -86,6 +86,31 @@ pub struct SettleReport {
     pub fell_off: Vec<String>,
     /// Names of objects whose state became non-finite.
     pub unstable: Vec<String>,
+    /// Names of objects still moving when the time limit ran out.
+    pub moving: Vec<String>,
+}
+
+/// A triangle-mesh copy of convex polyhedra for the camera. parry casts rays on a convex
+/// polyhedron with GJK, whose hits are ragged at grazing angles (holes at silhouettes, noisy
+/// normals); rays on triangles are exact.
+fn polyhedron_visual(parts: &[(Pose, SharedShape)]) -> Option<SharedShape> {
+    if !parts.iter().any(|(_, s)| s.as_convex_polyhedron().is_some()) {
+        return None;
+    }
+    let (mut vertices, mut indices) = (Vec::new(), Vec::new());
+    for (pose, s) in parts {
+        let (v, i) = if let Some(c) = s.as_convex_polyhedron() {
+            c.to_trimesh()
+        } else if let Some(c) = s.as_cuboid() {
+            c.to_trimesh()
+        } else {
+            return None;
+        };
+        let base = vertices.len() as u32;
+        vertices.extend(v.iter().map(|p| pose.transform_point(*p)));
+        indices.extend(i.iter().map(|t| t.map(|k| k + base)));
+    }
+    SharedShape::trimesh(vertices, indices).ok()
 }
 
 pub struct World {
@@ -104,6 +129,7 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
         num_internal_pgs_iterations: p.pgs_iterations,
         contact_softness: SpringCoefficients::new(p.contact_natural_frequency, p.contact_damping_ratio),
         contact_recycling: p.contact_recycling,
+        friction_in_bias_pass: p.friction_in_bias_pass,
         ..IntegrationParameters::default()
     }
 }
@@ -142,7 +168,8 @@ impl World {
             };
             let pose = Pose::from_parts(Vector::new(def.position_m[0], def.position_m[1], z), rot);
             let mask_id = (i + 1) as u32;
-            let has_visual = geom.visual.is_some();
+            let visual = geom.visual.clone().or_else(|| polyhedron_visual(&geom.collision));
+            let has_visual = visual.is_some();
             let mut cb = ColliderBuilder::new(shape)
                 .friction(def.friction)
                 .user_data(user_data(
@@ -162,7 +189,7 @@ impl World {
             }
             let body = w.physics.insert_body(RigidBodyBuilder::dynamic().pose(pose));
             w.physics.insert_collider(cb, Some(body));
-            if let Some(v) = geom.visual {
+            if let Some(v) = visual {
                 w.physics.insert_collider(
                     ColliderBuilder::new(v)
                         .sensor(true)
@@ -198,15 +225,21 @@ impl World {
         let quiet_steps = (p.settle_quiet_s / dt).ceil().max(1.0) as usize;
         let mut quiet = 0;
         let mut at_rest = false;
+        let mut moving_names = Vec::new();
         let start = self.time_s;
         for _ in 0..max_steps {
             self.step();
-            let moving = self.objects.iter().any(|o| {
-                let b = &self.physics.bodies[o.body];
-                !(b.linvel().length() < p.settle_linear_mps && b.angvel().length() < p.settle_angular_radps)
-                    && b.translation().is_finite()
-            });
-            quiet = if moving { 0 } else { quiet + 1 };
+            moving_names = self
+                .objects
+                .iter()
+                .filter(|o| {
+                    let b = &self.physics.bodies[o.body];
+                    !(b.linvel().length() < p.settle_linear_mps && b.angvel().length() < p.settle_angular_radps)
+                        && b.translation().is_finite()
+                })
+                .map(|o| o.name.clone())
+                .collect();
+            quiet = if moving_names.is_empty() { quiet + 1 } else { 0 };
             if quiet >= quiet_steps {
                 at_rest = true;
                 break;
@@ -229,6 +262,7 @@ impl World {
                 .filter(|o| !self.physics.bodies[o.body].position().is_finite())
                 .map(|o| o.name.clone())
                 .collect(),
+            moving: if at_rest { Vec::new() } else { moving_names },
         }
     }
 
