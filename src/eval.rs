@@ -38,7 +38,7 @@ pub fn read_predictions(path: &Path) -> Result<Vec<(usize, Prediction)>, EvalErr
         let p: Prediction = serde_json::from_str(line).map_err(|e| EvalError::Predictions {
             path: path.into(),
             line: i + 1,
-            message: format!("not a prediction line {{\"image\": ..., \"grasps\": [...]}}: {e}"),
+            message: format!("not valid JSON for a prediction line {{\"image\": ..., \"grasps\": [...]}}: {e}"),
         })?;
         if let Some(g) = p.grasps.iter().find(|g| !g.is_finite() || g.w <= 0.0 || g.h <= 0.0) {
             return Err(EvalError::Predictions {

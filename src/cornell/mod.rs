@@ -205,6 +205,11 @@ impl Dataset {
                 });
             }
             let positives = read_rectangles(&pos_path)?.grasps;
+            if positives.is_empty() {
+                // Physics labelling can find no grasp that holds (an object too wide for the
+                // gripper); such an image stays, and no prediction on it can be correct.
+                tracing::warn!("{}: no positive rectangles", pos_path.display());
+            }
             let neg_path = dir.join(format!("{id}cneg.txt"));
             let negatives = if neg_path.is_file() { read_rectangles(&neg_path)?.grasps } else { Vec::new() };
             let depth_path = ["d.tiff", "d.tif", "d.png"].iter().map(|s| dir.join(format!("{id}{s}"))).find(|p| p.is_file());

@@ -112,8 +112,7 @@ impl TriMeshData {
     }
 
     fn convex_hull(&self, path: &Path) -> Result<SharedShape, SceneError> {
-        SharedShape::convex_hull(&self.vertices)
-            .ok_or_else(|| mesh_err(path, "the mesh has no volume (flat or degenerate)"))
+        solid_hull(&self.vertices).ok_or_else(|| mesh_err(path, "the mesh has no volume (flat or degenerate)"))
     }
 }
 
@@ -200,12 +199,20 @@ impl MeshCache {
     }
 }
 
+/// The convex hull of `points` if it encloses a volume (parry returns flat hulls for coplanar
+/// points, which would be massless bodies).
+pub fn solid_hull(points: &[Vector]) -> Option<SharedShape> {
+    let hull = SharedShape::convex_hull(points)?;
+    let volume = hull.mass_properties(1.0).mass();
+    (volume.is_finite() && volume > 1e-12).then_some(hull)
+}
+
 fn hulls_to_shapes(hulls: &[Vec<[f32; 3]>]) -> Vec<SharedShape> {
     hulls
         .iter()
         .filter_map(|h| {
             let pts: Vec<Vector> = h.iter().map(|p| Vector::from(*p)).collect();
-            SharedShape::convex_hull(&pts)
+            solid_hull(&pts)
         })
         .collect()
 }

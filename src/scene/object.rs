@@ -249,7 +249,7 @@ impl ObjectDef {
             )),
             Shape::Sphere { radius_m } => plain(SharedShape::ball(*radius_m)),
             Shape::Hull { points_m } => {
-                plain(SharedShape::convex_hull(points_m).ok_or_else(|| {
+                plain(mesh::solid_hull(points_m).ok_or_else(|| {
                     SceneError::Geometry(format!(
                         "object `{}`: the hull points have no volume (coplanar or repeated)",
                         self.name

@@ -1,0 +1,152 @@
+//! The `graspsim` binary end to end: good runs write what they promise, bad input gets a clear
+//! message and a non-zero exit code, never a panic.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use graspsim::cornell::{write_sample, SampleData};
+use graspsim::grasp::Grasp;
+
+fn graspsim(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(args)
+        .current_dir(dir)
+        .env("GRASPSIM_CACHE", dir.join("cache"))
+        .output()
+        .unwrap()
+}
+
+/// Runs and expects failure whose stderr names every `needle`.
+fn fails_with(args: &[&str], dir: &Path, needles: &[&str]) {
+    let out = graspsim(args, dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: message lacks {n:?}: {err}");
+    }
+}
+
+const GOOD: &str = "name = \"t\"\n[[scenes]]\nname = \"cube\"\n[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.05, 0.05]\n";
+
+#[test]
+fn render_writes_the_four_files_and_scenes_lists_objects() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
+    let out = graspsim(&["render", "s.toml", "--scene", "cube", "--out", "o"], dir.path());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["rgb.png", "depth.png", "mask.png", "camera.json"] {
+        assert!(dir.path().join("o").join(f).is_file(), "{f} missing");
+    }
+    let rgb = image::open(dir.path().join("o/rgb.png")).unwrap();
+    assert_eq!((rgb.width(), rgb.height()), (224, 224));
+    let out = graspsim(&["scenes", "s.toml"], dir.path());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("cube") && text.contains("box 0.050"), "{text}");
+}
+
+#[test]
+fn bad_suites_get_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("malformed.toml", "name = \"t\"\n[[scenes]\nname = 1\n", &["malformed.toml", "line 2"]),
+        ("shape.toml", &GOOD.replace("\"box\"", "\"teapot\""), &["shape.toml", "unknown shape \"teapot\""]),
+        ("negative.toml", &GOOD.replace("[0.05, 0.05, 0.05]", "[0.05, -0.05, 0.05]"), &["negative.toml", "size_m[1]", "positive"]),
+        ("nan.toml", &format!("{GOOD}x_m = nan\n"), &["nan.toml", "x_m", "finite"]),
+        ("typo.toml", &GOOD.replace("size_m", "sise_m"), &["typo.toml", "sise_m"]),
+        (
+            "mesh.toml",
+            "name = \"t\"\n[[scenes]]\nname = \"m\"\n[[scenes.objects]]\nshape = \"mesh\"\npath = \"nowhere/thing.obj\"\n",
+            &["mesh.toml", "not found", "nowhere/thing.obj"],
+        ),
+        ("family.toml", "name = \"t\"\n[[scenes]]\nname = \"g\"\n[[scenes.generate]]\nfamily = \"dragons\"\n", &["unknown family \"dragons\"", "boxes"]),
+        ("empty.toml", "name = \"t\"\n", &["empty.toml", "no scenes"]),
+        ("noobj.toml", "name = \"t\"\n[[scenes]]\nname = \"x\"\n", &["no objects"]),
+        ("cam.toml", &format!("{GOOD}[camera]\nwidth_px = 0\nheight_px = 10\nm_per_px = 0.001\ncenter_m = [0, 0]\nheight_m = 1\n"), &["image size"]),
+    ];
+    for (name, text, needles) in cases {
+        std::fs::write(dir.path().join(name), text).unwrap();
+        fails_with(&["render", name, "--out", "o"], dir.path(), needles);
+    }
+    fails_with(&["render", "absent.toml"], dir.path(), &["absent.toml"]);
+    std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
+    fails_with(&["render", "s.toml", "--scene", "nope"], dir.path(), &["no scene named or numbered \"nope\""]);
+}
+
+#[test]
+fn bad_meshes_and_urdfs_get_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    std::fs::write(d.join("junk.stl"), "solid x\n this is not an stl\n").unwrap();
+    std::fs::write(d.join("bad.urdf"), "<robot name=\"r\"><link name=\"a\"><collision>").unwrap();
+    std::fs::write(d.join("nomesh.urdf"), "<robot name=\"r\"><link name=\"a\"><collision><geometry><mesh filename=\"gone.stl\"/></geometry></collision></link></robot>").unwrap();
+    let suite = |shape: &str, path: &str| {
+        format!("name = \"t\"\n[[scenes]]\nname = \"m\"\n[[scenes.objects]]\nshape = \"{shape}\"\npath = \"{path}\"\ncollision = \"hull\"\n")
+            .replace("collision = \"hull\"\n", if shape == "mesh" { "collision = \"hull\"\n" } else { "" })
+    };
+    for (i, (shape, path, needles)) in [
+        ("mesh", "flat.obj", vec!["flat.obj", "no volume"]),
+        ("mesh", "junk.stl", vec!["junk.stl", "STL"]),
+        ("urdf", "bad.urdf", vec!["bad.urdf", "malformed URDF"]),
+        ("urdf", "nomesh.urdf", vec!["nomesh.urdf", "gone.stl", "not found"]),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let name = format!("s{i}.toml");
+        std::fs::write(d.join(&name), suite(shape, path)).unwrap();
+        fails_with(&["render", &name], d, &needles);
+    }
+}
+
+fn dataset(dir: &Path) {
+    let rgb = image::RgbImage::new(64, 64);
+    let pos = [Grasp::new(30.0, 30.0, 0.0, 10.0, 20.0)];
+    for n in 0..3 {
+        write_sample(dir, n, &SampleData { rgb: &rgb, depth_m: None, positives: &pos, negatives: &[], scene_json: None }).unwrap();
+    }
+}
+
+#[test]
+fn eval_scores_predictions_and_lists_missing_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    dataset(&d.join("data"));
+    // Image 0: right at once. Image 1: wrong first, right second. Image 2: no line.
+    std::fs::write(
+        d.join("p.jsonl"),
+        concat!(
+            "{\"image\": \"pcd0000r.png\", \"grasps\": [{\"x\": 31, \"y\": 30, \"theta_deg\": 5, \"h\": 10, \"w\": 20, \"score\": 0.9}]}\n",
+            "{\"image\": \"pcd0001r.png\", \"grasps\": [{\"x\": 30, \"y\": 30, \"theta_deg\": 60, \"h\": 10, \"w\": 20}, {\"x\": 29, \"y\": 31, \"theta_deg\": -10, \"h\": 10, \"w\": 20}]}\n",
+        ),
+    )
+    .unwrap();
+    let out = graspsim(&["eval", "data", "--predictions", "p.jsonl", "--top-k", "2", "--json", "r.json"], d);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("(1/3)") && text.contains("(2/3)") && text.contains("pcd0002r.png"), "{text}");
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    assert_eq!(report["per_image"][1]["first_correct_rank"], 1);
+    assert_eq!(report["missing"][0], "pcd0002r.png");
+}
+
+#[test]
+fn eval_rejects_bad_predictions_and_datasets() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    dataset(&d.join("data"));
+    fails_with(&["eval", "data", "--predictions", "absent.jsonl"], d, &["absent.jsonl"]);
+    std::fs::write(d.join("bad.jsonl"), "{\"image\": \"pcd0000r.png\", \"grasps\": [\n").unwrap();
+    fails_with(&["eval", "data", "--predictions", "bad.jsonl"], d, &["bad.jsonl:1", "JSON"]);
+    std::fs::write(d.join("unknown.jsonl"), "\n{\"image\": \"other.png\", \"grasps\": []}\n").unwrap();
+    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["unknown.jsonl:2", "other.png", "not in the dataset"]);
+    std::fs::write(d.join("data/pcd0001cpos.txt"), "1 2\n3 4\n5 oops\n7 8\n").unwrap();
+    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["pcd0001cpos.txt:3", "not a number"]);
+    std::fs::write(d.join("data/pcd0001cpos.txt"), "1 2\n3 4\n5 6\n").unwrap();
+    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["pcd0001cpos.txt", "multiple of 4"]);
+    std::fs::remove_file(d.join("data/pcd0001cpos.txt")).unwrap();
+    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["pcd0001cpos.txt", "missing"]);
+    std::fs::create_dir_all(d.join("empty")).unwrap();
+    fails_with(&["eval", "empty", "--predictions", "unknown.jsonl"], d, &["no Cornell images"]);
+}

@@ -1,0 +1,290 @@
+//! The scene and render stages together: camera mapping, depth, mesh and URDF objects,
+//! determinism.
+
+use std::path::Path;
+
+use graspsim::render::{self, Camera, CameraFile, Frame};
+use graspsim::scene::{MeshCache, Suite, World};
+
+fn suite_from(dir: &Path, toml: &str) -> Suite {
+    let path = dir.join("suite.toml");
+    std::fs::write(&path, toml).unwrap();
+    Suite::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn settle_and_render(suite: &Suite, scene: usize, cache: &MeshCache) -> (World, Frame) {
+    let mut world = World::build(suite, &suite.scenes[scene], cache).unwrap_or_else(|e| panic!("{e}"));
+    let report = world.settle(&suite.spec.physics);
+    assert!(report.at_rest, "scene did not settle: {report:?}");
+    assert!(report.fell_off.is_empty(), "{report:?}");
+    world.update_queries();
+    let frame = render::render(&world, &Camera::from(&suite.spec.camera), &suite.spec.render, 7);
+    (world, frame)
+}
+
+fn centroid(frame: &Frame, id: u32) -> Option<[f32; 2]> {
+    let (mut su, mut sv, mut n) = (0.0, 0.0, 0.0);
+    for v in 0..frame.camera.height_px {
+        for u in 0..frame.camera.width_px {
+            if frame.mask_at(u, v) == id {
+                su += u as f32;
+                sv += v as f32;
+                n += 1.0;
+            }
+        }
+    }
+    (n > 0.0).then(|| [su / n, sv / n])
+}
+
+// A non-square image, off-centre camera and non-unit scale, so a swapped axis, a flipped sign or
+// a half-pixel error cannot hide.
+const MARKERS: &str = r#"
+name = "markers"
+[camera]
+width_px = 200
+height_px = 150
+m_per_px = 0.0015
+center_m = [0.01, -0.02]
+height_m = 0.5
+[[scenes]]
+name = "markers"
+[[scenes.objects]]
+shape = "box"
+size_m = [0.006, 0.006, 0.006]
+x_m = 0.07
+y_m = 0.0295
+[[scenes.objects]]
+shape = "box"
+size_m = [0.006, 0.006, 0.006]
+x_m = -0.0995
+y_m = 0.01
+[[scenes.objects]]
+shape = "box"
+size_m = [0.006, 0.006, 0.006]
+x_m = -0.0005
+y_m = -0.0905
+[[scenes.objects]]
+shape = "box"
+size_m = [0.006, 0.006, 0.037]
+x_m = 0.1203
+y_m = 0.071
+"#;
+
+#[test]
+fn markers_appear_where_camera_json_predicts_and_depth_is_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = suite_from(dir.path(), MARKERS);
+    let (world, frame) = settle_and_render(&suite, 0, &MeshCache::default());
+    frame.write_dir(&dir.path().join("out")).unwrap();
+    let file: CameraFile =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/camera.json")).unwrap()).unwrap();
+    for (i, o) in world.objects.iter().enumerate() {
+        let t = world.physics.bodies[o.body].translation();
+        let [pu, pv] = file.camera.world_to_pixel(t.x, t.y);
+        let [cu, cv] = centroid(&frame, o.mask_id).unwrap_or_else(|| panic!("marker {i} not in the image"));
+        // Markers 0-2 sit on pixel boundaries, so their 4-pixel blobs are centred exactly; marker 3
+        // sits off the grid, where a blob's centroid can be half a pixel away.
+        let tol = if i < 3 { 0.05 } else { 0.55 };
+        assert!((pu - cu).abs() < tol && (pv - cv).abs() < tol, "marker {i}: predicted ({pu}, {pv}), seen ({cu}, {cv})");
+        // The inverse mapping lands back on the marker.
+        let [x, y] = file.camera.pixel_to_world(cu, cv);
+        let tol_m = tol * file.camera.m_per_px + 1e-5;
+        assert!((x - t.x).abs() < tol_m && (y - t.y).abs() < tol_m);
+    }
+    // The tall marker's top is 37 mm above the table.
+    let [u, v] = file.camera.world_to_pixel(0.1203, 0.071).map(|c| c.round() as u32);
+    let d = frame.depth_at(u, v);
+    assert!((d - 0.037).abs() < 0.001, "depth {d}");
+    assert!(frame.depth_at(2, 2).abs() < 1e-6, "the table is at height 0");
+    // The 16-bit depth PNG keeps it to its 0.1 mm step.
+    let (w, h, back) = render::read_depth_png(&dir.path().join("out/depth.png")).unwrap();
+    assert_eq!((w, h), (200, 150));
+    assert!((back[frame.index(u, v)] - d).abs() <= 0.00005 + 1e-6);
+}
+
+fn write_l_shape_obj(path: &Path) {
+    // An L of two 3 × 1 × 2 cm blocks (non-convex), as a closed mesh, in centimetres.
+    let mut verts = Vec::new();
+    let mut faces = Vec::new();
+    for (ox, oy, sx, sy) in [(0.0, 0.0, 3.0, 1.0), (0.0, 1.0, 1.0, 2.0)] {
+        let b = verts.len();
+        for k in 0..8 {
+            verts.push([ox + sx * (k & 1) as f32, oy + sy * ((k >> 1) & 1) as f32, 2.0 * ((k >> 2) & 1) as f32]);
+        }
+        for f in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]] {
+            faces.push([b + f[0], b + f[1], b + f[2]]);
+            faces.push([b + f[0], b + f[2], b + f[3]]);
+        }
+    }
+    let mut s = String::from("# L shape\n");
+    for v in &verts {
+        s.push_str(&format!("v {} {} {}\n", v[0] - 1.5, v[1] - 1.5, v[2] - 1.0));
+    }
+    for f in &faces {
+        s.push_str(&format!("f {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1));
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn write_box_stl(path: &Path, half: f32) {
+    let c = |x: f32, y: f32, z: f32| stl_io::Vector::new([x * half, y * half, z * half]);
+    let quads = [
+        [(-1., -1., -1.), (-1., 1., -1.), (1., 1., -1.), (1., -1., -1.)],
+        [(-1., -1., 1.), (1., -1., 1.), (1., 1., 1.), (-1., 1., 1.)],
+        [(-1., -1., -1.), (1., -1., -1.), (1., -1., 1.), (-1., -1., 1.)],
+        [(-1., 1., -1.), (-1., 1., 1.), (1., 1., 1.), (1., 1., -1.)],
+        [(-1., -1., -1.), (-1., -1., 1.), (-1., 1., 1.), (-1., 1., -1.)],
+        [(1., -1., -1.), (1., 1., -1.), (1., 1., 1.), (1., -1., 1.)],
+    ];
+    let mut tris = Vec::new();
+    for q in quads {
+        let p: Vec<_> = q.iter().map(|&(x, y, z)| c(x, y, z)).collect();
+        for t in [[0, 1, 2], [0, 2, 3]] {
+            tris.push(stl_io::Triangle { normal: stl_io::Normal::new([0.0, 0.0, 0.0]), vertices: [p[t[0]], p[t[1]], p[t[2]]] });
+        }
+    }
+    let mut f = std::fs::File::create(path).unwrap();
+    stl_io::write_stl(&mut f, tris.iter()).unwrap();
+}
+
+#[test]
+fn obj_stl_and_urdf_objects_load_settle_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(dir.path().join("objects/meshes")).unwrap();
+    write_l_shape_obj(&dir.path().join("objects/l.obj"));
+    write_box_stl(&dir.path().join("objects/meshes/cube.stl"), 0.015);
+    std::fs::write(
+        dir.path().join("objects/thing.urdf"),
+        r#"<?xml version="1.0"?>
+<robot name="thing">
+  <material name="teal"><color rgba="0.1 0.6 0.6 1"/></material>
+  <link name="body">
+    <inertial><mass value="0.2"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><geometry><mesh filename="meshes/cube.stl"/></geometry><material name="teal"/></visual>
+    <collision><geometry><mesh filename="meshes/cube.stl" scale="1 1 1"/></geometry></collision>
+    <collision><origin xyz="0 0 0.02"/><geometry><box size="0.01 0.01 0.01"/></geometry></collision>
+  </link>
+</robot>"#,
+    )
+    .unwrap();
+    let suite = suite_from(
+        dir.path(),
+        r#"
+name = "files"
+[[scenes]]
+name = "files"
+[[scenes.objects]]
+shape = "mesh"
+path = "objects/l.obj"
+scale = 0.01
+x_m = -0.05
+[[scenes.objects]]
+shape = "mesh"
+path = "objects/meshes/cube.stl"
+collision = "hull"
+x_m = 0.05
+y_m = 0.05
+[[scenes.objects]]
+shape = "urdf"
+path = "objects/thing.urdf"
+x_m = 0.04
+y_m = -0.05
+"#,
+    );
+    let cache = MeshCache { dir: Some(dir.path().join("cache")) };
+    let (world, frame) = settle_and_render(&suite, 0, &cache);
+    for o in &world.objects {
+        let c = centroid(&frame, o.mask_id);
+        assert!(c.is_some(), "{} not rendered", o.name);
+    }
+    // The URDF's mass and colour were used.
+    assert!((world.objects[2].mass_kg - 0.2).abs() < 1e-4, "{}", world.objects[2].mass_kg);
+    assert_eq!(world.objects[2].color, [0.1, 0.6, 0.6]);
+    // The L rests on its 2 cm side: its top is 2 cm up, and its notch shows the table.
+    let [u, v] = frame.camera.world_to_pixel(-0.05 + 0.005, 0.005).map(|c| c.round() as u32);
+    assert_eq!(frame.mask_at(u, v), 0, "the L's concave corner must be empty");
+    let t = world.physics.bodies[world.objects[0].body].translation();
+    let [u, v] = frame.camera.world_to_pixel(t.x - 0.01, t.y - 0.01).map(|c| c.round() as u32);
+    assert!((frame.depth_at(u, v) - 0.02).abs() < 0.001, "L top at {}", frame.depth_at(u, v));
+    // The decomposition was cached on disk.
+    let cached = std::fs::read_dir(dir.path().join("cache/vhacd")).unwrap().count();
+    assert!(cached >= 2, "{cached} cache files");
+}
+
+const BOXES: &str = r#"
+name = "det"
+seed = 3
+[render]
+randomize = true
+[[scenes]]
+name = "pile"
+[[scenes.generate]]
+family = "boxes"
+count = 3
+[[scenes.generate]]
+family = "cylinders"
+count = 2
+"#;
+
+fn run_once(suite: &Suite, threads: usize, seed: u64) -> (Vec<u8>, Vec<[f32; 3]>) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut world = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
+        world.settle(&suite.spec.physics);
+        world.update_queries();
+        let frame = render::render(&world, &Camera::from(&suite.spec.camera), &suite.spec.render, seed);
+        let poses = world.object_poses().iter().map(|p| p.position_m).collect();
+        (frame.rgb.into_raw(), poses)
+    })
+}
+
+#[test]
+fn settling_and_rendering_are_bit_identical_across_runs_and_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = suite_from(dir.path(), BOXES);
+    let a = run_once(&suite, 1, 11);
+    let b = run_once(&suite, 2, 11);
+    assert_eq!(a.1, b.1);
+    assert!(a.0 == b.0, "images differ");
+    // Domain randomisation follows the seed.
+    let c = run_once(&suite, 2, 12);
+    assert!(a.0 != c.0, "a different seed must change the randomised image");
+}
+
+#[test]
+fn the_same_suite_text_generates_the_same_scenes() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = suite_from(dir.path(), BOXES);
+    let b = suite_from(dir.path(), &BOXES.replace("seed = 3", "seed = 4"));
+    let again = suite_from(dir.path(), BOXES);
+    assert_eq!(a.scenes[0].objects, again.scenes[0].objects);
+    assert_ne!(a.scenes[0].objects, b.scenes[0].objects);
+}
+
+#[test]
+fn every_family_settles_on_the_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut toml = String::from("name = \"families\"\nseed = 5\n");
+    for (f, _) in graspsim::scene::family::FAMILIES {
+        toml.push_str(&format!("[[scenes]]\nname = \"{f}\"\n[[scenes.generate]]\nfamily = \"{f}\"\ncount = 2\n"));
+    }
+    let suite = suite_from(dir.path(), &toml);
+    for (i, scene) in suite.scenes.iter().enumerate() {
+        let mut world = World::build(&suite, scene, &MeshCache::default()).unwrap();
+        let r = world.settle(&suite.spec.physics);
+        assert!(r.at_rest && r.fell_off.is_empty() && r.unstable.is_empty(), "family {}: {r:?}", scene.name);
+        assert_eq!(world.objects.len(), 2, "scene {i}");
+    }
+}
+
+#[test]
+fn an_object_dropped_off_the_table_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = suite_from(
+        dir.path(),
+        "name = \"off\"\n[[scenes]]\nname = \"off\"\n[[scenes.objects]]\nshape = \"sphere\"\nradius_m = 0.02\nx_m = 0.5\n",
+    );
+    let mut world = World::build(&suite, &suite.scenes[0], &MeshCache::default()).unwrap();
+    let r = world.settle(&suite.spec.physics);
+    assert_eq!(r.fell_off, vec!["object-0".to_string()]);
+}
