@@ -13,9 +13,16 @@ pub enum EvalError {
     #[error(transparent)]
     Dataset(#[from] CornellError),
     #[error("cannot read {}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}:{line}: {message}", path.display())]
-    Predictions { path: PathBuf, line: usize, message: String },
+    Predictions {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
 }
 
 /// One line of a predictions file.
@@ -29,7 +36,10 @@ pub struct Prediction {
 
 /// Reads a predictions file (JSON lines).
 pub fn read_predictions(path: &Path) -> Result<Vec<(usize, Prediction)>, EvalError> {
-    let text = std::fs::read_to_string(path).map_err(|e| EvalError::Io { path: path.into(), source: e })?;
+    let text = std::fs::read_to_string(path).map_err(|e| EvalError::Io {
+        path: path.into(),
+        source: e,
+    })?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
@@ -38,9 +48,15 @@ pub fn read_predictions(path: &Path) -> Result<Vec<(usize, Prediction)>, EvalErr
         let p: Prediction = serde_json::from_str(line).map_err(|e| EvalError::Predictions {
             path: path.into(),
             line: i + 1,
-            message: format!("not valid JSON for a prediction line {{\"image\": ..., \"grasps\": [...]}}: {e}"),
+            message: format!(
+                "not valid JSON for a prediction line {{\"image\": ..., \"grasps\": [...]}}: {e}"
+            ),
         })?;
-        if let Some(g) = p.grasps.iter().find(|g| !g.is_finite() || g.w <= 0.0 || g.h <= 0.0) {
+        if let Some(g) = p
+            .grasps
+            .iter()
+            .find(|g| !g.is_finite() || g.w <= 0.0 || g.h <= 0.0)
+        {
             return Err(EvalError::Predictions {
                 path: path.into(),
                 line: i + 1,
@@ -94,14 +110,23 @@ impl EvalReport {
             self.images,
         );
         if !self.missing.is_empty() {
-            s.push_str(&format!("missing predictions ({}, counted as misses): {}\n", self.missing.len(), self.missing.join(", ")));
+            s.push_str(&format!(
+                "missing predictions ({}, counted as misses): {}\n",
+                self.missing.len(),
+                self.missing.join(", ")
+            ));
         }
         s
     }
 }
 
 /// Scores `predictions` on the images of `data_dir` (or on the test fold of `split`).
-pub fn evaluate(data_dir: &Path, predictions: &Path, top_k: usize, split: Option<Split>) -> Result<EvalReport, EvalError> {
+pub fn evaluate(
+    data_dir: &Path,
+    predictions: &Path,
+    top_k: usize,
+    split: Option<Split>,
+) -> Result<EvalReport, EvalError> {
     let ds = Dataset::open(data_dir)?;
     let preds = read_predictions(predictions)?;
     let mut by_sample: HashMap<usize, &Prediction> = HashMap::new();
@@ -109,7 +134,11 @@ pub fn evaluate(data_dir: &Path, predictions: &Path, top_k: usize, split: Option
         let idx = ds.find(&p.image).ok_or_else(|| EvalError::Predictions {
             path: predictions.into(),
             line: *line,
-            message: format!("image {:?} is not in the dataset {}", p.image, data_dir.display()),
+            message: format!(
+                "image {:?} is not in the dataset {}",
+                p.image,
+                data_dir.display()
+            ),
         })?;
         if by_sample.insert(idx, p).is_some() {
             return Err(EvalError::Predictions {
@@ -128,11 +157,18 @@ pub fn evaluate(data_dir: &Path, predictions: &Path, top_k: usize, split: Option
     let mut missing = Vec::new();
     for &i in &indices {
         let sample = &ds.samples[i];
-        let grasps: &[Grasp] = by_sample.get(&i).map(|p| p.grasps.as_slice()).unwrap_or(&[]);
+        let grasps: &[Grasp] = by_sample
+            .get(&i)
+            .map(|p| p.grasps.as_slice())
+            .unwrap_or(&[]);
         if !by_sample.contains_key(&i) {
             missing.push(sample.image.clone());
         }
-        let scores: Vec<RectScore> = grasps.iter().take(top_k).map(|g| rectangle_score(g, &sample.positives)).collect();
+        let scores: Vec<RectScore> = grasps
+            .iter()
+            .take(top_k)
+            .map(|g| rectangle_score(g, &sample.positives))
+            .collect();
         let first_correct_rank = scores.iter().position(|s| s.pass);
         per_image.push(ImageResult {
             image: sample.image.clone(),
@@ -146,7 +182,13 @@ pub fn evaluate(data_dir: &Path, predictions: &Path, top_k: usize, split: Option
     let images = per_image.len();
     let top1_correct = per_image.iter().filter(|r| r.top1_pass).count();
     let top_k_correct = per_image.iter().filter(|r| r.top_k_pass).count();
-    let frac = |n: usize| if images == 0 { 0.0 } else { n as f64 / images as f64 };
+    let frac = |n: usize| {
+        if images == 0 {
+            0.0
+        } else {
+            n as f64 / images as f64
+        }
+    };
     Ok(EvalReport {
         dataset: data_dir.into(),
         predictions: predictions.into(),

@@ -69,7 +69,8 @@ enum Command {
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("GRASPSIM_LOG").unwrap_or_else(|_| "warn".into()),
+            tracing_subscriber::EnvFilter::try_from_env("GRASPSIM_LOG")
+                .unwrap_or_else(|_| "warn".into()),
         )
         .with_writer(std::io::stderr)
         .without_time()
@@ -90,13 +91,21 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let suite = Suite::load(&suite)?;
             print!("{}", graspsim::scene::suite::describe(&suite));
         }
-        Command::Render { suite, scene, out, seed } => {
+        Command::Render {
+            suite,
+            scene,
+            out,
+            seed,
+        } => {
             let suite = Suite::load(&suite)?;
             let scene = suite.scene(scene.as_deref().unwrap_or("0"))?;
             let mut world = World::build(&suite, scene, &MeshCache::from_env())?;
             let settle = world.settle(&suite.spec.physics);
             if !settle.fell_off.is_empty() {
-                eprintln!("warning: objects fell off the table: {}", settle.fell_off.join(", "));
+                eprintln!(
+                    "warning: objects fell off the table: {}",
+                    settle.fell_off.join(", ")
+                );
             }
             if !settle.at_rest {
                 eprintln!(
@@ -107,7 +116,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             world.update_queries();
             let camera = Camera::from(&suite.spec.camera);
-            let seed = seed.unwrap_or_else(|| graspsim::scene::suite::mix_seed(suite.spec.seed, scene.index as u64));
+            let seed = seed.unwrap_or_else(|| {
+                graspsim::scene::suite::mix_seed(suite.spec.seed, scene.index as u64)
+            });
             let frame = render::render(&world, &camera, &suite.spec.render, seed);
             frame.write_dir(&out)?;
             println!(
@@ -117,12 +128,21 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 out.display()
             );
         }
-        Command::Eval { data_dir, predictions, top_k, split, folds, fold, json } => {
+        Command::Eval {
+            data_dir,
+            predictions,
+            top_k,
+            split,
+            folds,
+            fold,
+            json,
+        } => {
             let split = split.map(|kind| Split { kind, folds, fold });
             let report = graspsim::eval::evaluate(&data_dir, &predictions, top_k, split)?;
             print!("{}", report.summary());
             if let Some(path) = json {
-                let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
+                let text =
+                    serde_json::to_string_pretty(&report).context("serialising the report")?;
                 graspsim::util::write_atomic(&path, text.as_bytes())
                     .with_context(|| format!("cannot write {}", path.display()))?;
             }

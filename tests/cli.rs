@@ -33,8 +33,15 @@ const GOOD: &str = "name = \"t\"\n[[scenes]]\nname = \"cube\"\n[[scenes.objects]
 fn render_writes_the_four_files_and_scenes_lists_objects() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
-    let out = graspsim(&["render", "s.toml", "--scene", "cube", "--out", "o"], dir.path());
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = graspsim(
+        &["render", "s.toml", "--scene", "cube", "--out", "o"],
+        dir.path(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     for f in ["rgb.png", "depth.png", "mask.png", "camera.json"] {
         assert!(dir.path().join("o").join(f).is_file(), "{f} missing");
     }
@@ -42,7 +49,10 @@ fn render_writes_the_four_files_and_scenes_lists_objects() {
     assert_eq!((rgb.width(), rgb.height()), (224, 224));
     let out = graspsim(&["scenes", "s.toml"], dir.path());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success() && text.contains("cube") && text.contains("box 0.050"), "{text}");
+    assert!(
+        out.status.success() && text.contains("cube") && text.contains("box 0.050"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -70,7 +80,11 @@ fn bad_suites_get_clear_errors() {
     }
     fails_with(&["render", "absent.toml"], dir.path(), &["absent.toml"]);
     std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
-    fails_with(&["render", "s.toml", "--scene", "nope"], dir.path(), &["no scene named or numbered \"nope\""]);
+    fails_with(
+        &["render", "s.toml", "--scene", "nope"],
+        dir.path(),
+        &["no scene named or numbered \"nope\""],
+    );
 }
 
 #[test]
@@ -79,7 +93,11 @@ fn bad_meshes_and_urdfs_get_clear_errors() {
     let d = dir.path();
     std::fs::write(d.join("flat.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
     std::fs::write(d.join("junk.stl"), "solid x\n this is not an stl\n").unwrap();
-    std::fs::write(d.join("bad.urdf"), "<robot name=\"r\"><link name=\"a\"><collision>").unwrap();
+    std::fs::write(
+        d.join("bad.urdf"),
+        "<robot name=\"r\"><link name=\"a\"><collision>",
+    )
+    .unwrap();
     std::fs::write(d.join("nomesh.urdf"), "<robot name=\"r\"><link name=\"a\"><collision><geometry><mesh filename=\"gone.stl\"/></geometry></collision></link></robot>").unwrap();
     let suite = |shape: &str, path: &str| {
         format!("name = \"t\"\n[[scenes]]\nname = \"m\"\n[[scenes.objects]]\nshape = \"{shape}\"\npath = \"{path}\"\ncollision = \"hull\"\n")
@@ -89,7 +107,11 @@ fn bad_meshes_and_urdfs_get_clear_errors() {
         ("mesh", "flat.obj", vec!["flat.obj", "no volume"]),
         ("mesh", "junk.stl", vec!["junk.stl", "STL"]),
         ("urdf", "bad.urdf", vec!["bad.urdf", "malformed URDF"]),
-        ("urdf", "nomesh.urdf", vec!["nomesh.urdf", "gone.stl", "not found"]),
+        (
+            "urdf",
+            "nomesh.urdf",
+            vec!["nomesh.urdf", "gone.stl", "not found"],
+        ),
     ]
     .into_iter()
     .enumerate()
@@ -104,7 +126,18 @@ fn dataset(dir: &Path) {
     let rgb = image::RgbImage::new(64, 64);
     let pos = [Grasp::new(30.0, 30.0, 0.0, 10.0, 20.0)];
     for n in 0..3 {
-        write_sample(dir, n, &SampleData { rgb: &rgb, depth_m: None, positives: &pos, negatives: &[], scene_json: None }).unwrap();
+        write_sample(
+            dir,
+            n,
+            &SampleData {
+                rgb: &rgb,
+                depth_m: None,
+                positives: &pos,
+                negatives: &[],
+                scene_json: None,
+            },
+        )
+        .unwrap();
     }
 }
 
@@ -122,11 +155,31 @@ fn eval_scores_predictions_and_lists_missing_images() {
         ),
     )
     .unwrap();
-    let out = graspsim(&["eval", "data", "--predictions", "p.jsonl", "--top-k", "2", "--json", "r.json"], d);
+    let out = graspsim(
+        &[
+            "eval",
+            "data",
+            "--predictions",
+            "p.jsonl",
+            "--top-k",
+            "2",
+            "--json",
+            "r.json",
+        ],
+        d,
+    );
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(text.contains("(1/3)") && text.contains("(2/3)") && text.contains("pcd0002r.png"), "{text}");
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("(1/3)") && text.contains("(2/3)") && text.contains("pcd0002r.png"),
+        "{text}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
     assert_eq!(report["per_image"][1]["first_correct_rank"], 1);
     assert_eq!(report["missing"][0], "pcd0002r.png");
 }
@@ -136,17 +189,53 @@ fn eval_rejects_bad_predictions_and_datasets() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     dataset(&d.join("data"));
-    fails_with(&["eval", "data", "--predictions", "absent.jsonl"], d, &["absent.jsonl"]);
-    std::fs::write(d.join("bad.jsonl"), "{\"image\": \"pcd0000r.png\", \"grasps\": [\n").unwrap();
-    fails_with(&["eval", "data", "--predictions", "bad.jsonl"], d, &["bad.jsonl:1", "JSON"]);
-    std::fs::write(d.join("unknown.jsonl"), "\n{\"image\": \"other.png\", \"grasps\": []}\n").unwrap();
-    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["unknown.jsonl:2", "other.png", "not in the dataset"]);
+    fails_with(
+        &["eval", "data", "--predictions", "absent.jsonl"],
+        d,
+        &["absent.jsonl"],
+    );
+    std::fs::write(
+        d.join("bad.jsonl"),
+        "{\"image\": \"pcd0000r.png\", \"grasps\": [\n",
+    )
+    .unwrap();
+    fails_with(
+        &["eval", "data", "--predictions", "bad.jsonl"],
+        d,
+        &["bad.jsonl:1", "JSON"],
+    );
+    std::fs::write(
+        d.join("unknown.jsonl"),
+        "\n{\"image\": \"other.png\", \"grasps\": []}\n",
+    )
+    .unwrap();
+    fails_with(
+        &["eval", "data", "--predictions", "unknown.jsonl"],
+        d,
+        &["unknown.jsonl:2", "other.png", "not in the dataset"],
+    );
     std::fs::write(d.join("data/pcd0001cpos.txt"), "1 2\n3 4\n5 oops\n7 8\n").unwrap();
-    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["pcd0001cpos.txt:3", "not a number"]);
+    fails_with(
+        &["eval", "data", "--predictions", "unknown.jsonl"],
+        d,
+        &["pcd0001cpos.txt:3", "not a number"],
+    );
     std::fs::write(d.join("data/pcd0001cpos.txt"), "1 2\n3 4\n5 6\n").unwrap();
-    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["pcd0001cpos.txt", "multiple of 4"]);
+    fails_with(
+        &["eval", "data", "--predictions", "unknown.jsonl"],
+        d,
+        &["pcd0001cpos.txt", "multiple of 4"],
+    );
     std::fs::remove_file(d.join("data/pcd0001cpos.txt")).unwrap();
-    fails_with(&["eval", "data", "--predictions", "unknown.jsonl"], d, &["pcd0001cpos.txt", "missing"]);
+    fails_with(
+        &["eval", "data", "--predictions", "unknown.jsonl"],
+        d,
+        &["pcd0001cpos.txt", "missing"],
+    );
     std::fs::create_dir_all(d.join("empty")).unwrap();
-    fails_with(&["eval", "empty", "--predictions", "unknown.jsonl"], d, &["no Cornell images"]);
+    fails_with(
+        &["eval", "empty", "--predictions", "unknown.jsonl"],
+        d,
+        &["no Cornell images"],
+    );
 }

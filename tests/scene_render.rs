@@ -13,12 +13,18 @@ fn suite_from(dir: &Path, toml: &str) -> Suite {
 }
 
 fn settle_and_render(suite: &Suite, scene: usize, cache: &MeshCache) -> (World, Frame) {
-    let mut world = World::build(suite, &suite.scenes[scene], cache).unwrap_or_else(|e| panic!("{e}"));
+    let mut world =
+        World::build(suite, &suite.scenes[scene], cache).unwrap_or_else(|e| panic!("{e}"));
     let report = world.settle(&suite.spec.physics);
     assert!(report.at_rest, "scene did not settle: {report:?}");
     assert!(report.fell_off.is_empty(), "{report:?}");
     world.update_queries();
-    let frame = render::render(&world, &Camera::from(&suite.spec.camera), &suite.spec.render, 7);
+    let frame = render::render(
+        &world,
+        &Camera::from(&suite.spec.camera),
+        &suite.spec.render,
+        7,
+    );
     (world, frame)
 }
 
@@ -77,25 +83,36 @@ fn markers_appear_where_camera_json_predicts_and_depth_is_exact() {
     let (world, frame) = settle_and_render(&suite, 0, &MeshCache::default());
     frame.write_dir(&dir.path().join("out")).unwrap();
     let file: CameraFile =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/camera.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/camera.json")).unwrap())
+            .unwrap();
     for (i, o) in world.objects.iter().enumerate() {
         let t = world.physics.bodies[o.body].translation();
         let [pu, pv] = file.camera.world_to_pixel(t.x, t.y);
-        let [cu, cv] = centroid(&frame, o.mask_id).unwrap_or_else(|| panic!("marker {i} not in the image"));
+        let [cu, cv] =
+            centroid(&frame, o.mask_id).unwrap_or_else(|| panic!("marker {i} not in the image"));
         // Markers 0-2 sit on pixel boundaries, so their 4-pixel blobs are centred exactly; marker 3
         // sits off the grid, where a blob's centroid can be half a pixel away.
         let tol = if i < 3 { 0.05 } else { 0.55 };
-        assert!((pu - cu).abs() < tol && (pv - cv).abs() < tol, "marker {i}: predicted ({pu}, {pv}), seen ({cu}, {cv})");
+        assert!(
+            (pu - cu).abs() < tol && (pv - cv).abs() < tol,
+            "marker {i}: predicted ({pu}, {pv}), seen ({cu}, {cv})"
+        );
         // The inverse mapping lands back on the marker.
         let [x, y] = file.camera.pixel_to_world(cu, cv);
         let tol_m = tol * file.camera.m_per_px + 1e-5;
         assert!((x - t.x).abs() < tol_m && (y - t.y).abs() < tol_m);
     }
     // The tall marker's top is 37 mm above the table.
-    let [u, v] = file.camera.world_to_pixel(0.1203, 0.071).map(|c| c.round() as u32);
+    let [u, v] = file
+        .camera
+        .world_to_pixel(0.1203, 0.071)
+        .map(|c| c.round() as u32);
     let d = frame.depth_at(u, v);
     assert!((d - 0.037).abs() < 0.001, "depth {d}");
-    assert!(frame.depth_at(2, 2).abs() < 1e-6, "the table is at height 0");
+    assert!(
+        frame.depth_at(2, 2).abs() < 1e-6,
+        "the table is at height 0"
+    );
     // The 16-bit depth PNG keeps it to its 0.1 mm step.
     let (w, h, back) = render::read_depth_png(&dir.path().join("out/depth.png")).unwrap();
     assert_eq!((w, h), (200, 150));
@@ -109,9 +126,20 @@ fn write_l_shape_obj(path: &Path) {
     for (ox, oy, sx, sy) in [(0.0, 0.0, 3.0, 1.0), (0.0, 1.0, 1.0, 2.0)] {
         let b = verts.len();
         for k in 0..8 {
-            verts.push([ox + sx * (k & 1) as f32, oy + sy * ((k >> 1) & 1) as f32, 2.0 * ((k >> 2) & 1) as f32]);
+            verts.push([
+                ox + sx * (k & 1) as f32,
+                oy + sy * ((k >> 1) & 1) as f32,
+                2.0 * ((k >> 2) & 1) as f32,
+            ]);
         }
-        for f in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]] {
+        for f in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
             faces.push([b + f[0], b + f[1], b + f[2]]);
             faces.push([b + f[0], b + f[2], b + f[3]]);
         }
@@ -129,18 +157,36 @@ fn write_l_shape_obj(path: &Path) {
 fn write_box_stl(path: &Path, half: f32) {
     let c = |x: f32, y: f32, z: f32| stl_io::Vector::new([x * half, y * half, z * half]);
     let quads = [
-        [(-1., -1., -1.), (-1., 1., -1.), (1., 1., -1.), (1., -1., -1.)],
+        [
+            (-1., -1., -1.),
+            (-1., 1., -1.),
+            (1., 1., -1.),
+            (1., -1., -1.),
+        ],
         [(-1., -1., 1.), (1., -1., 1.), (1., 1., 1.), (-1., 1., 1.)],
-        [(-1., -1., -1.), (1., -1., -1.), (1., -1., 1.), (-1., -1., 1.)],
+        [
+            (-1., -1., -1.),
+            (1., -1., -1.),
+            (1., -1., 1.),
+            (-1., -1., 1.),
+        ],
         [(-1., 1., -1.), (-1., 1., 1.), (1., 1., 1.), (1., 1., -1.)],
-        [(-1., -1., -1.), (-1., -1., 1.), (-1., 1., 1.), (-1., 1., -1.)],
+        [
+            (-1., -1., -1.),
+            (-1., -1., 1.),
+            (-1., 1., 1.),
+            (-1., 1., -1.),
+        ],
         [(1., -1., -1.), (1., 1., -1.), (1., 1., 1.), (1., -1., 1.)],
     ];
     let mut tris = Vec::new();
     for q in quads {
         let p: Vec<_> = q.iter().map(|&(x, y, z)| c(x, y, z)).collect();
         for t in [[0, 1, 2], [0, 2, 3]] {
-            tris.push(stl_io::Triangle { normal: stl_io::Normal::new([0.0, 0.0, 0.0]), vertices: [p[t[0]], p[t[1]], p[t[2]]] });
+            tris.push(stl_io::Triangle {
+                normal: stl_io::Normal::new([0.0, 0.0, 0.0]),
+                vertices: [p[t[0]], p[t[1]], p[t[2]]],
+            });
         }
     }
     let mut f = std::fs::File::create(path).unwrap();
@@ -191,23 +237,45 @@ x_m = 0.04
 y_m = -0.05
 "#,
     );
-    let cache = MeshCache { dir: Some(dir.path().join("cache")) };
+    let cache = MeshCache {
+        dir: Some(dir.path().join("cache")),
+    };
     let (world, frame) = settle_and_render(&suite, 0, &cache);
     for o in &world.objects {
         let c = centroid(&frame, o.mask_id);
         assert!(c.is_some(), "{} not rendered", o.name);
     }
     // The URDF's mass and colour were used.
-    assert!((world.objects[2].mass_kg - 0.2).abs() < 1e-4, "{}", world.objects[2].mass_kg);
+    assert!(
+        (world.objects[2].mass_kg - 0.2).abs() < 1e-4,
+        "{}",
+        world.objects[2].mass_kg
+    );
     assert_eq!(world.objects[2].color, [0.1, 0.6, 0.6]);
     // The L rests on its 2 cm side: its top is 2 cm up, and its notch shows the table.
-    let [u, v] = frame.camera.world_to_pixel(-0.05 + 0.005, 0.005).map(|c| c.round() as u32);
-    assert_eq!(frame.mask_at(u, v), 0, "the L's concave corner must be empty");
+    let [u, v] = frame
+        .camera
+        .world_to_pixel(-0.05 + 0.005, 0.005)
+        .map(|c| c.round() as u32);
+    assert_eq!(
+        frame.mask_at(u, v),
+        0,
+        "the L's concave corner must be empty"
+    );
     let t = world.physics.bodies[world.objects[0].body].translation();
-    let [u, v] = frame.camera.world_to_pixel(t.x - 0.01, t.y - 0.01).map(|c| c.round() as u32);
-    assert!((frame.depth_at(u, v) - 0.02).abs() < 0.001, "L top at {}", frame.depth_at(u, v));
+    let [u, v] = frame
+        .camera
+        .world_to_pixel(t.x - 0.01, t.y - 0.01)
+        .map(|c| c.round() as u32);
+    assert!(
+        (frame.depth_at(u, v) - 0.02).abs() < 0.001,
+        "L top at {}",
+        frame.depth_at(u, v)
+    );
     // The decomposition was cached on disk.
-    let cached = std::fs::read_dir(dir.path().join("cache/vhacd")).unwrap().count();
+    let cached = std::fs::read_dir(dir.path().join("cache/vhacd"))
+        .unwrap()
+        .count();
     assert!(cached >= 2, "{cached} cache files");
 }
 
@@ -227,12 +295,20 @@ count = 2
 "#;
 
 fn run_once(suite: &Suite, threads: usize, seed: u64) -> (Vec<u8>, Vec<[f32; 3]>) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let mut world = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
         world.settle(&suite.spec.physics);
         world.update_queries();
-        let frame = render::render(&world, &Camera::from(&suite.spec.camera), &suite.spec.render, seed);
+        let frame = render::render(
+            &world,
+            &Camera::from(&suite.spec.camera),
+            &suite.spec.render,
+            seed,
+        );
         let poses = world.object_poses().iter().map(|p| p.position_m).collect();
         (frame.rgb.into_raw(), poses)
     })
@@ -248,7 +324,10 @@ fn settling_and_rendering_are_bit_identical_across_runs_and_threads() {
     assert!(a.0 == b.0, "images differ");
     // Domain randomisation follows the seed.
     let c = run_once(&suite, 2, 12);
-    assert!(a.0 != c.0, "a different seed must change the randomised image");
+    assert!(
+        a.0 != c.0,
+        "a different seed must change the randomised image"
+    );
 }
 
 #[test]
@@ -266,13 +345,19 @@ fn every_family_settles_on_the_table() {
     let dir = tempfile::tempdir().unwrap();
     let mut toml = String::from("name = \"families\"\nseed = 5\n");
     for (f, _) in graspsim::scene::family::FAMILIES {
-        toml.push_str(&format!("[[scenes]]\nname = \"{f}\"\n[[scenes.generate]]\nfamily = \"{f}\"\ncount = 2\n"));
+        toml.push_str(&format!(
+            "[[scenes]]\nname = \"{f}\"\n[[scenes.generate]]\nfamily = \"{f}\"\ncount = 2\n"
+        ));
     }
     let suite = suite_from(dir.path(), &toml);
     for (i, scene) in suite.scenes.iter().enumerate() {
         let mut world = World::build(&suite, scene, &MeshCache::default()).unwrap();
         let r = world.settle(&suite.spec.physics);
-        assert!(r.at_rest && r.fell_off.is_empty() && r.unstable.is_empty(), "family {}: {r:?}", scene.name);
+        assert!(
+            r.at_rest && r.fell_off.is_empty() && r.unstable.is_empty(),
+            "family {}: {r:?}",
+            scene.name
+        );
         assert_eq!(world.objects.len(), 2, "scene {i}");
     }
 }

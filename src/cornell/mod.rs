@@ -22,13 +22,23 @@ use crate::util::write_atomic;
 #[derive(Debug, thiserror::Error)]
 pub enum CornellError {
     #[error("cannot read {}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}:{line}: {message}", path.display())]
-    Parse { path: PathBuf, line: usize, message: String },
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
     #[error("{}: {message}", path.display())]
     Invalid { path: PathBuf, message: String },
     #[error("cannot write {}: {source}", path.display())]
-    Write { path: PathBuf, source: std::io::Error },
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 /// Rectangles read from one file, and how many were skipped for NaN corners.
@@ -40,7 +50,11 @@ pub struct Rectangles {
 
 /// Parses a Cornell rectangle file's text. `path` is for messages.
 pub fn parse_rectangles(text: &str, path: &Path) -> Result<Rectangles, CornellError> {
-    let parse_err = |line: usize, message: String| CornellError::Parse { path: path.into(), line, message };
+    let parse_err = |line: usize, message: String| CornellError::Parse {
+        path: path.into(),
+        line,
+        message,
+    };
     let mut points: Vec<(usize, [f32; 2])> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
@@ -49,14 +63,19 @@ pub fn parse_rectangles(text: &str, path: &Path) -> Result<Rectangles, CornellEr
         }
         let mut it = line.split_whitespace();
         let mut num = |what: &str| -> Result<f32, CornellError> {
-            let tok = it.next().ok_or_else(|| parse_err(i + 1, format!("expected two numbers `x y`, got {line:?}")))?;
+            let tok = it.next().ok_or_else(|| {
+                parse_err(i + 1, format!("expected two numbers `x y`, got {line:?}"))
+            })?;
             tok.parse::<f32>()
                 .map_err(|_| parse_err(i + 1, format!("{what} is not a number: {tok:?}")))
         };
         let x = num("x")?;
         let y = num("y")?;
         if it.next().is_some() {
-            return Err(parse_err(i + 1, format!("expected two numbers `x y`, got {line:?}")));
+            return Err(parse_err(
+                i + 1,
+                format!("expected two numbers `x y`, got {line:?}"),
+            ));
         }
         points.push((i + 1, [x, y]));
     }
@@ -77,7 +96,10 @@ pub fn parse_rectangles(text: &str, path: &Path) -> Result<Rectangles, CornellEr
             Some(g) => out.grasps.push(g),
             None if corners.iter().flatten().any(|v| v.is_nan()) => out.skipped_nan += 1,
             None => {
-                return Err(parse_err(chunk[0].0, "degenerate rectangle (zero width or height, or infinite corner)".into()))
+                return Err(parse_err(
+                    chunk[0].0,
+                    "degenerate rectangle (zero width or height, or infinite corner)".into(),
+                ))
             }
         }
     }
@@ -86,10 +108,17 @@ pub fn parse_rectangles(text: &str, path: &Path) -> Result<Rectangles, CornellEr
 
 /// Reads a rectangle file; NaN rectangles are skipped with a warning.
 pub fn read_rectangles(path: &Path) -> Result<Rectangles, CornellError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CornellError::Io { path: path.into(), source: e })?;
+    let text = std::fs::read_to_string(path).map_err(|e| CornellError::Io {
+        path: path.into(),
+        source: e,
+    })?;
     let r = parse_rectangles(&text, path)?;
     if r.skipped_nan > 0 {
-        tracing::warn!("{}: skipped {} rectangle(s) with NaN corners", path.display(), r.skipped_nan);
+        tracing::warn!(
+            "{}: skipped {} rectangle(s) with NaN corners",
+            path.display(),
+            r.skipped_nan
+        );
     }
     Ok(r)
 }
@@ -125,25 +154,45 @@ impl Sample {
     pub fn load_rgb(&self) -> Result<RgbImage, CornellError> {
         image::open(&self.rgb_path)
             .map(|i| i.to_rgb8())
-            .map_err(|e| CornellError::Invalid { path: self.rgb_path.clone(), message: format!("not a readable image: {e}") })
+            .map_err(|e| CornellError::Invalid {
+                path: self.rgb_path.clone(),
+                message: format!("not a readable image: {e}"),
+            })
     }
 
     /// Depth in metres, row-major, if the sample has a depth file.
     pub fn load_depth(&self) -> Result<Option<(u32, u32, Vec<f32>)>, CornellError> {
-        let Some(p) = &self.depth_path else { return Ok(None) };
-        let bad = |m: String| CornellError::Invalid { path: p.clone(), message: m };
+        let Some(p) = &self.depth_path else {
+            return Ok(None);
+        };
+        let bad = |m: String| CornellError::Invalid {
+            path: p.clone(),
+            message: m,
+        };
         if p.extension().is_some_and(|e| e == "tiff" || e == "tif") {
-            let bytes = std::fs::read(p).map_err(|e| CornellError::Io { path: p.clone(), source: e })?;
-            let mut dec = tiff::decoder::Decoder::new(Cursor::new(bytes)).map_err(|e| bad(e.to_string()))?;
+            let bytes = std::fs::read(p).map_err(|e| CornellError::Io {
+                path: p.clone(),
+                source: e,
+            })?;
+            let mut dec =
+                tiff::decoder::Decoder::new(Cursor::new(bytes)).map_err(|e| bad(e.to_string()))?;
             let (w, h) = dec.dimensions().map_err(|e| bad(e.to_string()))?;
             let data = match dec.read_image().map_err(|e| bad(e.to_string()))? {
                 tiff::decoder::DecodingResult::F32(v) => v,
                 tiff::decoder::DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
-                tiff::decoder::DecodingResult::U16(v) => v.into_iter().map(|x| x as f32 / 1000.0).collect(),
-                _ => return Err(bad("unsupported TIFF sample type: use 32-bit float metres".into())),
+                tiff::decoder::DecodingResult::U16(v) => {
+                    v.into_iter().map(|x| x as f32 / 1000.0).collect()
+                }
+                _ => {
+                    return Err(bad(
+                        "unsupported TIFF sample type: use 32-bit float metres".into()
+                    ))
+                }
             };
             if data.len() != (w * h) as usize {
-                return Err(bad("a multi-channel depth TIFF: expected one channel".into()));
+                return Err(bad(
+                    "a multi-channel depth TIFF: expected one channel".into()
+                ));
             }
             Ok(Some((w, h, data)))
         } else {
@@ -171,17 +220,24 @@ pub struct Dataset {
 /// The number in a `pcdNNNNr.png` name.
 fn sample_number(name: &str) -> Option<u32> {
     let digits = name.strip_prefix("pcd")?.strip_suffix("r.png")?;
-    (!digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())).then(|| digits.parse().ok())?
+    (!digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()))
+        .then(|| digits.parse().ok())?
 }
 
 impl Dataset {
     /// Reads every `pcdNNNNr.png` in `dir` with its rectangle files. A sample needs its
     /// `cpos.txt`; `cneg.txt`, depth and `scene.json` are optional.
     pub fn open(dir: &Path) -> Result<Dataset, CornellError> {
-        let entries = std::fs::read_dir(dir).map_err(|e| CornellError::Io { path: dir.into(), source: e })?;
+        let entries = std::fs::read_dir(dir).map_err(|e| CornellError::Io {
+            path: dir.into(),
+            source: e,
+        })?;
         let mut numbered: Vec<(u32, String)> = Vec::new();
         for e in entries {
-            let e = e.map_err(|e| CornellError::Io { path: dir.into(), source: e })?;
+            let e = e.map_err(|e| CornellError::Io {
+                path: dir.into(),
+                source: e,
+            })?;
             let name = e.file_name().to_string_lossy().to_string();
             if let Some(n) = sample_number(&name) {
                 numbered.push((n, name));
@@ -201,7 +257,9 @@ impl Dataset {
             if !pos_path.is_file() {
                 return Err(CornellError::Invalid {
                     path: pos_path,
-                    message: format!("missing: every image needs its positive rectangles ({image} has none)"),
+                    message: format!(
+                        "missing: every image needs its positive rectangles ({image} has none)"
+                    ),
                 });
             }
             let positives = read_rectangles(&pos_path)?.grasps;
@@ -211,24 +269,51 @@ impl Dataset {
                 tracing::warn!("{}: no positive rectangles", pos_path.display());
             }
             let neg_path = dir.join(format!("{id}cneg.txt"));
-            let negatives = if neg_path.is_file() { read_rectangles(&neg_path)?.grasps } else { Vec::new() };
-            let depth_path = ["d.tiff", "d.tif", "d.png"].iter().map(|s| dir.join(format!("{id}{s}"))).find(|p| p.is_file());
+            let negatives = if neg_path.is_file() {
+                read_rectangles(&neg_path)?.grasps
+            } else {
+                Vec::new()
+            };
+            let depth_path = ["d.tiff", "d.tif", "d.png"]
+                .iter()
+                .map(|s| dir.join(format!("{id}{s}")))
+                .find(|p| p.is_file());
             let info_path = dir.join(format!("{id}.scene.json"));
             let group = if info_path.is_file() {
-                let text = std::fs::read_to_string(&info_path).map_err(|e| CornellError::Io { path: info_path.clone(), source: e })?;
+                let text = std::fs::read_to_string(&info_path).map_err(|e| CornellError::Io {
+                    path: info_path.clone(),
+                    source: e,
+                })?;
                 serde_json::from_str::<SceneInfo>(&text)
-                    .map_err(|e| CornellError::Invalid { path: info_path.clone(), message: format!("malformed JSON: {e}") })?
+                    .map_err(|e| CornellError::Invalid {
+                        path: info_path.clone(),
+                        message: format!("malformed JSON: {e}"),
+                    })?
                     .group
             } else {
                 None
             };
-            samples.push(Sample { rgb_path: dir.join(&image), id, image, positives, negatives, depth_path, group, number });
+            samples.push(Sample {
+                rgb_path: dir.join(&image),
+                id,
+                image,
+                positives,
+                negatives,
+                depth_path,
+                group,
+                number,
+            });
         }
-        Ok(Dataset { dir: dir.into(), samples })
+        Ok(Dataset {
+            dir: dir.into(),
+            samples,
+        })
     }
 
     pub fn find(&self, image: &str) -> Option<usize> {
-        self.samples.iter().position(|s| s.image == image || s.id == image)
+        self.samples
+            .iter()
+            .position(|s| s.image == image || s.id == image)
     }
 
     /// Indices of the test fold and of the rest (training), sorted.
@@ -236,7 +321,10 @@ impl Dataset {
         if split.folds < 2 || split.fold >= split.folds {
             return Err(CornellError::Invalid {
                 path: self.dir.clone(),
-                message: format!("a split needs folds ≥ 2 and 0 ≤ fold < folds, got fold {} of {}", split.fold, split.folds),
+                message: format!(
+                    "a split needs folds ≥ 2 and 0 ≤ fold < folds, got fold {} of {}",
+                    split.fold, split.folds
+                ),
             });
         }
         let n = self.samples.len();
@@ -257,12 +345,21 @@ impl Dataset {
                     let mut groups: BTreeMap<&str, usize> = BTreeMap::new();
                     for s in &self.samples {
                         let next = groups.len();
-                        groups.entry(s.group.as_deref().unwrap_or_default()).or_insert(next);
+                        groups
+                            .entry(s.group.as_deref().unwrap_or_default())
+                            .or_insert(next);
                     }
                     let mut names: Vec<&str> = groups.keys().copied().collect();
                     names.shuffle(&mut rng);
-                    let fold: BTreeMap<&str, usize> = names.iter().enumerate().map(|(r, g)| (*g, r % split.folds)).collect();
-                    self.samples.iter().map(|s| fold[s.group.as_deref().unwrap_or_default()]).collect()
+                    let fold: BTreeMap<&str, usize> = names
+                        .iter()
+                        .enumerate()
+                        .map(|(r, g)| (*g, r % split.folds))
+                        .collect();
+                    self.samples
+                        .iter()
+                        .map(|s| fold[s.group.as_deref().unwrap_or_default()])
+                        .collect()
                 } else {
                     // Cornell numbers the images of one object consecutively: contiguous blocks
                     // keep an object's images together (but at block edges).
@@ -313,15 +410,33 @@ pub fn write_sample(dir: &Path, number: u32, data: &SampleData) -> Result<(), Co
     let mut png = Cursor::new(Vec::new());
     data.rgb
         .write_to(&mut png, image::ImageFormat::Png)
-        .map_err(|e| CornellError::Invalid { path: dir.join(format!("{id}r.png")), message: e.to_string() })?;
+        .map_err(|e| CornellError::Invalid {
+            path: dir.join(format!("{id}r.png")),
+            message: e.to_string(),
+        })?;
     w(format!("{id}r.png"), png.get_ref())?;
-    w(format!("{id}cpos.txt"), format_rectangles(data.positives).as_bytes())?;
-    w(format!("{id}cneg.txt"), format_rectangles(data.negatives).as_bytes())?;
+    w(
+        format!("{id}cpos.txt"),
+        format_rectangles(data.positives).as_bytes(),
+    )?;
+    w(
+        format!("{id}cneg.txt"),
+        format_rectangles(data.negatives).as_bytes(),
+    )?;
     if let Some(d) = data.depth_m {
         let mut buf = Cursor::new(Vec::new());
         tiff::encoder::TiffEncoder::new(&mut buf)
-            .and_then(|mut e| e.write_image::<tiff::encoder::colortype::Gray32Float>(data.rgb.width(), data.rgb.height(), d))
-            .map_err(|e| CornellError::Invalid { path: dir.join(format!("{id}d.tiff")), message: e.to_string() })?;
+            .and_then(|mut e| {
+                e.write_image::<tiff::encoder::colortype::Gray32Float>(
+                    data.rgb.width(),
+                    data.rgb.height(),
+                    d,
+                )
+            })
+            .map_err(|e| CornellError::Invalid {
+                path: dir.join(format!("{id}d.tiff")),
+                message: e.to_string(),
+            })?;
         w(format!("{id}d.tiff"), buf.get_ref())?;
     }
     if let Some(j) = data.scene_json {
@@ -344,13 +459,18 @@ mod tests {
         let r = parse(text).unwrap();
         assert_eq!((r.grasps.len(), r.skipped_nan), (1, 1));
         let g = r.grasps[0];
-        assert!((g.x - 20.0).abs() < 1e-5 && (g.w - 20.0).abs() < 1e-5 && (g.h - 10.0).abs() < 1e-5);
+        assert!(
+            (g.x - 20.0).abs() < 1e-5 && (g.w - 20.0).abs() < 1e-5 && (g.h - 10.0).abs() < 1e-5
+        );
     }
 
     #[test]
     fn malformed_files_name_the_line() {
         let e = parse("1 2\n3 4\n5 x\n7 8\n").unwrap_err().to_string();
-        assert!(e.contains("pcd0001cpos.txt:3") && e.contains("not a number"), "{e}");
+        assert!(
+            e.contains("pcd0001cpos.txt:3") && e.contains("not a number"),
+            "{e}"
+        );
         let e = parse("1 2\n3 4\n5 6\n").unwrap_err().to_string();
         assert!(e.contains("not a multiple of 4"), "{e}");
         let e = parse("1 2 3\n").unwrap_err().to_string();
@@ -360,10 +480,17 @@ mod tests {
 
     #[test]
     fn written_rectangles_read_back() {
-        let gs = [Grasp::new(50.0, 60.0, 35.0, 15.0, 40.0), Grasp::new(10.0, 12.0, -80.0, 8.0, 20.0)];
+        let gs = [
+            Grasp::new(50.0, 60.0, 35.0, 15.0, 40.0),
+            Grasp::new(10.0, 12.0, -80.0, 8.0, 20.0),
+        ];
         let back = parse(&format_rectangles(&gs)).unwrap().grasps;
         for (a, b) in gs.iter().zip(&back) {
-            assert!((a.x - b.x).abs() < 0.01 && (a.w - b.w).abs() < 0.02 && crate::grasp::angle_diff_deg(a.theta_deg, b.theta_deg) < 0.1);
+            assert!(
+                (a.x - b.x).abs() < 0.01
+                    && (a.w - b.w).abs() < 0.02
+                    && crate::grasp::angle_diff_deg(a.theta_deg, b.theta_deg) < 0.1
+            );
         }
     }
 }

@@ -12,8 +12,11 @@ pub const IOU_THRESHOLD: f32 = 0.25;
 
 /// The rectangle as a polygon in f64, relative to `origin`.
 fn polygon(g: &Grasp, origin: (f32, f32)) -> Polygon<f64> {
-    let ring: Vec<(f64, f64)> =
-        g.corners().iter().map(|c| ((c[0] - origin.0) as f64, (c[1] - origin.1) as f64)).collect();
+    let ring: Vec<(f64, f64)> = g
+        .corners()
+        .iter()
+        .map(|c| ((c[0] - origin.0) as f64, (c[1] - origin.1) as f64))
+        .collect();
     Polygon::new(LineString::from(ring), vec![])
 }
 
@@ -21,14 +24,16 @@ fn polygon(g: &Grasp, origin: (f32, f32)) -> Polygon<f64> {
 pub fn iou(a: &Grasp, b: &Grasp) -> f32 {
     let area_a = a.w * a.h;
     let area_b = b.w * b.h;
-    if !(area_a > 0.0 && area_b > 0.0) || !a.is_finite() || !b.is_finite() {
+    if !(area_a > 0.0 && area_b > 0.0 && a.is_finite() && b.is_finite()) {
         return 0.0;
     }
     // parry2d's convex clipping returns 0 for identical rectangles and 1 for rectangles that
     // share an edge line (coincident edges), so the robust boolean ops of `geo` do the clipping.
     // Coordinates relative to a's centre keep rounding small.
     let origin = (a.x, a.y);
-    let inter = polygon(a, origin).intersection(&polygon(b, origin)).unsigned_area() as f32;
+    let inter = polygon(a, origin)
+        .intersection(&polygon(b, origin))
+        .unsigned_area() as f32;
     let union = area_a + area_b - inter;
     (inter / union).clamp(0.0, 1.0)
 }
@@ -57,7 +62,8 @@ pub fn rectangle_score(pred: &Grasp, truth: &[Grasp]) -> RectScore {
         if best_any.is_none_or(|(_, b)| v > b) {
             best_any = Some((i, v));
         }
-        let pass = angle_diff_deg(pred.theta_deg, t.theta_deg) <= ANGLE_TOLERANCE_DEG && v > IOU_THRESHOLD;
+        let pass =
+            angle_diff_deg(pred.theta_deg, t.theta_deg) <= ANGLE_TOLERANCE_DEG && v > IOU_THRESHOLD;
         if pass && best_pass.is_none_or(|(_, b)| v > b) {
             best_pass = Some((i, v));
         }
@@ -65,7 +71,9 @@ pub fn rectangle_score(pred: &Grasp, truth: &[Grasp]) -> RectScore {
     let best = best_pass.or(best_any);
     RectScore {
         max_iou,
-        angle_err_deg: best.map_or(f32::NAN, |(i, _)| angle_diff_deg(pred.theta_deg, truth[i].theta_deg)),
+        angle_err_deg: best.map_or(f32::NAN, |(i, _)| {
+            angle_diff_deg(pred.theta_deg, truth[i].theta_deg)
+        }),
         pass: best_pass.is_some(),
         best_match: best.map(|(i, _)| i),
     }
@@ -114,7 +122,11 @@ mod tests {
         // union 2s² − octagon: (2√2 − 2) / (4 − 2√2) = 1/√2 ≈ 0.7071.
         let a = Grasp::new(0.0, 0.0, 0.0, 20.0, 20.0);
         let b = Grasp::new(0.0, 0.0, 45.0, 20.0, 20.0);
-        assert!(close(iou(&a, &b), std::f32::consts::FRAC_1_SQRT_2, 1e-4), "{}", iou(&a, &b));
+        assert!(
+            close(iou(&a, &b), std::f32::consts::FRAC_1_SQRT_2, 1e-4),
+            "{}",
+            iou(&a, &b)
+        );
     }
 
     #[test]
@@ -135,14 +147,23 @@ mod tests {
     }
 
     fn grasp() -> impl Strategy<Value = Grasp> {
-        (-100f32..100.0, -100f32..100.0, -90f32..90.0, 1f32..60.0, 1f32..80.0)
+        (
+            -100f32..100.0,
+            -100f32..100.0,
+            -90f32..90.0,
+            1f32..60.0,
+            1f32..80.0,
+        )
             .prop_map(|(x, y, t, h, w)| Grasp::new(x, y, t, h, w))
     }
 
     fn rigid(g: &Grasp, dx: f32, dy: f32, rot_deg: f32) -> Grasp {
         // Rotating the image anticlockwise by r (v down) maps (u, v) → (u cos r + v sin r, −u sin r + v cos r).
         let r = rot_deg.to_radians();
-        let (x, y) = (g.x * r.cos() + g.y * r.sin(), -g.x * r.sin() + g.y * r.cos());
+        let (x, y) = (
+            g.x * r.cos() + g.y * r.sin(),
+            -g.x * r.sin() + g.y * r.cos(),
+        );
         Grasp::new(x + dx, y + dy, g.theta_deg + rot_deg, g.h, g.w)
     }
 

@@ -46,7 +46,14 @@ pub fn angle_diff_deg(a: f32, b: f32) -> f32 {
 impl Grasp {
     /// A grasp without a score; θ is wrapped.
     pub fn new(x: f32, y: f32, theta_deg: f32, h: f32, w: f32) -> Grasp {
-        Grasp { x, y, theta_deg: wrap_angle_deg(theta_deg), h, w, score: None }
+        Grasp {
+            x,
+            y,
+            theta_deg: wrap_angle_deg(theta_deg),
+            h,
+            w,
+            score: None,
+        }
     }
 
     pub fn with_score(mut self, score: f32) -> Grasp {
@@ -66,7 +73,12 @@ impl Grasp {
         // The jaw axis: the opening axis turned a quarter anticlockwise as seen in the image.
         let (bx, by) = (ay, -ax);
         let (hw, hh) = (self.w / 2.0, self.h / 2.0);
-        let p = |sa: f32, sb: f32| [self.x + sa * hw * ax + sb * hh * bx, self.y + sa * hw * ay + sb * hh * by];
+        let p = |sa: f32, sb: f32| {
+            [
+                self.x + sa * hw * ax + sb * hh * bx,
+                self.y + sa * hw * ay + sb * hh * by,
+            ]
+        };
         [p(-1.0, -1.0), p(1.0, -1.0), p(1.0, 1.0), p(-1.0, 1.0)]
     }
 
@@ -100,11 +112,19 @@ impl Grasp {
 
     /// Undoes [`Self::crop_scale`].
     pub fn uncrop_scale(&self, x0: f32, y0: f32, scale: f32) -> Grasp {
-        Grasp { x: self.x / scale + x0, y: self.y / scale + y0, h: self.h / scale, w: self.w / scale, ..*self }
+        Grasp {
+            x: self.x / scale + x0,
+            y: self.y / scale + y0,
+            h: self.h / scale,
+            w: self.w / scale,
+            ..*self
+        }
     }
 
     pub fn is_finite(&self) -> bool {
-        [self.x, self.y, self.theta_deg, self.h, self.w].iter().all(|v| v.is_finite())
+        [self.x, self.y, self.theta_deg, self.h, self.w]
+            .iter()
+            .all(|v| v.is_finite())
     }
 }
 
@@ -137,14 +157,22 @@ mod tests {
 
     #[test]
     fn nan_or_flat_corners_are_rejected() {
-        assert!(Grasp::from_corners(&[[f32::NAN, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_none());
+        assert!(
+            Grasp::from_corners(&[[f32::NAN, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]).is_none()
+        );
         assert!(Grasp::from_corners(&[[0.0, 0.0], [0.0, 0.0], [0.0, 1.0], [0.0, 1.0]]).is_none());
     }
 
     #[test]
     fn crop_scale_round_trips() {
         let g = Grasp::new(160.0, 140.0, 30.0, 20.0, 45.0);
-        let back = g.crop_scale(100.0, 90.0, 224.0 / 300.0).uncrop_scale(100.0, 90.0, 224.0 / 300.0);
-        assert!((back.x - g.x).abs() < 1e-3 && (back.w - g.w).abs() < 1e-3 && back.theta_deg == g.theta_deg);
+        let back =
+            g.crop_scale(100.0, 90.0, 224.0 / 300.0)
+                .uncrop_scale(100.0, 90.0, 224.0 / 300.0);
+        assert!(
+            (back.x - g.x).abs() < 1e-3
+                && (back.w - g.w).abs() < 1e-3
+                && back.theta_deg == g.theta_deg
+        );
     }
 }

@@ -38,14 +38,20 @@ impl Camera {
     pub fn pixel_to_world(&self, u: f32, v: f32) -> [f32; 2] {
         let cu = (self.width_px as f32 - 1.0) / 2.0;
         let cv = (self.height_px as f32 - 1.0) / 2.0;
-        [self.center_m[0] + (u - cu) * self.m_per_px, self.center_m[1] - (v - cv) * self.m_per_px]
+        [
+            self.center_m[0] + (u - cu) * self.m_per_px,
+            self.center_m[1] - (v - cv) * self.m_per_px,
+        ]
     }
 
     /// Image point (u, v) over world (x, y); the inverse of [`Self::pixel_to_world`].
     pub fn world_to_pixel(&self, x: f32, y: f32) -> [f32; 2] {
         let cu = (self.width_px as f32 - 1.0) / 2.0;
         let cv = (self.height_px as f32 - 1.0) / 2.0;
-        [cu + (x - self.center_m[0]) / self.m_per_px, cv - (y - self.center_m[1]) / self.m_per_px]
+        [
+            cu + (x - self.center_m[0]) / self.m_per_px,
+            cv - (y - self.center_m[1]) / self.m_per_px,
+        ]
     }
 
     /// A length in the table plane, metres to pixels.

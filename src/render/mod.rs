@@ -24,7 +24,10 @@ const BACKGROUND: [f32; 3] = [0.12, 0.12, 0.13];
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
     #[error("cannot write {}: {source}", path.display())]
-    Write { path: PathBuf, source: std::io::Error },
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("cannot encode {}: {message}", path.display())]
     Encode { path: PathBuf, message: String },
     #[error("{}: {message}", path.display())]
@@ -59,14 +62,22 @@ impl Frame {
         let data = self
             .depth_m
             .iter()
-            .map(|d| (d.max(0.0) * DEPTH_PNG_UNITS_PER_M).round().min(u16::MAX as f32) as u16)
+            .map(|d| {
+                (d.max(0.0) * DEPTH_PNG_UNITS_PER_M)
+                    .round()
+                    .min(u16::MAX as f32) as u16
+            })
             .collect();
         ImageBuffer::from_raw(self.camera.width_px, self.camera.height_px, data)
             .expect("buffer size matches the camera")
     }
 
     pub fn mask_image(&self) -> ImageBuffer<Luma<u16>, Vec<u16>> {
-        let data = self.mask.iter().map(|&m| m.min(u16::MAX as u32) as u16).collect();
+        let data = self
+            .mask
+            .iter()
+            .map(|&m| m.min(u16::MAX as u32) as u16)
+            .collect();
         ImageBuffer::from_raw(self.camera.width_px, self.camera.height_px, data)
             .expect("buffer size matches the camera")
     }
@@ -74,13 +85,18 @@ impl Frame {
     /// Writes `rgb.png`, `depth.png`, `mask.png` and `camera.json` into `dir`, each whole or not
     /// at all.
     pub fn write_dir(&self, dir: &Path) -> Result<(), RenderError> {
-        std::fs::create_dir_all(dir).map_err(|e| RenderError::Write { path: dir.into(), source: e })?;
+        std::fs::create_dir_all(dir).map_err(|e| RenderError::Write {
+            path: dir.into(),
+            source: e,
+        })?;
         write_png(&dir.join("rgb.png"), &self.rgb)?;
         write_png(&dir.join("depth.png"), &self.depth_image())?;
         write_png(&dir.join("mask.png"), &self.mask_image())?;
-        let json = serde_json::to_string_pretty(&CameraFile::new(self.camera)).expect("plain data serialises");
+        let json = serde_json::to_string_pretty(&CameraFile::new(self.camera))
+            .expect("plain data serialises");
         let path = dir.join("camera.json");
-        crate::util::write_atomic(&path, json.as_bytes()).map_err(|e| RenderError::Write { path, source: e })
+        crate::util::write_atomic(&path, json.as_bytes())
+            .map_err(|e| RenderError::Write { path, source: e })
     }
 }
 
@@ -93,15 +109,30 @@ where
 {
     let mut buf = std::io::Cursor::new(Vec::new());
     img.write_to(&mut buf, image::ImageFormat::Png)
-        .map_err(|e| RenderError::Encode { path: path.into(), message: e.to_string() })?;
-    crate::util::write_atomic(path, buf.get_ref()).map_err(|e| RenderError::Write { path: path.into(), source: e })
+        .map_err(|e| RenderError::Encode {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+    crate::util::write_atomic(path, buf.get_ref()).map_err(|e| RenderError::Write {
+        path: path.into(),
+        source: e,
+    })
 }
 
 /// Reads a depth PNG written by [`Frame::depth_image`] back to metres.
 pub fn read_depth_png(path: &Path) -> Result<(u32, u32, Vec<f32>), RenderError> {
-    let img = image::open(path).map_err(|e| RenderError::Read { path: path.into(), message: e.to_string() })?;
+    let img = image::open(path).map_err(|e| RenderError::Read {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
     let g = img.to_luma16();
-    Ok((g.width(), g.height(), g.pixels().map(|p| p.0[0] as f32 / DEPTH_PNG_UNITS_PER_M).collect()))
+    Ok((
+        g.width(),
+        g.height(),
+        g.pixels()
+            .map(|p| p.0[0] as f32 / DEPTH_PNG_UNITS_PER_M)
+            .collect(),
+    ))
 }
 
 /// A deterministic hash of integers to [0, 1).
@@ -142,7 +173,8 @@ impl Look {
             light += Vector::new(j(0), j(1), 0.0) * spec.light_jitter;
             for (i, c) in objects.iter_mut().enumerate() {
                 for (ch, v) in c.iter_mut().enumerate() {
-                    *v = (*v + spec.color_jitter * j(10 + 3 * i as u64 + ch as u64)).clamp(0.0, 1.0);
+                    *v =
+                        (*v + spec.color_jitter * j(10 + 3 * i as u64 + ch as u64)).clamp(0.0, 1.0);
                 }
             }
             let t = spec.color_jitter * j(2);
@@ -156,7 +188,11 @@ impl Look {
             ambient: spec.ambient,
             table,
             objects,
-            table_noise: if spec.randomize { spec.table_noise } else { 0.0 },
+            table_noise: if spec.randomize {
+                spec.table_noise
+            } else {
+                0.0
+            },
             seed,
         }
     }
@@ -187,11 +223,22 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
         .zip(mask.par_chunks_mut(w))
         .enumerate()
         .for_each(|(v, ((rgb_row, depth_row), mask_row))| {
-            let filter = QueryFilter { predicate: Some(&seen), ..QueryFilter::default() };
-            let qp = pw.broad_phase.as_query_pipeline(pw.narrow_phase.query_dispatcher(), &pw.bodies, &pw.colliders, filter);
+            let filter = QueryFilter {
+                predicate: Some(&seen),
+                ..QueryFilter::default()
+            };
+            let qp = pw.broad_phase.as_query_pipeline(
+                pw.narrow_phase.query_dispatcher(),
+                &pw.bodies,
+                &pw.colliders,
+                filter,
+            );
             for u in 0..w {
                 let [x, y] = camera.pixel_to_world(u as f32, v as f32);
-                let ray = Ray::new(Vector::new(x, y, camera.height_m), Vector::new(0.0, 0.0, -1.0));
+                let ray = Ray::new(
+                    Vector::new(x, y, camera.height_m),
+                    Vector::new(0.0, 0.0, -1.0),
+                );
                 let (color, d, id) = match qp.cast_ray_and_get_normal(&ray, max_toi, true) {
                     Some((handle, hit)) => {
                         let (id, _) = decode_user_data(pw.colliders[handle].user_data);
@@ -211,7 +258,10 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
                             }
                             c
                         } else {
-                            look.objects.get(id as usize - 1).copied().unwrap_or([1.0, 0.0, 1.0])
+                            look.objects
+                                .get(id as usize - 1)
+                                .copied()
+                                .unwrap_or([1.0, 0.0, 1.0])
                         };
                         (look.shade(base, n), z.max(0.0), id)
                     }
@@ -226,7 +276,8 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
         });
     Frame {
         camera: *camera,
-        rgb: RgbImage::from_raw(camera.width_px, camera.height_px, rgb).expect("buffer size matches the camera"),
+        rgb: RgbImage::from_raw(camera.width_px, camera.height_px, rgb)
+            .expect("buffer size matches the camera"),
         depth_m,
         mask,
     }

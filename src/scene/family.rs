@@ -14,10 +14,19 @@ use super::spec::ObjectSpec;
 pub const FAMILIES: &[(&str, &str)] = &[
     ("boxes", "cuboids 2-11 cm, any yaw"),
     ("cylinders", "cylinders standing and lying, radius 1.2-5 cm"),
-    ("polyhedra", "random convex polyhedra (hulls of 8-16 points)"),
-    ("compounds", "non-convex box compounds: L, T, U shapes and handled blocks"),
+    (
+        "polyhedra",
+        "random convex polyhedra (hulls of 8-16 points)",
+    ),
+    (
+        "compounds",
+        "non-convex box compounds: L, T, U shapes and handled blocks",
+    ),
     ("blobs", "smooth convex superquadric blobs"),
-    ("prisms", "regular n-gon prisms (3-8 sides), standing and lying"),
+    (
+        "prisms",
+        "regular n-gon prisms (3-8 sides), standing and lying",
+    ),
     ("spheres", "balls and capsules"),
 ];
 
@@ -49,7 +58,10 @@ fn color(rng: &mut ChaCha8Rng) -> [f32; 3] {
 
 /// One object of `family`, at the origin; the caller places it.
 fn make(family: &str, rng: &mut ChaCha8Rng) -> ObjectSpec {
-    let mut o = ObjectSpec { color: Some(color(rng)), ..Default::default() };
+    let mut o = ObjectSpec {
+        color: Some(color(rng)),
+        ..Default::default()
+    };
     o.yaw_deg = uniform(rng, -180.0, 180.0);
     match family {
         "boxes" => {
@@ -65,14 +77,22 @@ fn make(family: &str, rng: &mut ChaCha8Rng) -> ObjectSpec {
             let lying = rng.random_bool(0.4);
             let r = uniform(rng, 0.012, 0.05);
             o.radius_m = Some(if lying { r.min(0.035) } else { r });
-            o.height_m = Some(if lying { uniform(rng, 0.06, 0.14) } else { uniform(rng, 0.03, 0.12) });
+            o.height_m = Some(if lying {
+                uniform(rng, 0.06, 0.14)
+            } else {
+                uniform(rng, 0.03, 0.12)
+            });
             if lying {
                 o.roll_deg = 90.0;
             }
         }
         "polyhedra" => {
             o.shape = "hull".into();
-            let axes = [uniform(rng, 0.015, 0.055), uniform(rng, 0.015, 0.045), uniform(rng, 0.012, 0.035)];
+            let axes = [
+                uniform(rng, 0.015, 0.055),
+                uniform(rng, 0.015, 0.045),
+                uniform(rng, 0.012, 0.035),
+            ];
             let n = rng.random_range(8..=16);
             let pts = (0..n)
                 .map(|_| {
@@ -80,7 +100,11 @@ fn make(family: &str, rng: &mut ChaCha8Rng) -> ObjectSpec {
                     let a = uniform(rng, 0.0, std::f32::consts::TAU);
                     let r = (1.0 - z * z).sqrt();
                     let k = uniform(rng, 0.75, 1.0);
-                    [axes[0] * r * a.cos() * k, axes[1] * r * a.sin() * k, axes[2] * z * k]
+                    [
+                        axes[0] * r * a.cos() * k,
+                        axes[1] * r * a.sin() * k,
+                        axes[2] * z * k,
+                    ]
                 })
                 .collect();
             o.points_m = Some(pts);
@@ -91,12 +115,22 @@ fn make(family: &str, rng: &mut ChaCha8Rng) -> ObjectSpec {
             let h = uniform(rng, 0.02, 0.05);
             let a = uniform(rng, 0.05, 0.11);
             let b = uniform(rng, 0.04, 0.09);
-            let part = |sx: f32, sy: f32, ox: f32, oy: f32| BoxPart { size_m: [sx, sy, h], offset_m: [ox, oy, 0.0], yaw_deg: 0.0 };
+            let part = |sx: f32, sy: f32, ox: f32, oy: f32| BoxPart {
+                size_m: [sx, sy, h],
+                offset_m: [ox, oy, 0.0],
+                yaw_deg: 0.0,
+            };
             o.parts = Some(match rng.random_range(0..4) {
                 // L: a bar and a leg at one end.
-                0 => vec![part(a, t, 0.0, 0.0), part(t, b, -a / 2.0 + t / 2.0, b / 2.0 - t / 2.0)],
+                0 => vec![
+                    part(a, t, 0.0, 0.0),
+                    part(t, b, -a / 2.0 + t / 2.0, b / 2.0 - t / 2.0),
+                ],
                 // T: a bar and a leg in the middle.
-                1 => vec![part(a, t, 0.0, 0.0), part(t, b, 0.0, -b / 2.0 - t / 2.0 + t)],
+                1 => vec![
+                    part(a, t, 0.0, 0.0),
+                    part(t, b, 0.0, -b / 2.0 - t / 2.0 + t),
+                ],
                 // U: a base and two legs.
                 2 => vec![
                     part(a, t, 0.0, 0.0),
@@ -109,17 +143,37 @@ fn make(family: &str, rng: &mut ChaCha8Rng) -> ObjectSpec {
                     let hl = uniform(rng, 0.02, 0.035);
                     let ht = t * 0.6;
                     vec![
-                        BoxPart { size_m: [w, w, h], offset_m: [0.0, 0.0, 0.0], yaw_deg: 0.0 },
-                        BoxPart { size_m: [hl, ht, h * 0.6], offset_m: [w / 2.0 + hl / 2.0, w / 4.0, 0.0], yaw_deg: 0.0 },
-                        BoxPart { size_m: [hl, ht, h * 0.6], offset_m: [w / 2.0 + hl / 2.0, -w / 4.0, 0.0], yaw_deg: 0.0 },
-                        BoxPart { size_m: [ht, w / 2.0 + ht, h * 0.6], offset_m: [w / 2.0 + hl, 0.0, 0.0], yaw_deg: 0.0 },
+                        BoxPart {
+                            size_m: [w, w, h],
+                            offset_m: [0.0, 0.0, 0.0],
+                            yaw_deg: 0.0,
+                        },
+                        BoxPart {
+                            size_m: [hl, ht, h * 0.6],
+                            offset_m: [w / 2.0 + hl / 2.0, w / 4.0, 0.0],
+                            yaw_deg: 0.0,
+                        },
+                        BoxPart {
+                            size_m: [hl, ht, h * 0.6],
+                            offset_m: [w / 2.0 + hl / 2.0, -w / 4.0, 0.0],
+                            yaw_deg: 0.0,
+                        },
+                        BoxPart {
+                            size_m: [ht, w / 2.0 + ht, h * 0.6],
+                            offset_m: [w / 2.0 + hl, 0.0, 0.0],
+                            yaw_deg: 0.0,
+                        },
                     ]
                 }
             });
         }
         "blobs" => {
             o.shape = "hull".into();
-            let [ax, ay, az] = [uniform(rng, 0.015, 0.05), uniform(rng, 0.015, 0.045), uniform(rng, 0.012, 0.035)];
+            let [ax, ay, az] = [
+                uniform(rng, 0.015, 0.05),
+                uniform(rng, 0.015, 0.045),
+                uniform(rng, 0.012, 0.035),
+            ];
             // Superellipsoid exponents below 2 keep the surface convex; below 1 it turns boxy.
             let (e1, e2) = (uniform(rng, 0.35, 1.6), uniform(rng, 0.35, 1.6));
             let sp = |c: f32, e: f32| c.signum() * c.abs().powf(e);
@@ -173,11 +227,16 @@ fn make(family: &str, rng: &mut ChaCha8Rng) -> ObjectSpec {
 fn footprint_radius(o: &ObjectSpec) -> f32 {
     let r = match o.shape.as_str() {
         "box" => o.size_m.map(|s| (s[0].hypot(s[1])) / 2.0),
-        "cylinder" | "capsule" if o.roll_deg != 0.0 => {
-            Some((o.height_m.unwrap_or(0.0) / 2.0 + o.radius_m.unwrap_or(0.0)).max(o.radius_m.unwrap_or(0.0)))
-        }
+        "cylinder" | "capsule" if o.roll_deg != 0.0 => Some(
+            (o.height_m.unwrap_or(0.0) / 2.0 + o.radius_m.unwrap_or(0.0))
+                .max(o.radius_m.unwrap_or(0.0)),
+        ),
         "cylinder" | "sphere" | "capsule" => o.radius_m,
-        "hull" => o.points_m.as_ref().map(|p| p.iter().map(|q| q[0].hypot(q[1]).max(q[2].abs())).fold(0.0, f32::max)),
+        "hull" => o.points_m.as_ref().map(|p| {
+            p.iter()
+                .map(|q| q[0].hypot(q[1]).max(q[2].abs()))
+                .fold(0.0, f32::max)
+        }),
         "compound" => o.parts.as_ref().map(|ps| {
             ps.iter()
                 .map(|p| p.offset_m[0].hypot(p.offset_m[1]) + p.size_m[0].hypot(p.size_m[1]) / 2.0)
@@ -207,13 +266,25 @@ pub fn generate(family: &str, count: usize, seed: u64) -> Option<Vec<ObjectSpec>
 
 /// Places `objects` without overlap within `area_radius_m` of `center_m`, keeping clear of the
 /// `fixed` (hand-placed) objects. A lone object goes near the centre.
-pub fn place(objects: &mut [ObjectSpec], fixed: &[ObjectSpec], center_m: [f32; 2], area_radius_m: f32, seed: u64) {
+pub fn place(
+    objects: &mut [ObjectSpec],
+    fixed: &[ObjectSpec],
+    center_m: [f32; 2],
+    area_radius_m: f32,
+    seed: u64,
+) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut placed: Vec<([f32; 2], f32)> = fixed.iter().map(|o| ([o.x_m, o.y_m], footprint_radius(o))).collect();
+    let mut placed: Vec<([f32; 2], f32)> = fixed
+        .iter()
+        .map(|o| ([o.x_m, o.y_m], footprint_radius(o)))
+        .collect();
     let alone = objects.len() == 1 && fixed.is_empty();
     for o in objects.iter_mut() {
         let r = footprint_radius(o);
-        let mut pos = [center_m[0] + uniform(&mut rng, -0.01, 0.01), center_m[1] + uniform(&mut rng, -0.01, 0.01)];
+        let mut pos = [
+            center_m[0] + uniform(&mut rng, -0.01, 0.01),
+            center_m[1] + uniform(&mut rng, -0.01, 0.01),
+        ];
         if !alone {
             // Rejection sampling, growing the area when crowded; failing that, the spot with the
             // most clearance.

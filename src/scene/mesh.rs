@@ -7,9 +7,9 @@ use std::fs;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
+use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
 use rapier3d::math::Vector;
 use rapier3d::prelude::SharedShape;
-use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -33,7 +33,10 @@ pub struct TriMeshData {
 }
 
 fn mesh_err(path: &Path, message: impl Into<String>) -> SceneError {
-    SceneError::Mesh { path: path.to_path_buf(), message: message.into() }
+    SceneError::Mesh {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
 }
 
 /// Loads an OBJ or STL file (by extension) and scales it.
@@ -61,16 +64,28 @@ pub fn load_mesh(path: &Path, scale: Vector) -> Result<TriMeshData, SceneError> 
 }
 
 fn load_obj(path: &Path) -> Result<TriMeshData, SceneError> {
-    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
     let (models, _materials) =
         tobj::load_obj(path, &opts).map_err(|e| mesh_err(path, format!("cannot read OBJ: {e}")))?;
-    let mut data = TriMeshData { vertices: Vec::new(), indices: Vec::new() };
+    let mut data = TriMeshData {
+        vertices: Vec::new(),
+        indices: Vec::new(),
+    };
     for model in models {
         let base = data.vertices.len() as u32;
         let m = &model.mesh;
-        data.vertices.extend(m.positions.chunks_exact(3).map(|p| Vector::new(p[0], p[1], p[2])));
+        data.vertices.extend(
+            m.positions
+                .chunks_exact(3)
+                .map(|p| Vector::new(p[0], p[1], p[2])),
+        );
         for tri in m.indices.chunks_exact(3) {
-            data.indices.push([base + tri[0], base + tri[1], base + tri[2]]);
+            data.indices
+                .push([base + tri[0], base + tri[1], base + tri[2]]);
         }
     }
     Ok(data)
@@ -81,7 +96,11 @@ fn load_stl(path: &Path) -> Result<TriMeshData, SceneError> {
     let mesh = stl_io::read_stl(&mut BufReader::new(file))
         .map_err(|e| mesh_err(path, format!("cannot read STL: {e}")))?;
     Ok(TriMeshData {
-        vertices: mesh.vertices.iter().map(|v| Vector::new(v.0[0], v.0[1], v.0[2])).collect(),
+        vertices: mesh
+            .vertices
+            .iter()
+            .map(|v| Vector::new(v.0[0], v.0[1], v.0[2]))
+            .collect(),
         indices: mesh
             .faces
             .iter()
@@ -96,11 +115,17 @@ impl TriMeshData {
             return Err(mesh_err(path, "the mesh has no triangles"));
         }
         if self.vertices.iter().any(|v| !v.is_finite()) {
-            return Err(mesh_err(path, "the mesh has a vertex that is not a finite number"));
+            return Err(mesh_err(
+                path,
+                "the mesh has a vertex that is not a finite number",
+            ));
         }
         let n = self.vertices.len() as u32;
         if let Some(t) = self.indices.iter().find(|t| t.iter().any(|&i| i >= n)) {
-            return Err(mesh_err(path, format!("triangle {t:?} refers to a missing vertex")));
+            return Err(mesh_err(
+                path,
+                format!("triangle {t:?} refers to a missing vertex"),
+            ));
         }
         Ok(())
     }
@@ -112,13 +137,18 @@ impl TriMeshData {
     }
 
     fn convex_hull(&self, path: &Path) -> Result<SharedShape, SceneError> {
-        solid_hull(&self.vertices).ok_or_else(|| mesh_err(path, "the mesh has no volume (flat or degenerate)"))
+        solid_hull(&self.vertices)
+            .ok_or_else(|| mesh_err(path, "the mesh has no volume (flat or degenerate)"))
     }
 }
 
 /// Parameters of the decomposition; part of the cache key.
 fn vhacd_params() -> VHACDParameters {
-    VHACDParameters { resolution: 64, max_convex_hulls: 16, ..Default::default() }
+    VHACDParameters {
+        resolution: 64,
+        max_convex_hulls: 16,
+        ..Default::default()
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -138,7 +168,9 @@ impl MeshCache {
     pub fn from_env() -> MeshCache {
         let dir = std::env::var_os("GRASPSIM_CACHE")
             .map(PathBuf::from)
-            .or_else(|| std::env::var_os("XDG_CACHE_HOME").map(|d| PathBuf::from(d).join("graspsim")))
+            .or_else(|| {
+                std::env::var_os("XDG_CACHE_HOME").map(|d| PathBuf::from(d).join("graspsim"))
+            })
             .or_else(|| std::env::var_os("HOME").map(|d| PathBuf::from(d).join(".cache/graspsim")));
         MeshCache { dir }
     }
@@ -161,9 +193,15 @@ impl MeshCache {
         for c in scale.to_array() {
             h.update(c.to_le_bytes());
         }
-        h.update(format!("{:?}/{}/{}", mode, params.resolution, params.max_convex_hulls));
+        h.update(format!(
+            "{:?}/{}/{}",
+            mode, params.resolution, params.max_convex_hulls
+        ));
         let key = format!("{:x}", h.finalize());
-        let file = self.dir.as_ref().map(|d| d.join("vhacd").join(format!("{key}.json")));
+        let file = self
+            .dir
+            .as_ref()
+            .map(|d| d.join("vhacd").join(format!("{key}.json")));
 
         if let Some(f) = &file {
             if let Ok(text) = fs::read_to_string(f) {

@@ -20,11 +20,18 @@ pub use world::{ObjectPose, SettleReport, World};
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("cannot read {}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}: {message}", path.display())]
     Toml { path: PathBuf, message: String },
     #[error("{}: {context}: {message}", path.display())]
-    Invalid { path: PathBuf, context: String, message: String },
+    Invalid {
+        path: PathBuf,
+        context: String,
+        message: String,
+    },
     #[error("mesh {}: {message}", path.display())]
     Mesh { path: PathBuf, message: String },
     #[error("URDF {}: {message}", path.display())]
@@ -32,5 +39,9 @@ pub enum SceneError {
     #[error("{0}")]
     Geometry(String),
     #[error("{}: no scene named or numbered {selector:?} (the suite has {count}; `graspsim scenes` lists them)", path.display())]
-    NoSuchScene { path: PathBuf, selector: String, count: usize },
+    NoSuchScene {
+        path: PathBuf,
+        selector: String,
+        count: usize,
+    },
 }

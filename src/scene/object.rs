@@ -27,14 +27,34 @@ pub struct BoxPart {
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
-    Box { size_m: Vector },
-    Cylinder { radius_m: f32, height_m: f32 },
-    Capsule { radius_m: f32, height_m: f32 },
-    Sphere { radius_m: f32 },
-    Hull { points_m: Vec<Vector> },
-    Compound { parts: Vec<BoxPart> },
-    Mesh { path: PathBuf, scale: f32, collision: MeshCollision },
-    Urdf { path: PathBuf },
+    Box {
+        size_m: Vector,
+    },
+    Cylinder {
+        radius_m: f32,
+        height_m: f32,
+    },
+    Capsule {
+        radius_m: f32,
+        height_m: f32,
+    },
+    Sphere {
+        radius_m: f32,
+    },
+    Hull {
+        points_m: Vec<Vector>,
+    },
+    Compound {
+        parts: Vec<BoxPart>,
+    },
+    Mesh {
+        path: PathBuf,
+        scale: f32,
+        collision: MeshCollision,
+    },
+    Urdf {
+        path: PathBuf,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -202,7 +222,10 @@ impl ObjectDef {
             None => None,
         };
         Ok(ObjectDef {
-            name: spec.name.clone().unwrap_or_else(|| default_name.to_string()),
+            name: spec
+                .name
+                .clone()
+                .unwrap_or_else(|| default_name.to_string()),
             family: family.map(str::to_string),
             shape,
             position_m: [finite(spec.x_m, "x_m")?, finite(spec.y_m, "y_m")?],
@@ -243,19 +266,16 @@ impl ObjectDef {
                     SceneError::Geometry(format!("object `{}`: degenerate cylinder", self.name))
                 })?)
             }
-            Shape::Capsule { radius_m, height_m } => plain(SharedShape::capsule_z(
-                height_m / 2.0,
-                *radius_m,
-            )),
-            Shape::Sphere { radius_m } => plain(SharedShape::ball(*radius_m)),
-            Shape::Hull { points_m } => {
-                plain(mesh::solid_hull(points_m).ok_or_else(|| {
-                    SceneError::Geometry(format!(
-                        "object `{}`: the hull points have no volume (coplanar or repeated)",
-                        self.name
-                    ))
-                })?)
+            Shape::Capsule { radius_m, height_m } => {
+                plain(SharedShape::capsule_z(height_m / 2.0, *radius_m))
             }
+            Shape::Sphere { radius_m } => plain(SharedShape::ball(*radius_m)),
+            Shape::Hull { points_m } => plain(mesh::solid_hull(points_m).ok_or_else(|| {
+                SceneError::Geometry(format!(
+                    "object `{}`: the hull points have no volume (coplanar or repeated)",
+                    self.name
+                ))
+            })?),
             Shape::Compound { parts } => ObjectGeometry {
                 collision: parts
                     .iter()
@@ -272,7 +292,11 @@ impl ObjectDef {
                 color: None,
                 mass_kg: None,
             },
-            Shape::Mesh { path, scale, collision } => {
+            Shape::Mesh {
+                path,
+                scale,
+                collision,
+            } => {
                 let scale = Vector::splat(*scale);
                 let m = mesh::load_mesh(path, scale)?;
                 let hulls = cache.collision_hulls(path, scale, *collision, &m)?;
@@ -290,7 +314,9 @@ impl ObjectDef {
 
 /// Rotation from roll (X), pitch (Y), yaw (Z) in radians, the URDF convention.
 pub fn rpy_rotation(roll: f32, pitch: f32, yaw: f32) -> Rotation {
-    Rotation::from_rotation_z(yaw) * Rotation::from_rotation_y(pitch) * Rotation::from_rotation_x(roll)
+    Rotation::from_rotation_z(yaw)
+        * Rotation::from_rotation_y(pitch)
+        * Rotation::from_rotation_x(roll)
 }
 
 /// A cylinder along z as a convex prism of [`CYLINDER_SIDES`] sides.

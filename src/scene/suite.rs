@@ -22,7 +22,10 @@ impl Scene {
     /// The family of the scene's first object (`explicit` for hand-written objects): the row a
     /// report groups it under.
     pub fn family(&self) -> &str {
-        self.objects.first().and_then(|o| o.family.as_deref()).unwrap_or("explicit")
+        self.objects
+            .first()
+            .and_then(|o| o.family.as_deref())
+            .unwrap_or("explicit")
     }
 }
 
@@ -39,7 +42,9 @@ pub struct Suite {
 
 /// SplitMix64: derives independent seeds from (suite seed, scene, generator).
 pub fn mix_seed(a: u64, b: u64) -> u64 {
-    let mut z = a ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+    let mut z = a ^ b
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(0x6A09_E667_F3BC_C909);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -47,19 +52,29 @@ pub fn mix_seed(a: u64, b: u64) -> u64 {
 
 impl Suite {
     pub fn load(path: &Path) -> Result<Suite, SceneError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| SceneError::Io { path: path.to_path_buf(), source: e })?;
-        let text = String::from_utf8(bytes)
-            .map_err(|_| SceneError::Toml { path: path.to_path_buf(), message: "not UTF-8 text".into() })?;
+        let bytes = std::fs::read(path).map_err(|e| SceneError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        let text = String::from_utf8(bytes).map_err(|_| SceneError::Toml {
+            path: path.to_path_buf(),
+            message: "not UTF-8 text".into(),
+        })?;
         Suite::from_toml(&text, path)
     }
 
     /// Parses `text` as if read from `path` (used for messages and relative paths).
     pub fn from_toml(text: &str, path: &Path) -> Result<Suite, SceneError> {
-        let spec: SuiteSpec = toml::from_str(text)
-            .map_err(|e| SceneError::Toml { path: path.to_path_buf(), message: e.to_string() })?;
+        let spec: SuiteSpec = toml::from_str(text).map_err(|e| SceneError::Toml {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+        let dir = if dir.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            dir
+        };
         let invalid = |context: String, message: String| SceneError::Invalid {
             path: path.to_path_buf(),
             context,
@@ -67,7 +82,10 @@ impl Suite {
         };
         validate_settings(&spec).map_err(|(c, m)| invalid(c, m))?;
         if spec.scenes.is_empty() {
-            return Err(invalid("suite".into(), "it has no scenes: add at least one [[scenes]] table".into()));
+            return Err(invalid(
+                "suite".into(),
+                "it has no scenes: add at least one [[scenes]] table".into(),
+            ));
         }
         let cam = &spec.camera;
         let field_radius = 0.3 * cam.width_px.min(cam.height_px) as f32 * cam.m_per_px;
@@ -82,22 +100,40 @@ impl Suite {
             let scene_seed = mix_seed(spec.seed, si as u64);
             for (gi, g) in s.generate.iter().enumerate() {
                 let seed = g.seed.unwrap_or_else(|| mix_seed(scene_seed, gi as u64));
-                let objs = family::generate(&g.family, g.count, seed)
-                    .ok_or_else(|| {
-                        let known: Vec<&str> = family::FAMILIES.iter().map(|f| f.0).collect();
-                        invalid(
-                            format!("{ctx}, generator {gi}"),
-                            format!("unknown family {:?}: use one of {}", g.family, known.join(", ")),
-                        )
-                    })?;
+                let objs = family::generate(&g.family, g.count, seed).ok_or_else(|| {
+                    let known: Vec<&str> = family::FAMILIES.iter().map(|f| f.0).collect();
+                    invalid(
+                        format!("{ctx}, generator {gi}"),
+                        format!(
+                            "unknown family {:?}: use one of {}",
+                            g.family,
+                            known.join(", ")
+                        ),
+                    )
+                })?;
                 generated.extend(objs.into_iter().map(|o| (o, Some(g.family.clone()))));
             }
             let mut to_place: Vec<ObjectSpec> = generated.iter().map(|(o, _)| o.clone()).collect();
-            family::place(&mut to_place, &s.objects, cam.center_m, field_radius, mix_seed(scene_seed, u64::MAX));
-            let mut specs: Vec<(ObjectSpec, Option<String>)> = s.objects.iter().cloned().map(|o| (o, None)).collect();
-            specs.extend(to_place.into_iter().zip(generated).map(|(o, (_, f))| (o, f)));
+            family::place(
+                &mut to_place,
+                &s.objects,
+                cam.center_m,
+                field_radius,
+                mix_seed(scene_seed, u64::MAX),
+            );
+            let mut specs: Vec<(ObjectSpec, Option<String>)> =
+                s.objects.iter().cloned().map(|o| (o, None)).collect();
+            specs.extend(
+                to_place
+                    .into_iter()
+                    .zip(generated)
+                    .map(|(o, (_, f))| (o, f)),
+            );
             if specs.is_empty() {
-                return Err(invalid(ctx, "it has no objects: add [[scenes.objects]] or [[scenes.generate]]".into()));
+                return Err(invalid(
+                    ctx,
+                    "it has no objects: add [[scenes.objects]] or [[scenes.generate]]".into(),
+                ));
             }
             let mut objects = Vec::with_capacity(specs.len());
             for (oi, (o, fam)) in specs.iter().enumerate() {
@@ -149,12 +185,21 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err((what.to_string(), format!("must be a positive number, got {v}")))
+            Err((
+                what.to_string(),
+                format!("must be a positive number, got {v}"),
+            ))
         }
     };
     let c = &s.camera;
     if c.width_px == 0 || c.height_px == 0 || c.width_px > 8192 || c.height_px > 8192 {
-        return Err(("camera".into(), format!("image size must be 1..8192 px, got {}×{}", c.width_px, c.height_px)));
+        return Err((
+            "camera".into(),
+            format!(
+                "image size must be 1..8192 px, got {}×{}",
+                c.width_px, c.height_px
+            ),
+        ));
     }
     pos(c.m_per_px, "camera.m_per_px")?;
     pos(c.height_m, "camera.height_m")?;
@@ -166,27 +211,46 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
     pos(t.size_m[1], "table.size_m")?;
     pos(t.thickness_m, "table.thickness_m")?;
     if !(t.friction.is_finite() && t.friction >= 0.0) {
-        return Err(("table.friction".into(), format!("must be ≥ 0, got {}", t.friction)));
+        return Err((
+            "table.friction".into(),
+            format!("must be ≥ 0, got {}", t.friction),
+        ));
     }
     let p = &s.physics;
     pos(p.dt_s, "physics.dt_s")?;
-    pos(p.contact_natural_frequency, "physics.contact_natural_frequency")?;
+    pos(
+        p.contact_natural_frequency,
+        "physics.contact_natural_frequency",
+    )?;
     pos(p.contact_damping_ratio, "physics.contact_damping_ratio")?;
     pos(p.settle_max_s, "physics.settle_max_s")?;
     pos(p.settle_linear_mps, "physics.settle_linear_mps")?;
     pos(p.settle_angular_radps, "physics.settle_angular_radps")?;
     if p.solver_iterations == 0 || p.pgs_iterations == 0 {
-        return Err(("physics".into(), "solver_iterations and pgs_iterations must be ≥ 1".into()));
+        return Err((
+            "physics".into(),
+            "solver_iterations and pgs_iterations must be ≥ 1".into(),
+        ));
     }
-    if !(p.drop_height_m.is_finite() && p.drop_height_m >= 0.0) || !(p.settle_quiet_s.is_finite() && p.settle_quiet_s >= 0.0) {
-        return Err(("physics".into(), "drop_height_m and settle_quiet_s must be ≥ 0".into()));
+    let non_negative = |v: f32| v.is_finite() && v >= 0.0;
+    if !(non_negative(p.drop_height_m) && non_negative(p.settle_quiet_s)) {
+        return Err((
+            "physics".into(),
+            "drop_height_m and settle_quiet_s must be ≥ 0".into(),
+        ));
     }
     let r = &s.render;
     if r.light_dir.iter().any(|v| !v.is_finite()) || r.light_dir.iter().all(|v| *v == 0.0) {
-        return Err(("render.light_dir".into(), "must be a finite, non-zero vector".into()));
+        return Err((
+            "render.light_dir".into(),
+            "must be a finite, non-zero vector".into(),
+        ));
     }
     if !(0.0..=1.0).contains(&r.ambient) {
-        return Err(("render.ambient".into(), format!("must be in [0, 1], got {}", r.ambient)));
+        return Err((
+            "render.ambient".into(),
+            format!("must be in [0, 1], got {}", r.ambient),
+        ));
     }
     Ok(())
 }
@@ -205,9 +269,15 @@ pub fn describe(suite: &Suite) -> String {
         s.push_str(&format!("{:>4}  {}\n", scene.index, scene.name));
         for o in &scene.objects {
             let shape = match &o.shape {
-                Shape::Box { size_m } => format!("box {:.3}×{:.3}×{:.3} m", size_m.x, size_m.y, size_m.z),
-                Shape::Cylinder { radius_m, height_m } => format!("cylinder r {radius_m:.3} h {height_m:.3} m"),
-                Shape::Capsule { radius_m, height_m } => format!("capsule r {radius_m:.3} h {height_m:.3} m"),
+                Shape::Box { size_m } => {
+                    format!("box {:.3}×{:.3}×{:.3} m", size_m.x, size_m.y, size_m.z)
+                }
+                Shape::Cylinder { radius_m, height_m } => {
+                    format!("cylinder r {radius_m:.3} h {height_m:.3} m")
+                }
+                Shape::Capsule { radius_m, height_m } => {
+                    format!("capsule r {radius_m:.3} h {height_m:.3} m")
+                }
                 Shape::Sphere { radius_m } => format!("sphere r {radius_m:.3} m"),
                 Shape::Hull { points_m } => format!("hull of {} points", points_m.len()),
                 Shape::Compound { parts } => format!("compound of {} boxes", parts.len()),

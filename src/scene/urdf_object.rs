@@ -12,7 +12,10 @@ use super::object::{cylinder_hull, rpy_rotation, ObjectGeometry};
 use super::SceneError;
 
 fn urdf_err(path: &Path, message: impl Into<String>) -> SceneError {
-    SceneError::Urdf { path: path.to_path_buf(), message: message.into() }
+    SceneError::Urdf {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
 }
 
 /// Finds a file a URDF names: `package://pkg/rest` is looked up as `pkg/rest` and as `rest` in the
@@ -34,7 +37,11 @@ pub fn resolve_resource(uri: &str, urdf_dir: &Path, package_paths: &[PathBuf]) -
     }
     let plain = uri.strip_prefix("file://").unwrap_or(uri);
     let p = Path::new(plain);
-    let p = if p.is_absolute() { p.to_path_buf() } else { urdf_dir.join(p) };
+    let p = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        urdf_dir.join(p)
+    };
     p.is_file().then_some(p)
 }
 
@@ -46,8 +53,8 @@ fn pose_of(o: &urdf_rs::Pose) -> Pose {
 
 /// Reads and parses a URDF, with the parser's message on failure.
 pub fn read_robot(path: &Path) -> Result<urdf_rs::Robot, SceneError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| urdf_err(path, format!("cannot read: {e}")))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| urdf_err(path, format!("cannot read: {e}")))?;
     urdf_rs::read_from_string(&text).map_err(|e| urdf_err(path, format!("malformed URDF: {e}")))
 }
 
@@ -62,31 +69,51 @@ pub fn geometry_shapes(
         if v.is_finite() && v > 0.0 {
             Ok(v as f32)
         } else {
-            Err(urdf_err(urdf_path, format!("{what} must be positive, got {v}")))
+            Err(urdf_err(
+                urdf_path,
+                format!("{what} must be positive, got {v}"),
+            ))
         }
     };
     Ok(match g {
         urdf_rs::Geometry::Box { size } => {
-            let [x, y, z] = [pos(size[0], "box size")?, pos(size[1], "box size")?, pos(size[2], "box size")?];
+            let [x, y, z] = [
+                pos(size[0], "box size")?,
+                pos(size[1], "box size")?,
+                pos(size[2], "box size")?,
+            ];
             (vec![SharedShape::cuboid(x / 2.0, y / 2.0, z / 2.0)], None)
         }
         urdf_rs::Geometry::Cylinder { radius, length } => {
-            let shape = cylinder_hull(pos(*radius, "cylinder radius")?, pos(*length, "cylinder length")?)
-                .ok_or_else(|| urdf_err(urdf_path, "degenerate cylinder"))?;
+            let shape = cylinder_hull(
+                pos(*radius, "cylinder radius")?,
+                pos(*length, "cylinder length")?,
+            )
+            .ok_or_else(|| urdf_err(urdf_path, "degenerate cylinder"))?;
             (vec![shape], None)
         }
         urdf_rs::Geometry::Capsule { radius, length } => (
-            vec![SharedShape::capsule_z(pos(*length, "capsule length")? / 2.0, pos(*radius, "capsule radius")?)],
+            vec![SharedShape::capsule_z(
+                pos(*length, "capsule length")? / 2.0,
+                pos(*radius, "capsule radius")?,
+            )],
             None,
         ),
-        urdf_rs::Geometry::Sphere { radius } => (vec![SharedShape::ball(pos(*radius, "sphere radius")?)], None),
+        urdf_rs::Geometry::Sphere { radius } => (
+            vec![SharedShape::ball(pos(*radius, "sphere radius")?)],
+            None,
+        ),
         urdf_rs::Geometry::Mesh { filename, scale } => {
             let dir = urdf_path.parent().unwrap_or(Path::new("."));
             let file = resolve_resource(filename, dir, package_paths).ok_or_else(|| {
                 urdf_err(urdf_path, format!("mesh file {filename:?} not found (searched beside the URDF and its parent folders)"))
             })?;
             let s = scale.map(|s| s.0).unwrap_or([1.0; 3]);
-            let scale = Vector::new(pos(s[0], "mesh scale")?, pos(s[1], "mesh scale")?, pos(s[2], "mesh scale")?);
+            let scale = Vector::new(
+                pos(s[0], "mesh scale")?,
+                pos(s[1], "mesh scale")?,
+                pos(s[2], "mesh scale")?,
+            );
             let m = mesh::load_mesh(&file, scale)?;
             let hulls = cache.collision_hulls(&file, scale, MeshCollision::Vhacd, &m)?;
             (hulls, Some(m.visual_shape(&file)?))
@@ -115,9 +142,15 @@ pub fn load(path: &Path, cache: &MeshCache) -> Result<ObjectGeometry, SceneError
     let color = link.visual.iter().find_map(|v| {
         let m = v.material.as_ref()?;
         let c = m.color.as_ref().or_else(|| {
-            robot.materials.iter().find(|rm| rm.name == m.name).and_then(|rm| rm.color.as_ref())
+            robot
+                .materials
+                .iter()
+                .find(|rm| rm.name == m.name)
+                .and_then(|rm| rm.color.as_ref())
         })?;
-        Some([c.rgba.0[0] as f32, c.rgba.0[1] as f32, c.rgba.0[2] as f32].map(|v| v.clamp(0.0, 1.0)))
+        Some(
+            [c.rgba.0[0] as f32, c.rgba.0[1] as f32, c.rgba.0[2] as f32].map(|v| v.clamp(0.0, 1.0)),
+        )
     });
     let mass = link.inertial.mass.value;
     let mass_kg = (mass.is_finite() && mass > 0.0).then_some(mass as f32);
@@ -126,5 +159,10 @@ pub fn load(path: &Path, cache: &MeshCache) -> Result<ObjectGeometry, SceneError
         1 if visuals[0].0 == Pose::IDENTITY => Some(visuals.remove(0).1),
         _ => Some(SharedShape::compound(visuals)),
     };
-    Ok(ObjectGeometry { collision, visual, color, mass_kg })
+    Ok(ObjectGeometry {
+        collision,
+        visual,
+        color,
+        mass_kg,
+    })
 }

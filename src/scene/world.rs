@@ -70,10 +70,16 @@ pub struct ObjectPose {
 
 impl ObjectPose {
     pub fn from_pose(p: &Pose) -> ObjectPose {
-        ObjectPose { position_m: p.translation.to_array(), orientation: p.rotation.to_array() }
+        ObjectPose {
+            position_m: p.translation.to_array(),
+            orientation: p.rotation.to_array(),
+        }
     }
     pub fn to_pose(self) -> Pose {
-        Pose::from_parts(Vector::from(self.position_m), rapier3d::math::Rotation::from_array(self.orientation).normalize())
+        Pose::from_parts(
+            Vector::from(self.position_m),
+            rapier3d::math::Rotation::from_array(self.orientation).normalize(),
+        )
     }
 }
 
@@ -94,7 +100,10 @@ pub struct SettleReport {
 /// polyhedron with GJK, whose hits are ragged at grazing angles (holes at silhouettes, noisy
 /// normals); rays on triangles are exact.
 fn polyhedron_visual(parts: &[(Pose, SharedShape)]) -> Option<SharedShape> {
-    if !parts.iter().any(|(_, s)| s.as_convex_polyhedron().is_some()) {
+    if !parts
+        .iter()
+        .any(|(_, s)| s.as_convex_polyhedron().is_some())
+    {
         return None;
     }
     let (mut vertices, mut indices) = (Vec::new(), Vec::new());
@@ -127,7 +136,10 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
         dt: p.dt_s,
         num_solver_iterations: p.solver_iterations,
         num_internal_pgs_iterations: p.pgs_iterations,
-        contact_softness: SpringCoefficients::new(p.contact_natural_frequency, p.contact_damping_ratio),
+        contact_softness: SpringCoefficients::new(
+            p.contact_natural_frequency,
+            p.contact_damping_ratio,
+        ),
         contact_recycling: p.contact_recycling,
         friction_in_bias_pass: p.friction_in_bias_pass,
         ..IntegrationParameters::default()
@@ -137,15 +149,28 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
 impl World {
     /// An empty world with the suite's table and physics settings.
     pub fn with_table(table: &TableSpec, physics: &PhysicsSpec) -> World {
-        let mut pw = PhysicsWorld { gravity: Vector::new(0.0, 0.0, -9.81), ..PhysicsWorld::default() };
+        let mut pw = PhysicsWorld {
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            ..PhysicsWorld::default()
+        };
         pw.integration_parameters = integration_parameters(physics);
         let (table_h, _) = pw.insert(
             RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -table.thickness_m / 2.0)),
-            ColliderBuilder::cuboid(table.size_m[0] / 2.0, table.size_m[1] / 2.0, table.thickness_m / 2.0)
-                .friction(table.friction)
-                .user_data(user_data(0, ColliderRole::Solid)),
+            ColliderBuilder::cuboid(
+                table.size_m[0] / 2.0,
+                table.size_m[1] / 2.0,
+                table.thickness_m / 2.0,
+            )
+            .friction(table.friction)
+            .user_data(user_data(0, ColliderRole::Solid)),
         );
-        World { physics: pw, table: table_h, table_spec: table.clone(), objects: Vec::new(), time_s: 0.0 }
+        World {
+            physics: pw,
+            table: table_h,
+            table_spec: table.clone(),
+            objects: Vec::new(),
+            time_s: 0.0,
+        }
     }
 
     /// Builds a scene's world with its objects at their initial (unsettled) poses.
@@ -168,13 +193,20 @@ impl World {
             };
             let pose = Pose::from_parts(Vector::new(def.position_m[0], def.position_m[1], z), rot);
             let mask_id = (i + 1) as u32;
-            let visual = geom.visual.clone().or_else(|| polyhedron_visual(&geom.collision));
+            let visual = geom
+                .visual
+                .clone()
+                .or_else(|| polyhedron_visual(&geom.collision));
             let has_visual = visual.is_some();
             let mut cb = ColliderBuilder::new(shape)
                 .friction(def.friction)
                 .user_data(user_data(
                     mask_id,
-                    if has_visual { ColliderRole::CollisionOnly } else { ColliderRole::Solid },
+                    if has_visual {
+                        ColliderRole::CollisionOnly
+                    } else {
+                        ColliderRole::Solid
+                    },
                 ));
             let mass_kg = match (def.mass, geom.mass_kg) {
                 (super::object::MassSpec::Mass(m), _) => Some(m),
@@ -187,7 +219,9 @@ impl World {
             if let Some(m) = mass_kg {
                 cb = cb.mass(m);
             }
-            let body = w.physics.insert_body(RigidBodyBuilder::dynamic().pose(pose));
+            let body = w
+                .physics
+                .insert_body(RigidBodyBuilder::dynamic().pose(pose));
             w.physics.insert_collider(cb, Some(body));
             if let Some(v) = visual {
                 w.physics.insert_collider(
@@ -204,7 +238,10 @@ impl World {
                 name: def.name.clone(),
                 family: def.family.clone(),
                 body,
-                color: def.color.or(geom.color).unwrap_or(PALETTE[i % PALETTE.len()]),
+                color: def
+                    .color
+                    .or(geom.color)
+                    .unwrap_or(PALETTE[i % PALETTE.len()]),
                 mask_id,
                 mass_kg: mass,
             });
@@ -234,12 +271,17 @@ impl World {
                 .iter()
                 .filter(|o| {
                     let b = &self.physics.bodies[o.body];
-                    !(b.linvel().length() < p.settle_linear_mps && b.angvel().length() < p.settle_angular_radps)
+                    !(b.linvel().length() < p.settle_linear_mps
+                        && b.angvel().length() < p.settle_angular_radps)
                         && b.translation().is_finite()
                 })
                 .map(|o| o.name.clone())
                 .collect();
-            quiet = if moving_names.is_empty() { quiet + 1 } else { 0 };
+            quiet = if moving_names.is_empty() {
+                quiet + 1
+            } else {
+                0
+            };
             if quiet >= quiet_steps {
                 at_rest = true;
                 break;
@@ -255,7 +297,11 @@ impl World {
         SettleReport {
             at_rest,
             time_s: self.time_s - start,
-            fell_off: self.objects_off_table().into_iter().map(|i| self.objects[i].name.clone()).collect(),
+            fell_off: self
+                .objects_off_table()
+                .into_iter()
+                .map(|i| self.objects[i].name.clone())
+                .collect(),
             unstable: self
                 .objects
                 .iter()
@@ -268,7 +314,10 @@ impl World {
 
     /// Indices of objects whose centre is below the table top or outside its extent.
     pub fn objects_off_table(&self) -> Vec<usize> {
-        let [hx, hy] = [self.table_spec.size_m[0] / 2.0, self.table_spec.size_m[1] / 2.0];
+        let [hx, hy] = [
+            self.table_spec.size_m[0] / 2.0,
+            self.table_spec.size_m[1] / 2.0,
+        ];
         self.objects
             .iter()
             .enumerate()
@@ -285,7 +334,9 @@ impl World {
     }
 
     pub fn object_poses(&self) -> Vec<ObjectPose> {
-        (0..self.objects.len()).map(|i| ObjectPose::from_pose(&self.object_pose(i))).collect()
+        (0..self.objects.len())
+            .map(|i| ObjectPose::from_pose(&self.object_pose(i)))
+            .collect()
     }
 
     /// Puts objects at given poses, at rest (to reproduce a recorded settled scene).
