@@ -493,4 +493,103 @@ mod tests {
             );
         }
     }
+
+    fn toy_dataset(dir: &Path, groups: &[Option<&str>]) -> Dataset {
+        let rgb = RgbImage::new(8, 6);
+        let depth: Vec<f32> = (0..48).map(|i| i as f32 * 0.001).collect();
+        let pos = [Grasp::new(4.0, 3.0, 10.0, 2.0, 4.0)];
+        for (n, g) in groups.iter().enumerate() {
+            let json = g.map(|g| format!("{{\"group\": \"{g}\"}}"));
+            let data = SampleData {
+                rgb: &rgb,
+                depth_m: Some(&depth),
+                positives: &pos,
+                negatives: &pos,
+                scene_json: json.as_deref(),
+            };
+            write_sample(dir, n as u32 * 2 + 100, &data).unwrap();
+        }
+        Dataset::open(dir).unwrap()
+    }
+
+    #[test]
+    fn written_samples_read_back_with_depth() {
+        let dir = tempfile::tempdir().unwrap();
+        let ds = toy_dataset(dir.path(), &[None, None]);
+        assert_eq!(ds.samples.len(), 2);
+        assert_eq!(ds.samples[1].image, "pcd0102r.png");
+        assert_eq!(
+            (ds.samples[0].positives.len(), ds.samples[0].negatives.len()),
+            (1, 1)
+        );
+        let (w, h, d) = ds.samples[0].load_depth().unwrap().unwrap();
+        assert_eq!((w, h), (8, 6));
+        assert!((d[47] - 0.047).abs() < 1e-7);
+        assert_eq!(ds.samples[0].load_rgb().unwrap().dimensions(), (8, 6));
+    }
+
+    #[test]
+    fn object_wise_splits_keep_a_group_in_one_fold() {
+        let dir = tempfile::tempdir().unwrap();
+        let names = ["a", "a", "b", "c", "c", "c", "d", "e", "e", "f"];
+        let ds = toy_dataset(dir.path(), &names.map(Some));
+        let mut seen_test = vec![0; ds.samples.len()];
+        for fold in 0..5 {
+            let (test, train) = ds
+                .split(&Split {
+                    kind: SplitKind::Object,
+                    folds: 5,
+                    fold,
+                })
+                .unwrap();
+            assert_eq!(test.len() + train.len(), ds.samples.len());
+            for &i in &test {
+                seen_test[i] += 1;
+                let g = &ds.samples[i].group;
+                assert!(
+                    train.iter().all(|&j| &ds.samples[j].group != g),
+                    "group {g:?} on both sides of fold {fold}"
+                );
+            }
+        }
+        assert!(
+            seen_test.iter().all(|&n| n == 1),
+            "each image is tested exactly once: {seen_test:?}"
+        );
+        // Image-wise: every image in exactly one test fold, folds near-equal.
+        let sizes: Vec<usize> = (0..5)
+            .map(|fold| {
+                ds.split(&Split {
+                    kind: SplitKind::Image,
+                    folds: 5,
+                    fold,
+                })
+                .unwrap()
+                .0
+                .len()
+            })
+            .collect();
+        assert_eq!(sizes, vec![2; 5]);
+        assert!(ds
+            .split(&Split {
+                kind: SplitKind::Image,
+                folds: 5,
+                fold: 5
+            })
+            .is_err());
+    }
+
+    #[test]
+    fn object_wise_without_groups_uses_contiguous_numbering() {
+        let dir = tempfile::tempdir().unwrap();
+        let ds = toy_dataset(dir.path(), &[None; 10]);
+        let (test, _) = ds
+            .split(&Split {
+                kind: SplitKind::Object,
+                folds: 5,
+                fold: 1,
+            })
+            .unwrap();
+        assert_eq!(test, vec![2, 3]);
+    }
 }
