@@ -7,8 +7,10 @@
 pub mod cornell;
 pub mod eval;
 pub mod grasp;
+pub mod gripper;
 pub mod render;
 pub mod scene;
+pub mod trial;
 pub mod util;
 
 /// The graspsim version, recorded in every output.

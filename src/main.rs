@@ -7,8 +7,10 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 use graspsim::cornell::{Split, SplitKind};
+use graspsim::gripper::Gripper;
 use graspsim::render::{self, Camera};
 use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::trial::GraspPose;
 
 #[derive(Parser)]
 #[command(name = "graspsim", version, about = "Validate robotic grasps in simulation", long_about = None)]
@@ -58,6 +60,35 @@ enum Command {
         /// Write per-image results as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
+    },
+    /// Settle a scene and carry out one grasp in physics; prints the outcome as JSON.
+    Try {
+        /// Suite file (TOML).
+        suite: PathBuf,
+        /// Scene name or index.
+        #[arg(long)]
+        scene: String,
+        /// An image rectangle: u,v,theta_deg,h,w (pixels, degrees).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_negative_numbers = true,
+            conflicts_with = "world",
+            required_unless_present = "world"
+        )]
+        grasp: Option<Vec<f32>>,
+        /// A world grasp: x,y,yaw_deg,opening_m.
+        #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+        world: Option<Vec<f32>>,
+        /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
+        #[arg(long)]
+        gripper: Option<PathBuf>,
+        /// Extra folders for the URDF's package:// URIs.
+        #[arg(long)]
+        package_path: Vec<PathBuf>,
+        /// Record the trial to MCAP.
+        #[arg(long)]
+        record: Option<PathBuf>,
     },
     /// The main job: run a suite end to end (detect, execute, judge, record).
     Run {
@@ -146,6 +177,61 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 graspsim::util::write_atomic(&path, text.as_bytes())
                     .with_context(|| format!("cannot write {}", path.display()))?;
             }
+        }
+        Command::Try {
+            suite,
+            scene,
+            grasp,
+            world,
+            gripper,
+            package_path,
+            record,
+        } => {
+            if record.is_some() {
+                eprintln!("note: --record is not built yet (it comes with the MCAP recorder); running without it");
+            }
+            let suite = Suite::load(&suite)?;
+            let scene = suite.scene(&scene)?;
+            let cache = MeshCache::from_env();
+            let gripper_path = gripper
+                .or_else(|| suite.spec.gripper.as_deref().map(|g| suite.resolve(g)))
+                .unwrap_or_else(|| PathBuf::from("robots/parallel_jaw.toml"));
+            let gripper = Gripper::load(&gripper_path, &package_path, &cache)?;
+            let mut w = World::build(&suite, scene, &cache)?;
+            let settle = w.settle(&suite.spec.physics);
+            let camera = Camera::from(&suite.spec.camera);
+            if grasp.as_ref().is_some_and(|g| g.len() != 5)
+                || world.as_ref().is_some_and(|w| w.len() != 4)
+            {
+                anyhow::bail!("--grasp takes 5 numbers u,v,theta_deg,h,w and --world 4 numbers x,y,yaw_deg,opening_m");
+            }
+            let pose = match (grasp, world) {
+                (Some(g), _) => {
+                    let rect = graspsim::grasp::Grasp::new(g[0], g[1], g[2], g[3], g[4]);
+                    GraspPose::from_rectangle(&rect, &camera)
+                }
+                (None, Some(v)) => GraspPose {
+                    x_m: v[0],
+                    y_m: v[1],
+                    yaw_deg: v[2],
+                    opening_m: v[3],
+                },
+                (None, None) => {
+                    anyhow::bail!("give --grasp u,v,theta_deg,h,w or --world x,y,yaw_deg,opening_m")
+                }
+            };
+            if [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m]
+                .iter()
+                .any(|v| !v.is_finite())
+                || pose.opening_m <= 0.0
+            {
+                anyhow::bail!(
+                    "the grasp needs finite numbers and a positive opening, got {pose:?}"
+                );
+            }
+            let outcome = graspsim::trial::run(&mut w, &gripper, &pose, &suite.spec.trial);
+            let json = serde_json::json!({ "scene": scene.name, "grasp": pose, "settle": settle, "outcome": outcome });
+            println!("{}", serde_json::to_string_pretty(&json)?);
         }
         Command::Run { suite } => {
             let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));

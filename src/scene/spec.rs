@@ -30,6 +30,8 @@ pub struct SuiteSpec {
     #[serde(default)]
     pub render: RenderSpec,
     #[serde(default)]
+    pub trial: TrialSpec,
+    #[serde(default)]
     pub scenes: Vec<SceneSpec>,
 }
 
@@ -148,6 +150,53 @@ impl Default for RenderSpec {
             light_jitter: 0.3,
             color_jitter: 0.08,
             table_noise: 0.04,
+        }
+    }
+}
+
+/// The grasp trial's protocol (DESIGN.md, "The grasp trial").
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrialSpec {
+    /// The TCP starts this far above its grasp height.
+    pub pregrasp_height_m: f32,
+    pub descend_speed_mps: f32,
+    /// On the way down, a contact force above this, or an object moved further than
+    /// `approach_move_m`, fails the trial: a kinematic palm would otherwise crush or throw it.
+    pub approach_force_n: f32,
+    pub approach_move_m: f32,
+    /// Fingertips go this far below the object's top (but no lower than half its height).
+    pub fingertip_depth_m: f32,
+    /// Fingertips stay this far above the table.
+    pub table_clearance_m: f32,
+    /// Time for the fingers to come to rest on the object after the target has closed.
+    pub grip_settle_s: f32,
+    pub lift_height_m: f32,
+    pub lift_time_s: f32,
+    pub hold_time_s: f32,
+    /// Success: the object rose at least this much and touches both fingers.
+    pub success_lift_m: f32,
+    /// Optional shake during the hold: the palm swings sideways (world x) this far at `shake_hz`.
+    pub shake_amplitude_m: f32,
+    pub shake_hz: f32,
+}
+
+impl Default for TrialSpec {
+    fn default() -> Self {
+        Self {
+            pregrasp_height_m: 0.10,
+            descend_speed_mps: 0.1,
+            approach_force_n: 1.0,
+            approach_move_m: 0.005,
+            fingertip_depth_m: 0.02,
+            table_clearance_m: 0.003,
+            grip_settle_s: 0.3,
+            lift_height_m: 0.2,
+            lift_time_s: 1.0,
+            hold_time_s: 1.0,
+            success_lift_m: 0.10,
+            shake_amplitude_m: 0.0,
+            shake_hz: 2.0,
         }
     }
 }

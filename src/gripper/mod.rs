@@ -1,0 +1,525 @@
+//! The parallel-jaw gripper: a config (TOML) naming a URDF, its palm link and finger joints;
+//! URDF loading below the palm; and the rigid bodies, joints and motors it becomes in a world.
+//!
+//! The palm is a kinematic body moved pose by pose (a kinematic root inside a rapier multibody
+//! never moves, so impulse joints are used). Each finger is a dynamic body on a prismatic impulse
+//! joint with a force-based position motor; URDF loaders ignore `effort` and `mimic`, so motors
+//! come from the config. Links above the palm are ignored, so an arm's URDF works unedited.
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::prelude::*;
+use rapier3d_urdf::urdf_rs;
+use serde::{Deserialize, Serialize};
+
+use crate::scene::mesh::MeshCache;
+use crate::scene::object::rpy_rotation;
+use crate::scene::urdf_object::{geometry_shapes, read_robot};
+use crate::scene::world::{user_data, ColliderRole, World};
+use crate::scene::SceneError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum GripperError {
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: {message}", path.display())]
+    Config { path: PathBuf, message: String },
+    #[error(transparent)]
+    Urdf(#[from] SceneError),
+}
+
+/// `robots/NAME.toml`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GripperConfig {
+    /// The URDF, relative to this file.
+    pub urdf: String,
+    /// The link that becomes the gripper's root; links above it are ignored.
+    pub palm_link: String,
+    /// Two prismatic finger joints, or one whose partner `<mimic>`s it in the URDF.
+    pub finger_joints: Vec<String>,
+    /// Grip force limit per finger.
+    #[serde(default = "default_force")]
+    pub max_force_n: f32,
+    /// Speed at which the motors' target closes.
+    #[serde(default = "default_speed")]
+    pub closing_speed_mps: f32,
+    #[serde(default = "default_stiffness")]
+    pub motor_stiffness: f32,
+    #[serde(default = "default_damping")]
+    pub motor_damping: f32,
+    /// Tool-centre point in the palm frame: the point between the finger pads that a grasp aims at.
+    pub tcp_m: [f32; 3],
+    /// Folders to search for `package://` URIs besides the URDF's own folder and its parents.
+    #[serde(default)]
+    pub package_paths: Vec<String>,
+}
+
+fn default_force() -> f32 {
+    40.0
+}
+fn default_speed() -> f32 {
+    0.1
+}
+fn default_stiffness() -> f32 {
+    5000.0
+}
+fn default_damping() -> f32 {
+    50.0
+}
+
+/// One finger: a body on a prismatic joint. `q` = 0 is open, `q_max` closed.
+#[derive(Debug, Clone)]
+pub struct FingerSpec {
+    pub joint: String,
+    /// Joint frame in the palm frame; the joint's axis is its local +x.
+    pub frame: Pose,
+    /// The joint's travel: [lower, upper] from the URDF limits.
+    pub limits: [f32; 2],
+    /// +1 if increasing q closes the finger towards the TCP, −1 if it opens it.
+    pub closing_sign: f32,
+    pub shapes: Vec<(Pose, SharedShape)>,
+    pub mass_kg: f32,
+}
+
+/// A gripper ready to be put in worlds.
+#[derive(Debug, Clone)]
+pub struct Gripper {
+    pub config: GripperConfig,
+    pub config_path: PathBuf,
+    pub palm_shapes: Vec<(Pose, SharedShape)>,
+    pub fingers: [FingerSpec; 2],
+    pub tcp: Vector,
+    /// Widest gap between the finger pads, along the closing axis.
+    pub max_opening_m: f32,
+    pub friction: f32,
+}
+
+/// A gripper's bodies and joints inside one world.
+#[derive(Debug, Clone, Copy)]
+pub struct GripperHandles {
+    pub palm: RigidBodyHandle,
+    pub fingers: [RigidBodyHandle; 2],
+    pub joints: [ImpulseJointHandle; 2],
+}
+
+fn config_err(path: &Path, message: impl Into<String>) -> GripperError {
+    GripperError::Config {
+        path: path.into(),
+        message: message.into(),
+    }
+}
+
+fn urdf_pose(o: &urdf_rs::Pose) -> Pose {
+    let [x, y, z] = o.xyz.0.map(|v| v as f32);
+    let [r, p, yaw] = o.rpy.0.map(|v| v as f32);
+    Pose::from_parts(Vector::new(x, y, z), rpy_rotation(r, p, yaw))
+}
+
+impl Gripper {
+    /// Loads `robots/NAME.toml` and the URDF it names.
+    pub fn load(
+        config_path: &Path,
+        extra_package_paths: &[PathBuf],
+        cache: &MeshCache,
+    ) -> Result<Gripper, GripperError> {
+        let text = std::fs::read_to_string(config_path).map_err(|e| GripperError::Io {
+            path: config_path.into(),
+            source: e,
+        })?;
+        let config: GripperConfig =
+            toml::from_str(&text).map_err(|e| config_err(config_path, e.to_string()))?;
+        let dir = config_path.parent().unwrap_or(Path::new("."));
+        let urdf_path = dir.join(&config.urdf);
+        let mut packages: Vec<PathBuf> = config.package_paths.iter().map(|p| dir.join(p)).collect();
+        packages.extend(extra_package_paths.iter().cloned());
+        for (v, what) in [
+            (config.max_force_n, "max_force_n"),
+            (config.closing_speed_mps, "closing_speed_mps"),
+            (config.motor_stiffness, "motor_stiffness"),
+            (config.motor_damping, "motor_damping"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(config_err(
+                    config_path,
+                    format!("`{what}` must be positive, got {v}"),
+                ));
+            }
+        }
+        let robot = read_robot(&urdf_path)?;
+        Gripper::from_robot(config, config_path, &robot, &urdf_path, &packages, cache)
+    }
+
+    fn from_robot(
+        config: GripperConfig,
+        config_path: &Path,
+        robot: &urdf_rs::Robot,
+        urdf_path: &Path,
+        packages: &[PathBuf],
+        cache: &MeshCache,
+    ) -> Result<Gripper, GripperError> {
+        let links: HashMap<&str, &urdf_rs::Link> =
+            robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+        if !links.contains_key(config.palm_link.as_str()) {
+            let names: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+            return Err(config_err(
+                config_path,
+                format!(
+                    "palm_link {:?} is not a link of {} (links: {})",
+                    config.palm_link,
+                    urdf_path.display(),
+                    names.join(", ")
+                ),
+            ));
+        }
+        // Finger joints: named, or one named and its mimic partner found.
+        let joint_by_name: HashMap<&str, &urdf_rs::Joint> =
+            robot.joints.iter().map(|j| (j.name.as_str(), j)).collect();
+        let mut finger_names: Vec<String> = config.finger_joints.clone();
+        for n in &finger_names {
+            if !joint_by_name.contains_key(n.as_str()) {
+                return Err(config_err(
+                    config_path,
+                    format!(
+                        "finger joint {n:?} is not a joint of {}",
+                        urdf_path.display()
+                    ),
+                ));
+            }
+        }
+        match finger_names.len() {
+            2 => {}
+            1 => {
+                let mimic = robot
+                    .joints
+                    .iter()
+                    .find(|j| j.mimic.as_ref().is_some_and(|m| m.joint == finger_names[0]))
+                    .ok_or_else(|| {
+                        config_err(
+                            config_path,
+                            format!(
+                                "one finger joint given ({:?}) but no joint mimics it; name both",
+                                finger_names[0]
+                            ),
+                        )
+                    })?;
+                finger_names.push(mimic.name.clone());
+            }
+            n => {
+                return Err(config_err(
+                    config_path,
+                    format!("finger_joints needs 1 or 2 joints, got {n}"),
+                ))
+            }
+        }
+        // Bodies: the palm takes every link reachable from it through non-finger joints; each
+        // finger the links reachable from its joint's child.
+        let children: HashMap<&str, Vec<&urdf_rs::Joint>> =
+            robot.joints.iter().fold(HashMap::new(), |mut m, j| {
+                m.entry(j.parent.link.as_str()).or_default().push(j);
+                m
+            });
+        let finger_set: HashSet<&str> = finger_names.iter().map(String::as_str).collect();
+        let collect_body = |root: &str| -> Result<Vec<(Pose, SharedShape)>, GripperError> {
+            let mut shapes = Vec::new();
+            let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
+            while let Some((name, pose)) = stack.pop() {
+                let link = links[name.as_str()];
+                for c in &link.collision {
+                    let (parts, _) = geometry_shapes(&c.geometry, urdf_path, packages, cache)?;
+                    let p = pose * urdf_pose(&c.origin);
+                    shapes.extend(parts.into_iter().map(|s| (p, s)));
+                }
+                for j in children.get(name.as_str()).into_iter().flatten() {
+                    if !finger_set.contains(j.name.as_str())
+                        && links.contains_key(j.child.link.as_str())
+                    {
+                        if j.joint_type != urdf_rs::JointType::Fixed {
+                            tracing::warn!(
+                                "joint {:?} below the palm is not a finger joint: held fixed at 0",
+                                j.name
+                            );
+                        }
+                        stack.push((j.child.link.clone(), pose * urdf_pose(&j.origin)));
+                    }
+                }
+            }
+            Ok(shapes)
+        };
+        let palm_shapes = collect_body(&config.palm_link)?;
+        // Where each finger joint sits relative to the palm: walk up from its parent link.
+        let parent_of: HashMap<&str, &urdf_rs::Joint> = robot
+            .joints
+            .iter()
+            .map(|j| (j.child.link.as_str(), j))
+            .collect();
+        let pose_in_palm = |link: &str| -> Option<Pose> {
+            let mut pose = Pose::IDENTITY;
+            let mut cur = link;
+            while cur != config.palm_link {
+                let j = parent_of.get(cur)?;
+                if finger_set.contains(j.name.as_str()) {
+                    return None;
+                }
+                pose = urdf_pose(&j.origin) * pose;
+                cur = j.parent.link.as_str();
+            }
+            Some(pose)
+        };
+        let tcp = Vector::from(config.tcp_m);
+        let mut fingers = Vec::new();
+        for name in &finger_names {
+            let j = joint_by_name[name.as_str()];
+            if j.joint_type != urdf_rs::JointType::Prismatic {
+                return Err(config_err(
+                    config_path,
+                    format!(
+                        "finger joint {name:?} must be prismatic, it is {:?}",
+                        j.joint_type
+                    ),
+                ));
+            }
+            let parent_pose = pose_in_palm(&j.parent.link).ok_or_else(|| {
+                config_err(
+                    config_path,
+                    format!(
+                        "finger joint {name:?} is not below palm link {:?}",
+                        config.palm_link
+                    ),
+                )
+            })?;
+            let axis = Vector::new(
+                j.axis.xyz.0[0] as f32,
+                j.axis.xyz.0[1] as f32,
+                j.axis.xyz.0[2] as f32,
+            );
+            if axis.length() <= 1e-6 || !axis.is_finite() {
+                return Err(config_err(
+                    config_path,
+                    format!("finger joint {name:?} has a zero axis"),
+                ));
+            }
+            let origin = parent_pose * urdf_pose(&j.origin);
+            // The joint frame: at the joint origin, local +x along the axis.
+            let frame = Pose::from_parts(
+                origin.translation,
+                origin.rotation * Rotation::from_rotation_arc(Vector::X, axis.normalize()),
+            );
+            let (lo, hi) = (j.limit.lower as f32, j.limit.upper as f32);
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                return Err(config_err(
+                    config_path,
+                    format!("finger joint {name:?} has no travel (limits {lo}..{hi}): zero stroke"),
+                ));
+            }
+            let world_axis = frame.rotation * Vector::X;
+            let to_tcp = tcp - origin.translation;
+            let closing_sign = if world_axis.dot(to_tcp) >= 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
+            let mut shapes = collect_body(&j.child.link)?;
+            // Shapes are in the child link's frame; the finger body sits at the joint origin.
+            if shapes.is_empty() {
+                return Err(config_err(
+                    config_path,
+                    format!("finger link {:?} has no collision geometry", j.child.link),
+                ));
+            }
+            let rot_back = frame.rotation.inverse() * origin.rotation;
+            for (p, _) in shapes.iter_mut() {
+                *p = Pose::from_rotation(rot_back) * *p;
+            }
+            let mass = links[j.child.link.as_str()].inertial.mass.value as f32;
+            fingers.push(FingerSpec {
+                joint: name.clone(),
+                frame,
+                limits: [lo, hi],
+                closing_sign,
+                shapes,
+                mass_kg: if mass > 0.0 { mass } else { 0.05 },
+            });
+        }
+        if palm_shapes.is_empty() {
+            return Err(config_err(
+                config_path,
+                format!("palm link {:?} has no collision geometry", config.palm_link),
+            ));
+        }
+        let [f0, f1]: [FingerSpec; 2] = fingers.try_into().expect("two fingers");
+        let mut g = Gripper {
+            config,
+            config_path: config_path.into(),
+            palm_shapes,
+            fingers: [f0, f1],
+            tcp,
+            max_opening_m: 0.0,
+            friction: 1.0,
+        };
+        g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
+        if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {
+            return Err(config_err(
+                config_path,
+                "the fingers do not open: zero stroke".to_string(),
+            ));
+        }
+        Ok(g)
+    }
+
+    /// The joint value at which finger `i` is fully open.
+    pub fn open_q(&self, i: usize) -> f32 {
+        let f = &self.fingers[i];
+        if f.closing_sign > 0.0 {
+            f.limits[0]
+        } else {
+            f.limits[1]
+        }
+    }
+
+    /// The joint value at which finger `i` is fully closed.
+    pub fn closed_q(&self, i: usize) -> f32 {
+        let f = &self.fingers[i];
+        if f.closing_sign > 0.0 {
+            f.limits[1]
+        } else {
+            f.limits[0]
+        }
+    }
+
+    /// The gap between the two fingers' inner faces along the closing axis, at joint values `q`.
+    pub fn opening_at(&self, q: [f32; 2]) -> f32 {
+        let axis = self.closing_axis();
+        let mut inner = [0.0f32; 2];
+        for (i, f) in self.fingers.iter().enumerate() {
+            let body = f.frame * Pose::from_translation(Vector::X * q[i]);
+            // The finger's extent along the closing axis; its inner face is the one nearer the TCP.
+            let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+            for (p, s) in &f.shapes {
+                let aabb = s.compute_aabb(&(body * *p));
+                for c in [aabb.mins, aabb.maxs] {
+                    let d = (c - self.tcp).dot(axis);
+                    lo = lo.min(d);
+                    hi = hi.max(d);
+                }
+            }
+            inner[i] = if (lo + hi) / 2.0 < 0.0 { hi } else { lo };
+        }
+        (inner[0] - inner[1]).abs()
+    }
+
+    /// Unit vector in the palm frame from finger 0 towards finger 1's side.
+    pub fn closing_axis(&self) -> Vector {
+        let d = self.fingers[1].frame.translation - self.fingers[0].frame.translation;
+        let a = self.fingers[0].frame.rotation * Vector::X;
+        let a = if a.dot(d) < 0.0 { -a } else { a };
+        a.normalize()
+    }
+
+    /// Puts the gripper into `world`, its TCP at `tcp_pose`, fingers open.
+    pub fn spawn(&self, world: &mut World, tcp_pose: Pose) -> GripperHandles {
+        let palm_pose = tcp_pose * Pose::from_translation(-self.tcp);
+        let robot_data = user_data(0, ColliderRole::Robot);
+        let palm = world
+            .physics
+            .insert_body(RigidBodyBuilder::kinematic_position_based().pose(palm_pose));
+        for (p, s) in &self.palm_shapes {
+            world.physics.insert_collider(
+                ColliderBuilder::new(s.clone())
+                    .position(*p)
+                    .friction(self.friction)
+                    .user_data(robot_data),
+                Some(palm),
+            );
+        }
+        let mut fingers = [palm; 2];
+        let mut joints = Vec::new();
+        for (i, f) in self.fingers.iter().enumerate() {
+            let q0 = self.open_q(i);
+            let pose = palm_pose * f.frame * Pose::from_translation(Vector::X * q0);
+            let body = world
+                .physics
+                .insert_body(RigidBodyBuilder::dynamic().pose(pose));
+            let n = f.shapes.len() as f32;
+            for (p, s) in &f.shapes {
+                world.physics.insert_collider(
+                    ColliderBuilder::new(s.clone())
+                        .position(*p)
+                        .friction(self.friction)
+                        .mass(f.mass_kg / n)
+                        .user_data(robot_data),
+                    Some(body),
+                );
+            }
+            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_PRISMATIC_AXES)
+                .local_frame1(f.frame)
+                .local_frame2(Pose::IDENTITY)
+                .limits(JointAxis::LinX, f.limits)
+                .motor_model(JointAxis::LinX, MotorModel::ForceBased)
+                .motor_position(
+                    JointAxis::LinX,
+                    q0,
+                    self.config.motor_stiffness,
+                    self.config.motor_damping,
+                )
+                .motor_max_force(JointAxis::LinX, self.config.max_force_n)
+                .contacts_enabled(false)
+                .build();
+            joints.push(world.physics.insert_impulse_joint(palm, body, joint));
+            fingers[i] = body;
+        }
+        GripperHandles {
+            palm,
+            fingers,
+            joints: [joints[0], joints[1]],
+        }
+    }
+
+    /// Current joint values, measured from the bodies.
+    pub fn joint_values(&self, world: &World, h: &GripperHandles) -> [f32; 2] {
+        let palm = world.physics.bodies[h.palm].position();
+        std::array::from_fn(|i| {
+            let rel = palm.inv_mul(world.physics.bodies[h.fingers[i]].position());
+            let f = &self.fingers[i];
+            (rel.translation - f.frame.translation).dot(f.frame.rotation * Vector::X)
+        })
+    }
+
+    /// Sets both fingers' motor targets so that each finger has closed `closure` (0 = open,
+    /// 1 = fully closed) of its travel: the mimic coupling, done in the targets.
+    pub fn set_closure(&self, world: &mut World, h: &GripperHandles, closure: f32) {
+        for i in 0..2 {
+            let q = self.open_q(i) + (self.closed_q(i) - self.open_q(i)) * closure.clamp(0.0, 1.0);
+            if let Some(j) = world.physics.impulse_joints.get_mut(h.joints[i], true) {
+                j.data.set_motor_position(
+                    JointAxis::LinX,
+                    q,
+                    self.config.motor_stiffness,
+                    self.config.motor_damping,
+                );
+            }
+        }
+    }
+
+    /// The full closing travel of one finger.
+    pub fn travel_m(&self, i: usize) -> f32 {
+        (self.closed_q(i) - self.open_q(i)).abs()
+    }
+
+    /// How far the fingertips reach below the TCP (palm frame −z).
+    pub fn fingertip_below_tcp_m(&self) -> f32 {
+        let mut min_z = f32::MAX;
+        for (i, f) in self.fingers.iter().enumerate() {
+            let body = f.frame * Pose::from_translation(Vector::X * self.open_q(i));
+            for (p, s) in &f.shapes {
+                min_z = min_z.min(s.compute_aabb(&(body * *p)).mins.z);
+            }
+        }
+        self.tcp.z - min_z
+    }
+}

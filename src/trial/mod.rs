@@ -1,0 +1,347 @@
+//! Stage 4, the physical grasp trial: pre-grasp, descent with an approach-collision check, closing
+//! under the force limit, lift, hold. The object is moved only by contact; success is measured.
+
+use std::time::Instant;
+
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::grasp::Grasp;
+use crate::gripper::{Gripper, GripperHandles};
+use crate::render::Camera;
+use crate::scene::spec::TrialSpec;
+use crate::scene::world::{ObjectPose, World};
+
+/// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
+/// the jaws open before closing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GraspPose {
+    pub x_m: f32,
+    pub y_m: f32,
+    pub yaw_deg: f32,
+    pub opening_m: f32,
+}
+
+impl GraspPose {
+    /// The world grasp of an image rectangle: centre through the camera mapping, θ as yaw (the
+    /// camera keeps anticlockwise angles anticlockwise), opening `w` in metres.
+    pub fn from_rectangle(g: &Grasp, camera: &Camera) -> GraspPose {
+        let [x, y] = camera.pixel_to_world(g.x, g.y);
+        GraspPose {
+            x_m: x,
+            y_m: y,
+            yaw_deg: g.theta_deg,
+            opening_m: camera.px_to_m(g.w),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reason {
+    /// Held: lifted and touching both fingers.
+    Held,
+    /// Touched or pushed an object on the way down.
+    ApproachCollision,
+    /// Closed on nothing.
+    Empty,
+    /// Gripped, but the object was not carried up.
+    Slipped,
+    /// Non-finite state: the simulation blew up.
+    Unstable,
+}
+
+/// What happened, with the measured figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub success: bool,
+    pub reason: Reason,
+    /// The object gripped (touching a finger after closing), if any.
+    pub object: Option<String>,
+    /// Gap between the fingers once closed on the object.
+    pub closing_width_m: f32,
+    /// Largest contact force on a finger while gripping.
+    pub peak_grip_force_n: f32,
+    /// How far the object moved relative to the palm during the hold.
+    pub slip_mm: f32,
+    /// How far the object rose.
+    pub lift_m: f32,
+    /// Height of the TCP at the grasp, above the table.
+    pub grasp_height_m: f32,
+    pub sim_time_s: f32,
+    pub wall_ms: f32,
+    /// Every object's pose at the end, for reproduction checks.
+    pub final_poses: Vec<ObjectPose>,
+}
+
+/// Runs a trial in `world` (settled, without a gripper); the gripper is added to it.
+pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &TrialSpec) -> Outcome {
+    let started = Instant::now();
+    let t0 = world.time_s;
+    let dt = world.physics.integration_parameters.dt;
+    world.update_queries();
+    // Turn the palm about +Z only, so that its closing axis points along the grasp's yaw (a
+    // shortest-arc rotation between opposite vectors may flip the gripper upside down).
+    let axis = gripper.closing_axis();
+    let palm_rot = Rotation::from_rotation_z(grasp.yaw_deg.to_radians() - axis.y.atan2(axis.x));
+
+    // Grasp height from the top surface under the TCP, as a depth image would give it; over bare
+    // table the fingertips go down to the table clearance (and will close on nothing).
+    let top = surface_height(world, grasp.x_m, grasp.y_m).unwrap_or(0.0);
+    let initial: Vec<Pose> = (0..world.objects.len())
+        .map(|i| world.object_pose(i))
+        .collect();
+    let mut outcome = Outcome {
+        success: false,
+        reason: Reason::Empty,
+        object: None,
+        closing_width_m: 0.0,
+        peak_grip_force_n: 0.0,
+        slip_mm: 0.0,
+        lift_m: 0.0,
+        grasp_height_m: 0.0,
+        sim_time_s: 0.0,
+        wall_ms: 0.0,
+        final_poses: Vec::new(),
+    };
+    let finish = |world: &World, mut o: Outcome| {
+        o.sim_time_s = world.time_s - t0;
+        o.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
+        o.final_poses = world.object_poses();
+        o
+    };
+    let tip_below_tcp = gripper.fingertip_below_tcp_m();
+    let tip_z = (top - spec.fingertip_depth_m)
+        .max(top / 2.0)
+        .max(spec.table_clearance_m);
+    let grasp_z = tip_z + tip_below_tcp;
+    outcome.grasp_height_m = grasp_z;
+    let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
+
+    let pre_z = grasp_z + spec.pregrasp_height_m;
+    let h = gripper.spawn(world, tcp_at(pre_z));
+    let full = gripper.max_opening_m;
+    let closed = gripper.opening_at([gripper.closed_q(0), gripper.closed_q(1)]);
+    let opening = grasp.opening_m.clamp(closed, full);
+    let closure_open = if full > closed {
+        (full - opening) / (full - closed)
+    } else {
+        0.0
+    };
+    gripper.set_closure(world, &h, closure_open);
+    let move_palm = |world: &mut World, tcp: Pose| {
+        let palm = tcp * Pose::from_translation(-gripper.tcp);
+        world.physics.bodies[h.palm].set_next_kinematic_position(palm);
+    };
+    // Let the fingers reach the pre-grasp opening above the scene.
+    for _ in 0..steps(0.3, dt) {
+        move_palm(world, tcp_at(pre_z));
+        world.step();
+    }
+
+    // Descent.
+    let n = steps(spec.pregrasp_height_m / spec.descend_speed_mps, dt);
+    for k in 1..=n {
+        move_palm(
+            world,
+            tcp_at(pre_z - spec.pregrasp_height_m * k as f32 / n as f32),
+        );
+        world.step();
+        if !finite(world, &h) {
+            outcome.reason = Reason::Unstable;
+            return finish(world, outcome);
+        }
+        let force = robot_contact_forces(world, &h)
+            .iter()
+            .map(|(_, f)| *f)
+            .fold(0.0, f32::max);
+        let moved = (0..world.objects.len())
+            .map(|i| (world.object_pose(i).translation - initial[i].translation).length())
+            .fold(0.0, f32::max);
+        if force > spec.approach_force_n || moved > spec.approach_move_m {
+            outcome.reason = Reason::ApproachCollision;
+            return finish(world, outcome);
+        }
+    }
+
+    // Close: ramp the target at the closing speed, then let the grip settle.
+    let travel = gripper.travel_m(0).max(1e-6);
+    let n = steps(
+        (1.0 - closure_open) * travel / gripper.config.closing_speed_mps,
+        dt,
+    );
+    for k in 1..=n {
+        gripper.set_closure(
+            world,
+            &h,
+            closure_open + (1.0 - closure_open) * k as f32 / n as f32,
+        );
+        move_palm(world, tcp_at(grasp_z));
+        world.step();
+    }
+    gripper.set_closure(world, &h, 1.0);
+    for _ in 0..steps(spec.grip_settle_s, dt) {
+        move_palm(world, tcp_at(grasp_z));
+        world.step();
+    }
+    let q = gripper.joint_values(world, &h);
+    outcome.closing_width_m = gripper.opening_at(q);
+    let gripped = gripped_object(world, &h);
+    let Some(obj) = gripped else {
+        outcome.reason = if finite(world, &h) {
+            Reason::Empty
+        } else {
+            Reason::Unstable
+        };
+        return finish(world, outcome);
+    };
+    outcome.object = Some(world.objects[obj].name.clone());
+    let z_before = world.object_pose(obj).translation.z;
+
+    // Lift, then hold.
+    let n = steps(spec.lift_time_s, dt);
+    for k in 1..=n {
+        move_palm(
+            world,
+            tcp_at(grasp_z + spec.lift_height_m * k as f32 / n as f32),
+        );
+        world.step();
+        outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
+    }
+    let top_z = grasp_z + spec.lift_height_m;
+    let rel_start = world.physics.bodies[h.palm]
+        .position()
+        .inv_mul(&world.object_pose(obj));
+    let hold = steps(spec.hold_time_s, dt);
+    for k in 0..hold {
+        let t = k as f32 * dt;
+        let dx = spec.shake_amplitude_m * (std::f32::consts::TAU * spec.shake_hz * t).sin();
+        move_palm(
+            world,
+            Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * tcp_at(top_z),
+        );
+        world.step();
+        outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
+    }
+    if !finite(world, &h) {
+        outcome.reason = Reason::Unstable;
+        return finish(world, outcome);
+    }
+    // Back to the unshaken hold pose before measuring slip.
+    move_palm(world, tcp_at(top_z));
+    world.step();
+    let rel_end = world.physics.bodies[h.palm]
+        .position()
+        .inv_mul(&world.object_pose(obj));
+    outcome.slip_mm = (rel_end.translation - rel_start.translation).length() * 1000.0;
+    outcome.lift_m = world.object_pose(obj).translation.z - z_before;
+    let touching_both = h
+        .fingers
+        .iter()
+        .all(|&f| body_contact_force(world, f, world.objects[obj].body) > 0.0);
+    outcome.success = outcome.lift_m >= spec.success_lift_m && touching_both;
+    outcome.reason = if outcome.success {
+        Reason::Held
+    } else {
+        Reason::Slipped
+    };
+    finish(world, outcome)
+}
+
+fn steps(seconds: f32, dt: f32) -> usize {
+    (seconds / dt).round().max(1.0) as usize
+}
+
+fn finite(world: &World, h: &GripperHandles) -> bool {
+    world
+        .objects
+        .iter()
+        .all(|o| world.physics.bodies[o.body].position().is_finite())
+        && h.fingers
+            .iter()
+            .all(|f| world.physics.bodies[*f].position().is_finite())
+}
+
+/// Height of the highest object surface under (x, y), or `None` over bare table.
+pub fn surface_height(world: &World, x: f32, y: f32) -> Option<f32> {
+    let pw = &world.physics;
+    let seen = |_: ColliderHandle, c: &Collider| {
+        let (id, role) = crate::scene::world::decode_user_data(c.user_data);
+        id != 0 && role != crate::scene::world::ColliderRole::Robot && !c.is_sensor()
+    };
+    let filter = QueryFilter {
+        predicate: Some(&seen),
+        ..QueryFilter::default()
+    };
+    let qp = pw.broad_phase.as_query_pipeline(
+        pw.narrow_phase.query_dispatcher(),
+        &pw.bodies,
+        &pw.colliders,
+        filter,
+    );
+    let from = 2.0;
+    qp.cast_ray(
+        &Ray::new(Vector::new(x, y, from), Vector::new(0.0, 0.0, -1.0)),
+        from + 0.1,
+        true,
+    )
+    .map(|(_, toi)| from - toi)
+}
+
+/// Contact force between two bodies' colliders (N).
+fn body_contact_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f32 {
+    let pw = &world.physics;
+    let dt = pw.integration_parameters.dt;
+    let mut f = 0.0;
+    for &ca in pw.bodies[a].colliders() {
+        for &cb in pw.bodies[b].colliders() {
+            if let Some(pair) = pw.narrow_phase.contact_pair(ca, cb) {
+                if pair.has_any_active_contact() {
+                    f += pair.total_impulse_magnitude() / dt;
+                }
+            }
+        }
+    }
+    f
+}
+
+/// Contact force of the gripper (palm and fingers) on each object it touches.
+fn robot_contact_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {
+    let mut out = Vec::new();
+    for (i, o) in world.objects.iter().enumerate() {
+        let f: f32 = [h.palm, h.fingers[0], h.fingers[1]]
+            .iter()
+            .map(|&b| body_contact_force(world, b, o.body))
+            .sum();
+        if f > 0.0 {
+            out.push((i, f));
+        }
+    }
+    out
+}
+
+/// The object touching the most fingers (ties: the larger force), if any finger touches one.
+fn gripped_object(world: &World, h: &GripperHandles) -> Option<usize> {
+    let mut best: Option<(usize, usize, f32)> = None;
+    for (i, o) in world.objects.iter().enumerate() {
+        let forces: Vec<f32> = h
+            .fingers
+            .iter()
+            .map(|&f| body_contact_force(world, f, o.body))
+            .collect();
+        let touching = forces.iter().filter(|&&f| f > 0.0).count();
+        let total: f32 = forces.iter().sum();
+        if touching > 0 && best.is_none_or(|(_, t, f)| (touching, total) > (t, f)) {
+            best = Some((i, touching, total));
+        }
+    }
+    best.map(|(i, _, _)| i)
+}
+
+fn finger_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {
+    h.fingers
+        .iter()
+        .map(|&f| body_contact_force(world, f, world.objects[obj].body))
+        .fold(0.0, f32::max)
+}

@@ -1,0 +1,247 @@
+//! The gripper and the physical grasp trial.
+
+use std::path::{Path, PathBuf};
+
+use graspsim::gripper::Gripper;
+use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::trial::{self, GraspPose, Outcome, Reason};
+
+fn repo(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn gripper() -> Gripper {
+    Gripper::load(
+        &repo("robots/parallel_jaw.toml"),
+        &[],
+        &MeshCache::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn suite(dir: &Path, objects: &str) -> Suite {
+    let path = dir.join("s.toml");
+    std::fs::write(
+        &path,
+        format!("name = \"t\"\n[[scenes]]\nname = \"s\"\n{objects}"),
+    )
+    .unwrap();
+    Suite::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+const CUBE: &str =
+    "[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.05, 0.05]\nmass_kg = 0.1\n";
+
+fn attempt(suite: &Suite, g: &Gripper, x: f32, y: f32, yaw: f32, opening: f32) -> Outcome {
+    let mut w = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
+    assert!(w.settle(&suite.spec.physics).at_rest);
+    trial::run(
+        &mut w,
+        g,
+        &GraspPose {
+            x_m: x,
+            y_m: y,
+            yaw_deg: yaw,
+            opening_m: opening,
+        },
+        &suite.spec.trial,
+    )
+}
+
+#[test]
+fn the_gripper_has_the_advertised_stroke() {
+    let g = gripper();
+    assert!((g.max_opening_m - 0.08).abs() < 1e-4, "{}", g.max_opening_m);
+    assert!(g.opening_at([g.closed_q(0), g.closed_q(1)]) < 1e-4);
+    assert!((g.fingertip_below_tcp_m() - 0.015).abs() < 1e-4);
+}
+
+#[test]
+fn a_centred_grasp_across_a_cube_holds_and_repeats_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let g = gripper();
+    let a = attempt(&s, &g, 0.0, 0.0, 0.0, 0.07);
+    assert!(a.success && a.reason == Reason::Held, "{a:?}");
+    // Measured: the cube pivots ~24° about the closing axis while lifting and slips ~2.1 mm in
+    // the hold; the bound is set just above that so a worse grip fails this test.
+    assert!(a.lift_m > 0.15 && a.slip_mm < 3.0, "{a:?}");
+    assert!(
+        (a.closing_width_m - 0.05).abs() < 0.002,
+        "closed at {}",
+        a.closing_width_m
+    );
+    assert!(
+        a.peak_grip_force_n > 20.0 && a.peak_grip_force_n < 60.0,
+        "{}",
+        a.peak_grip_force_n
+    );
+    let b = attempt(&s, &g, 0.0, 0.0, 0.0, 0.07);
+    assert_eq!(
+        a.final_poses, b.final_poses,
+        "the same trial must give bit-identical poses"
+    );
+    // Turned 90°, the grasp spans the other pair of faces and still holds.
+    assert!(attempt(&s, &g, 0.0, 0.0, 90.0, 0.07).success);
+    // A 2 cm, 2 Hz shake during the hold does not shake a 100 g cube loose from a 40 N grip.
+    let mut shaken = s.clone();
+    shaken.spec.trial.shake_amplitude_m = 0.02;
+    let o = attempt(&shaken, &g, 0.0, 0.0, 0.0, 0.07);
+    assert!(o.success, "{o:?}");
+    assert_ne!(
+        o.final_poses, a.final_poses,
+        "the shake must have moved the object"
+    );
+}
+
+#[test]
+fn a_grasp_beside_the_object_closes_on_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    // 4 cm off along the jaws: the pads (2 cm wide) pass beside the cube.
+    let o = attempt(&s, &gripper(), 0.0, 0.04, 0.0, 0.07);
+    assert_eq!(o.reason, Reason::Empty, "{o:?}");
+    assert!(!o.success && o.closing_width_m < 0.005);
+}
+
+#[test]
+fn an_opening_narrower_than_the_object_collides_on_the_way_down() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let o = attempt(&s, &gripper(), 0.0, 0.0, 0.0, 0.03);
+    assert_eq!(o.reason, Reason::ApproachCollision, "{o:?}");
+}
+
+#[test]
+fn a_grasp_along_a_lying_cylinder_fails_and_across_it_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    // A lying cylinder 12 cm long along x after roll 90° (its axis is then along −y; yaw 90° turns it to x).
+    let s = suite(
+        dir.path(),
+        "[[scenes.objects]]\nshape = \"cylinder\"\nradius_m = 0.02\nheight_m = 0.12\nroll_deg = 90\nyaw_deg = 90\nmass_kg = 0.1\n",
+    );
+    let g = gripper();
+    let along = attempt(&s, &g, 0.0, 0.0, 0.0, 0.08);
+    assert!(!along.success, "{along:?}");
+    assert_eq!(along.reason, Reason::ApproachCollision);
+    let across = attempt(&s, &g, 0.0, 0.0, 90.0, 0.07);
+    assert!(across.success, "{across:?}");
+}
+
+const ARM: &str = r#"<?xml version="1.0"?>
+<robot name="test_arm">
+  <link name="world_base"><collision><geometry><box size="0.2 0.2 0.05"/></geometry></collision></link>
+  <link name="upper_arm"><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.04" length="0.4"/></geometry></collision></link>
+  <link name="hand">
+    <inertial><mass value="0.6"/><inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><geometry><box size="0.1 0.05 0.02"/></geometry></collision>
+  </link>
+  <link name="camera_mount"><collision><origin xyz="0 0.03 0.01"/><geometry><box size="0.02 0.01 0.02"/></geometry></collision></link>
+  <link name="finger_a">
+    <inertial><mass value="0.04"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 -0.02"/><geometry><box size="0.012 0.02 0.04"/></geometry></collision>
+  </link>
+  <link name="finger_b">
+    <inertial><mass value="0.04"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <collision><origin xyz="0 0 -0.02"/><geometry><box size="0.012 0.02 0.04"/></geometry></collision>
+  </link>
+  <joint name="shoulder" type="revolute"><parent link="world_base"/><child link="upper_arm"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="80" velocity="1"/></joint>
+  <joint name="wrist" type="fixed"><parent link="upper_arm"/><child link="hand"/><origin xyz="0 0 0.45" rpy="3.14159265 0 0"/></joint>
+  <joint name="mount" type="fixed"><parent link="hand"/><child link="camera_mount"/></joint>
+  <joint name="finger_joint_a" type="prismatic"><parent link="hand"/><child link="finger_a"/><origin xyz="0.046 0 -0.01"/><axis xyz="-1 0 0"/><limit lower="0" upper="0.04" effort="20" velocity="0.2"/></joint>
+  <joint name="finger_joint_b" type="prismatic"><parent link="hand"/><child link="finger_b"/><origin xyz="-0.046 0 -0.01"/><axis xyz="1 0 0"/><limit lower="0" upper="0.04" effort="20" velocity="0.2"/></joint>
+</robot>"#;
+
+fn write_arm(dir: &Path, config: &str) -> PathBuf {
+    std::fs::write(dir.join("arm.urdf"), ARM).unwrap();
+    let p = dir.join("arm.toml");
+    std::fs::write(&p, config).unwrap();
+    p
+}
+
+const ARM_CONFIG: &str = "urdf = \"arm.urdf\"\npalm_link = \"hand\"\nfinger_joints = [\"finger_joint_a\", \"finger_joint_b\"]\ntcp_m = [0.0, 0.0, -0.04]\n";
+
+#[test]
+fn an_arm_urdf_works_as_a_gripper_from_its_hand_link() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write_arm(dir.path(), ARM_CONFIG);
+    let g = Gripper::load(&cfg, &[], &MeshCache::default()).unwrap_or_else(|e| panic!("{e}"));
+    // Links above the hand are ignored; the fixed camera mount rides on the palm.
+    assert_eq!(g.palm_shapes.len(), 2);
+    assert!((g.max_opening_m - 0.08).abs() < 1e-4, "{}", g.max_opening_m);
+    let s = suite(dir.path(), CUBE);
+    let o = attempt(&s, &g, 0.0, 0.0, 30.0, 0.075);
+    assert!(o.success, "{o:?}");
+}
+
+#[test]
+fn bad_gripper_configs_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let load = |cfg: &str| {
+        Gripper::load(&write_arm(d, cfg), &[], &MeshCache::default())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = load(&ARM_CONFIG.replace("\"hand\"", "\"paw\""));
+    assert!(e.contains("palm_link \"paw\"") && e.contains("hand"), "{e}");
+    let e = load(&ARM_CONFIG.replace("finger_joint_b", "finger_joint_c"));
+    assert!(e.contains("finger joint \"finger_joint_c\""), "{e}");
+    let e = load(&ARM_CONFIG.replace("\"finger_joint_b\"", "\"shoulder\""));
+    assert!(e.contains("must be prismatic"), "{e}");
+    let e = load(&ARM_CONFIG.replace(", \"finger_joint_b\"", ""));
+    assert!(e.contains("no joint mimics it"), "{e}");
+    std::fs::write(
+        d.join("zero.urdf"),
+        ARM.replace(
+            "lower=\"0\" upper=\"0.04\" effort=\"20\"",
+            "lower=\"0\" upper=\"0\" effort=\"20\"",
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("zero.toml"),
+        ARM_CONFIG.replace("arm.urdf", "zero.urdf"),
+    )
+    .unwrap();
+    let e = Gripper::load(&d.join("zero.toml"), &[], &MeshCache::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("zero stroke"), "{e}");
+    std::fs::write(
+        d.join("broken.urdf"),
+        "<robot name=\"x\"><link name=\"hand\">",
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("broken.toml"),
+        ARM_CONFIG.replace("arm.urdf", "broken.urdf"),
+    )
+    .unwrap();
+    let e = Gripper::load(&d.join("broken.toml"), &[], &MeshCache::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("broken.urdf") && e.contains("malformed URDF"),
+        "{e}"
+    );
+    std::fs::write(
+        d.join("mesh.urdf"),
+        ARM.replace(
+            "<box size=\"0.1 0.05 0.02\"/>",
+            "<mesh filename=\"package://arm/meshes/hand.stl\"/>",
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("mesh.toml"),
+        ARM_CONFIG.replace("arm.urdf", "mesh.urdf"),
+    )
+    .unwrap();
+    let e = Gripper::load(&d.join("mesh.toml"), &[], &MeshCache::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("hand.stl") && e.contains("not found"), "{e}");
+    let e = load(&format!("{ARM_CONFIG}max_force_n = 0\n"));
+    assert!(e.contains("max_force_n"), "{e}");
+}
