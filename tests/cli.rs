@@ -248,12 +248,67 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     let gripper = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/parallel_jaw.toml");
     let g = gripper.to_str().unwrap();
     // Image rectangle at the image centre, 70 px (= 70 mm) opening.
-    let out = graspsim(&["try", "s.toml", "--scene", "cube", "--grasp", "111.5,111.5,0,20,70", "--gripper", g], d);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = graspsim(
+        &[
+            "try",
+            "s.toml",
+            "--scene",
+            "cube",
+            "--grasp",
+            "111.5,111.5,0,20,70",
+            "--gripper",
+            g,
+        ],
+        d,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["outcome"]["reason"], "held", "{v}");
     assert_eq!(v["outcome"]["success"], true);
-    fails_with(&["try", "s.toml", "--scene", "cube", "--grasp", "1,2,3", "--gripper", g], d, &["5 numbers"]);
-    fails_with(&["try", "s.toml", "--scene", "cube", "--world", "0,0,0,-0.07", "--gripper", g], d, &["positive opening"]);
-    fails_with(&["try", "s.toml", "--scene", "cube", "--world", "0,0,0,0.07", "--gripper", "none.toml"], d, &["none.toml"]);
+    fails_with(
+        &[
+            "try",
+            "s.toml",
+            "--scene",
+            "cube",
+            "--grasp",
+            "1,2,3",
+            "--gripper",
+            g,
+        ],
+        d,
+        &["5 numbers"],
+    );
+    fails_with(
+        &[
+            "try",
+            "s.toml",
+            "--scene",
+            "cube",
+            "--world",
+            "0,0,0,-0.07",
+            "--gripper",
+            g,
+        ],
+        d,
+        &["positive opening"],
+    );
+    fails_with(
+        &[
+            "try",
+            "s.toml",
+            "--scene",
+            "cube",
+            "--world",
+            "0,0,0,0.07",
+            "--gripper",
+            "none.toml",
+        ],
+        d,
+        &["none.toml"],
+    );
 }

@@ -223,16 +223,7 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
         .zip(mask.par_chunks_mut(w))
         .enumerate()
         .for_each(|(v, ((rgb_row, depth_row), mask_row))| {
-            let filter = QueryFilter {
-                predicate: Some(&seen),
-                ..QueryFilter::default()
-            };
-            let qp = pw.broad_phase.as_query_pipeline(
-                pw.narrow_phase.query_dispatcher(),
-                &pw.bodies,
-                &pw.colliders,
-                filter,
-            );
+            let qp = world.query_pipeline(&seen);
             for u in 0..w {
                 let [x, y] = camera.pixel_to_world(u as f32, v as f32);
                 let ray = Ray::new(

@@ -350,6 +350,25 @@ impl World {
         }
     }
 
+    /// Scene queries (ray casts) over the colliders `keep` accepts. The broad phase must be
+    /// current: see [`Self::update_queries`].
+    pub fn query_pipeline<'a>(
+        &'a self,
+        keep: &'a dyn Fn(ColliderHandle, &Collider) -> bool,
+    ) -> QueryPipeline<'a> {
+        let pw = &self.physics;
+        let filter = QueryFilter {
+            predicate: Some(keep),
+            ..QueryFilter::default()
+        };
+        pw.broad_phase.as_query_pipeline(
+            pw.narrow_phase.query_dispatcher(),
+            &pw.bodies,
+            &pw.colliders,
+            filter,
+        )
+    }
+
     /// Brings the broad phase up to date without advancing time; ray casts need it.
     pub fn update_queries(&mut self) {
         self.physics.detect_collisions(&(), &());

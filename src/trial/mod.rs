@@ -265,21 +265,11 @@ fn finite(world: &World, h: &GripperHandles) -> bool {
 
 /// Height of the highest object surface under (x, y), or `None` over bare table.
 pub fn surface_height(world: &World, x: f32, y: f32) -> Option<f32> {
-    let pw = &world.physics;
-    let seen = |_: ColliderHandle, c: &Collider| {
+    let solid_object = |_: ColliderHandle, c: &Collider| {
         let (id, role) = crate::scene::world::decode_user_data(c.user_data);
         id != 0 && role != crate::scene::world::ColliderRole::Robot && !c.is_sensor()
     };
-    let filter = QueryFilter {
-        predicate: Some(&seen),
-        ..QueryFilter::default()
-    };
-    let qp = pw.broad_phase.as_query_pipeline(
-        pw.narrow_phase.query_dispatcher(),
-        &pw.bodies,
-        &pw.colliders,
-        filter,
-    );
+    let qp = world.query_pipeline(&solid_object);
     let from = 2.0;
     qp.cast_ray(
         &Ray::new(Vector::new(x, y, from), Vector::new(0.0, 0.0, -1.0)),
