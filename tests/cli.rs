@@ -194,24 +194,18 @@ fn eval_rejects_bad_predictions_and_datasets() {
         d,
         &["absent.jsonl"],
     );
-    std::fs::write(
-        d.join("bad.jsonl"),
+    let bad_predictions = |name: &str, text: &str, needles: &[&str]| {
+        std::fs::write(d.join(name), text).unwrap();
+        fails_with(&["eval", "data", "--predictions", name], d, needles);
+    };
+    bad_predictions(
+        "bad.jsonl",
         "{\"image\": \"pcd0000r.png\", \"grasps\": [\n",
-    )
-    .unwrap();
-    fails_with(
-        &["eval", "data", "--predictions", "bad.jsonl"],
-        d,
         &["bad.jsonl:1", "JSON"],
     );
-    std::fs::write(
-        d.join("unknown.jsonl"),
+    bad_predictions(
+        "unknown.jsonl",
         "\n{\"image\": \"other.png\", \"grasps\": []}\n",
-    )
-    .unwrap();
-    fails_with(
-        &["eval", "data", "--predictions", "unknown.jsonl"],
-        d,
         &["unknown.jsonl:2", "other.png", "not in the dataset"],
     );
     std::fs::write(d.join("data/pcd0001cpos.txt"), "1 2\n3 4\n5 oops\n7 8\n").unwrap();

@@ -191,56 +191,39 @@ fn bad_gripper_configs_name_the_problem() {
     assert!(e.contains("must be prismatic"), "{e}");
     let e = load(&ARM_CONFIG.replace(", \"finger_joint_b\"", ""));
     assert!(e.contains("no joint mimics it"), "{e}");
-    std::fs::write(
-        d.join("zero.urdf"),
-        ARM.replace(
+    // A variant of the arm's URDF, loaded through a config that names it.
+    let load_urdf = |name: &str, urdf: &str| {
+        std::fs::write(d.join(format!("{name}.urdf")), urdf).unwrap();
+        let cfg = d.join(format!("{name}.toml"));
+        std::fs::write(
+            &cfg,
+            ARM_CONFIG.replace("arm.urdf", &format!("{name}.urdf")),
+        )
+        .unwrap();
+        Gripper::load(&cfg, &[], &MeshCache::default())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = load_urdf(
+        "zero",
+        &ARM.replace(
             "lower=\"0\" upper=\"0.04\" effort=\"20\"",
             "lower=\"0\" upper=\"0\" effort=\"20\"",
         ),
-    )
-    .unwrap();
-    std::fs::write(
-        d.join("zero.toml"),
-        ARM_CONFIG.replace("arm.urdf", "zero.urdf"),
-    )
-    .unwrap();
-    let e = Gripper::load(&d.join("zero.toml"), &[], &MeshCache::default())
-        .unwrap_err()
-        .to_string();
+    );
     assert!(e.contains("zero stroke"), "{e}");
-    std::fs::write(
-        d.join("broken.urdf"),
-        "<robot name=\"x\"><link name=\"hand\">",
-    )
-    .unwrap();
-    std::fs::write(
-        d.join("broken.toml"),
-        ARM_CONFIG.replace("arm.urdf", "broken.urdf"),
-    )
-    .unwrap();
-    let e = Gripper::load(&d.join("broken.toml"), &[], &MeshCache::default())
-        .unwrap_err()
-        .to_string();
+    let e = load_urdf("broken", "<robot name=\"x\"><link name=\"hand\">");
     assert!(
         e.contains("broken.urdf") && e.contains("malformed URDF"),
         "{e}"
     );
-    std::fs::write(
-        d.join("mesh.urdf"),
-        ARM.replace(
+    let e = load_urdf(
+        "mesh",
+        &ARM.replace(
             "<box size=\"0.1 0.05 0.02\"/>",
             "<mesh filename=\"package://arm/meshes/hand.stl\"/>",
         ),
-    )
-    .unwrap();
-    std::fs::write(
-        d.join("mesh.toml"),
-        ARM_CONFIG.replace("arm.urdf", "mesh.urdf"),
-    )
-    .unwrap();
-    let e = Gripper::load(&d.join("mesh.toml"), &[], &MeshCache::default())
-        .unwrap_err()
-        .to_string();
+    );
     assert!(e.contains("hand.stl") && e.contains("not found"), "{e}");
     let e = load(&format!("{ARM_CONFIG}max_force_n = 0\n"));
     assert!(e.contains("max_force_n"), "{e}");

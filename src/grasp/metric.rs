@@ -10,13 +10,9 @@ use super::{angle_diff_deg, Grasp};
 pub const ANGLE_TOLERANCE_DEG: f32 = 30.0;
 pub const IOU_THRESHOLD: f32 = 0.25;
 
-/// The rectangle as a polygon in f64, relative to `origin`.
+/// The rectangle as a polygon, relative to `origin`, in f64 (see [`Grasp::corners_f64`]).
 fn polygon(g: &Grasp, origin: (f32, f32)) -> Polygon<f64> {
-    let ring: Vec<(f64, f64)> = g
-        .corners()
-        .iter()
-        .map(|c| ((c[0] - origin.0) as f64, (c[1] - origin.1) as f64))
-        .collect();
+    let ring: Vec<(f64, f64)> = g.corners_f64(origin).iter().map(|c| (c[0], c[1])).collect();
     Polygon::new(LineString::from(ring), vec![])
 }
 

@@ -69,17 +69,28 @@ impl Grasp {
 
     /// The four corners in Cornell's order: p0→p1 along the opening, p1→p2 along the jaw.
     pub fn corners(&self) -> [[f32; 2]; 4] {
-        let [ax, ay] = self.opening_axis();
+        self.corners_f64((0.0, 0.0))
+            .map(|c| [c[0] as f32, c[1] as f32])
+    }
+
+    /// [`Self::corners`] in f64, relative to `origin`: the metric clips these, so rounding does
+    /// not depend on where a pair of rectangles sits in the image.
+    pub fn corners_f64(&self, origin: (f32, f32)) -> [[f64; 2]; 4] {
+        let t = (self.theta_deg as f64).to_radians();
+        let (ax, ay) = (t.cos(), -t.sin());
         // The jaw axis: the opening axis turned a quarter anticlockwise as seen in the image.
         let (bx, by) = (ay, -ax);
-        let (hw, hh) = (self.w / 2.0, self.h / 2.0);
-        let p = |sa: f32, sb: f32| {
+        let (cx, cy) = (
+            self.x as f64 - origin.0 as f64,
+            self.y as f64 - origin.1 as f64,
+        );
+        let (hw, hh) = (self.w as f64 / 2.0, self.h as f64 / 2.0);
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(sa, sb)| {
             [
-                self.x + sa * hw * ax + sb * hh * bx,
-                self.y + sa * hw * ay + sb * hh * by,
+                cx + sa * hw * ax + sb * hh * bx,
+                cy + sa * hw * ay + sb * hh * by,
             ]
-        };
-        [p(-1.0, -1.0), p(1.0, -1.0), p(1.0, 1.0), p(-1.0, 1.0)]
+        })
     }
 
     /// From Cornell's four corners. `None` when a corner is not finite or the rectangle has no area.

@@ -372,24 +372,25 @@ impl Gripper {
         Ok(g)
     }
 
+    /// Finger `i`'s joint values (fully open, fully closed).
+    fn open_closed_q(&self, i: usize) -> (f32, f32) {
+        let f = &self.fingers[i];
+        let [lo, hi] = f.limits;
+        if f.closing_sign > 0.0 {
+            (lo, hi)
+        } else {
+            (hi, lo)
+        }
+    }
+
     /// The joint value at which finger `i` is fully open.
     pub fn open_q(&self, i: usize) -> f32 {
-        let f = &self.fingers[i];
-        if f.closing_sign > 0.0 {
-            f.limits[0]
-        } else {
-            f.limits[1]
-        }
+        self.open_closed_q(i).0
     }
 
     /// The joint value at which finger `i` is fully closed.
     pub fn closed_q(&self, i: usize) -> f32 {
-        let f = &self.fingers[i];
-        if f.closing_sign > 0.0 {
-            f.limits[1]
-        } else {
-            f.limits[0]
-        }
+        self.open_closed_q(i).1
     }
 
     /// The gap between the two fingers' inner faces along the closing axis, at joint values `q`.

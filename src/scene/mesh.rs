@@ -254,15 +254,3 @@ fn hulls_to_shapes(hulls: &[Vec<[f32; 3]>]) -> Vec<SharedShape> {
         })
         .collect()
 }
-
-/// Writes a triangle mesh as OBJ text (used for generated objects shipped with the suites).
-pub fn to_obj(mesh: &TriMeshData) -> String {
-    let mut s = String::new();
-    for v in &mesh.vertices {
-        s.push_str(&format!("v {:.6} {:.6} {:.6}\n", v.x, v.y, v.z));
-    }
-    for t in &mesh.indices {
-        s.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
-    }
-    s
-}

@@ -18,17 +18,6 @@ pub struct Scene {
     pub objects: Vec<ObjectDef>,
 }
 
-impl Scene {
-    /// The family of the scene's first object (`explicit` for hand-written objects): the row a
-    /// report groups it under.
-    pub fn family(&self) -> &str {
-        self.objects
-            .first()
-            .and_then(|o| o.family.as_deref())
-            .unwrap_or("explicit")
-    }
-}
-
 #[derive(Debug, Clone)]
 pub struct Suite {
     pub path: PathBuf,
