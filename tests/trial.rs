@@ -228,3 +228,24 @@ fn bad_gripper_configs_name_the_problem() {
     let e = load(&format!("{ARM_CONFIG}max_force_n = 0\n"));
     assert!(e.contains("max_force_n"), "{e}");
 }
+
+#[test]
+fn a_world_rebuilt_at_settled_poses_without_stepping_still_grasps() {
+    // Rebuilding a scene at recorded settled poses (as multigrasp and replay will) runs the
+    // trial on a world that was never stepped; rapier's collision pipeline used to leave its
+    // object out of the simulation, so the grip could never lift it.
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let mut settled = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    settled.settle(&s.spec.physics);
+    let mut w = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    w.set_object_poses(&settled.object_poses());
+    let grasp = GraspPose {
+        x_m: 0.0,
+        y_m: 0.0,
+        yaw_deg: 0.0,
+        opening_m: 0.07,
+    };
+    let o = trial::run(&mut w, &gripper(), &grasp, &s.spec.trial);
+    assert!(o.success && o.lift_m > 0.15, "{o:?}");
+}

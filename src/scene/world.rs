@@ -128,6 +128,8 @@ pub struct World {
     pub table_spec: TableSpec,
     pub objects: Vec<SceneObject>,
     pub time_s: f32,
+    /// Physics steps taken; 0 for a world just built.
+    pub steps: u64,
 }
 
 /// rapier's settings from the suite's physics section, Z up.
@@ -170,6 +172,7 @@ impl World {
             table_spec: table.clone(),
             objects: Vec::new(),
             time_s: 0.0,
+            steps: 0,
         }
     }
 
@@ -252,6 +255,7 @@ impl World {
     pub fn step(&mut self) {
         self.physics.step();
         self.time_s += self.physics.integration_parameters.dt;
+        self.steps += 1;
     }
 
     /// Steps until every object has been slower than the thresholds for `settle_quiet_s`, or
@@ -372,5 +376,18 @@ impl World {
     /// Brings the broad phase up to date without advancing time; ray casts need it.
     pub fn update_queries(&mut self) {
         self.physics.detect_collisions(&(), &());
+        if self.steps == 0 {
+            // rapier's collision pipeline consumes the "bodies changed" list that the physics
+            // pipeline uses to put new bodies into its islands. Measured: on a world built and
+            // posed but never stepped, a cube gripped after this call never moved (the trial
+            // reported `slipped`, lift 0, at 3× the cost). Re-flag the bodies so the first step
+            // still registers them.
+            let handles: Vec<RigidBodyHandle> = self.objects.iter().map(|o| o.body).collect();
+            for h in handles {
+                if let Some(b) = self.physics.bodies.get_mut(h) {
+                    b.wake_up(true);
+                }
+            }
+        }
     }
 }
