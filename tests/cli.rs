@@ -263,46 +263,23 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["outcome"]["reason"], "held", "{v}");
     assert_eq!(v["outcome"]["success"], true);
-    fails_with(
-        &[
-            "try",
-            "s.toml",
-            "--scene",
-            "cube",
-            "--grasp",
-            "1,2,3",
-            "--gripper",
-            g,
-        ],
-        d,
-        &["5 numbers"],
-    );
-    fails_with(
-        &[
-            "try",
-            "s.toml",
-            "--scene",
-            "cube",
-            "--world",
-            "0,0,0,-0.07",
-            "--gripper",
-            g,
-        ],
-        d,
-        &["positive opening"],
-    );
-    fails_with(
-        &[
-            "try",
-            "s.toml",
-            "--scene",
-            "cube",
-            "--world",
-            "0,0,0,0.07",
-            "--gripper",
-            "none.toml",
-        ],
-        d,
-        &["none.toml"],
-    );
+    let try_fails = |flag: &str, value: &str, gripper: &str, needles: &[&str]| {
+        fails_with(
+            &[
+                "try",
+                "s.toml",
+                "--scene",
+                "cube",
+                flag,
+                value,
+                "--gripper",
+                gripper,
+            ],
+            d,
+            needles,
+        );
+    };
+    try_fails("--grasp", "1,2,3", g, &["5 numbers"]);
+    try_fails("--world", "0,0,0,-0.07", g, &["positive opening"]);
+    try_fails("--world", "0,0,0,0.07", "none.toml", &["none.toml"]);
 }
