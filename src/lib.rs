@@ -2,12 +2,14 @@
 //!
 //! The modules follow the pipeline: [`scene`] builds and settles a world, [`render`] images it,
 //! [`grasp`] holds the rectangles detectors propose and the metric that scores them, and
-//! [`cornell`] reads and writes labelled datasets in the Cornell format.
+//! [`cornell`] reads and writes labelled datasets in the Cornell format, [`gripper`] and [`trial`]
+//! carry a grasp out in physics, and [`label`] makes ground truth from such trials.
 
 pub mod cornell;
 pub mod eval;
 pub mod grasp;
 pub mod gripper;
+pub mod label;
 pub mod render;
 pub mod scene;
 pub mod trial;

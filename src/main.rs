@@ -90,6 +90,33 @@ enum Command {
         #[arg(long)]
         record: Option<PathBuf>,
     },
+    /// Label a suite by physics: execute many candidate grasps per scene, keep the ones that held
+    /// as positives; writes a Cornell-format folder (resumable).
+    Label {
+        /// Suite file (TOML).
+        suite: PathBuf,
+        /// Output folder; a folder labelled before with the same suite and settings is resumed.
+        #[arg(long)]
+        out: PathBuf,
+        /// Candidate grasps executed per scene.
+        #[arg(long, default_value_t = 96)]
+        candidates: usize,
+        /// Worker threads (default: all cores). The output does not depend on it.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Seed of the candidate draw (default: the suite's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Also write the suite's cached ground truth (its `ground_truth` file) from the result.
+        #[arg(long)]
+        update_ground_truth: bool,
+        /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
+        #[arg(long)]
+        gripper: Option<PathBuf>,
+        /// Extra folders for the URDF's package:// URIs.
+        #[arg(long)]
+        package_path: Vec<PathBuf>,
+    },
     /// The main job: run a suite end to end (detect, execute, judge, record).
     Run {
         /// Suite file (default: scenes/default.toml).
@@ -193,9 +220,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let suite = Suite::load(&suite)?;
             let scene = suite.scene(&scene)?;
             let cache = MeshCache::from_env();
-            let gripper_path = gripper
-                .or_else(|| suite.spec.gripper.as_deref().map(|g| suite.resolve(g)))
-                .unwrap_or_else(|| PathBuf::from("robots/parallel_jaw.toml"));
+            let gripper_path = gripper.unwrap_or_else(|| suite.gripper_path());
             let gripper = Gripper::load(&gripper_path, &package_path, &cache)?;
             let mut w = World::build(&suite, scene, &cache)?;
             let settle = w.settle(&suite.spec.physics);
@@ -233,6 +258,27 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let json = serde_json::json!({ "scene": scene.name, "grasp": pose, "settle": settle, "outcome": outcome });
             println!("{}", serde_json::to_string_pretty(&json)?);
         }
+        Command::Label {
+            suite,
+            out,
+            candidates,
+            jobs,
+            seed,
+            update_ground_truth,
+            gripper,
+            package_path,
+        } => {
+            return label(
+                suite,
+                out,
+                candidates,
+                jobs,
+                seed,
+                update_ground_truth,
+                gripper,
+                package_path,
+            )
+        }
         Command::Run { suite } => {
             let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
             eprintln!(
@@ -244,6 +290,66 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             );
             return Ok(ExitCode::from(3));
         }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn label(
+    suite: PathBuf,
+    out: PathBuf,
+    candidates: usize,
+    jobs: Option<usize>,
+    seed: Option<u64>,
+    update_ground_truth: bool,
+    gripper: Option<PathBuf>,
+    package_path: Vec<PathBuf>,
+) -> Result<ExitCode> {
+    use graspsim::label::{self, truth::GroundTruth, LabelSettings};
+    if candidates == 0 {
+        anyhow::bail!("--candidates must be at least 1");
+    }
+    let suite = Suite::load(&suite)?;
+    let cache = MeshCache::from_env();
+    let gripper = Gripper::load(
+        &gripper.unwrap_or_else(|| suite.gripper_path()),
+        &package_path,
+        &cache,
+    )?;
+    let truth_path = if update_ground_truth {
+        Some(label::truth::path(&suite)?)
+    } else {
+        None
+    };
+    let settings = LabelSettings::new(candidates, seed.unwrap_or(suite.spec.seed));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .context("cannot start worker threads")?;
+    let progress = graspsim::util::progress_bar(0, "candidates");
+    let labelled =
+        pool.install(|| label::label_suite(&suite, &gripper, &cache, &out, &settings, &progress))?;
+    progress.finish_and_clear();
+    print!("{}", labelled.stats.summary());
+    println!(
+        "wrote {} (Cornell format; {} has the statistics)",
+        out.display(),
+        label::STATS
+    );
+    if !labelled.stats.skipped.is_empty() {
+        eprintln!(
+            "error: {} of {} scenes could not be labelled (listed above); the others are complete",
+            labelled.stats.skipped.len(),
+            suite.scenes.len()
+        );
+        if truth_path.is_some() {
+            eprintln!("the ground truth was not updated: it needs every scene");
+        }
+        return Ok(ExitCode::from(2));
+    }
+    if let Some(path) = truth_path {
+        GroundTruth::from_records(&suite, &settings, &labelled.records).save(&path)?;
+        println!("updated the ground truth {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -250,9 +250,19 @@ impl Dataset {
             });
         }
         numbered.sort();
+        // In a folder `label` wrote, a sample is complete once its scene.json (written last)
+        // exists; the rest are what an interrupted run left.
+        let labelled = dir.join(crate::label::MANIFEST).is_file();
         let mut samples = Vec::with_capacity(numbered.len());
         for (number, image) in numbered {
             let id = image.trim_end_matches("r.png").to_string();
+            if labelled && !dir.join(format!("{id}.scene.json")).is_file() {
+                tracing::warn!(
+                    "{}: {id} is incomplete (labelling was interrupted); skipped",
+                    dir.display()
+                );
+                continue;
+            }
             let pos_path = dir.join(format!("{id}cpos.txt"));
             if !pos_path.is_file() {
                 return Err(CornellError::Invalid {
@@ -302,6 +312,13 @@ impl Dataset {
                 depth_path,
                 group,
                 number,
+            });
+        }
+        if samples.is_empty() {
+            return Err(CornellError::Invalid {
+                path: dir.into(),
+                message: "no complete samples: labelling was interrupted before any scene finished"
+                    .into(),
             });
         }
         Ok(Dataset {

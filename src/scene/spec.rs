@@ -211,6 +211,10 @@ pub struct SceneSpec {
     /// Procedural objects.
     #[serde(default)]
     pub generate: Vec<GenerateSpec>,
+    /// Expands this table into that many scenes, `NAME-000`, `NAME-001`, …, each drawing its
+    /// generated objects from its own seed (explicit objects repeat as written).
+    #[serde(default)]
+    pub repeat: Option<usize>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -79,10 +79,23 @@ impl Suite {
         let cam = &spec.camera;
         let field_radius = 0.3 * cam.width_px.min(cam.height_px) as f32 * cam.m_per_px;
         let mut names = HashSet::new();
-        let mut scenes = Vec::with_capacity(spec.scenes.len());
-        for (si, s) in spec.scenes.iter().enumerate() {
-            let ctx = format!("scene {} ({:?})", si, s.name);
-            if !names.insert(s.name.clone()) {
+        let mut expanded = Vec::with_capacity(spec.scenes.len());
+        for (ti, s) in spec.scenes.iter().enumerate() {
+            match s.repeat {
+                None => expanded.push((s.name.clone(), s)),
+                Some(0) => {
+                    return Err(invalid(
+                        format!("scene table {ti} ({:?})", s.name),
+                        "repeat must be at least 1".into(),
+                    ))
+                }
+                Some(n) => expanded.extend((0..n).map(|k| (format!("{}-{k:03}", s.name), s))),
+            }
+        }
+        let mut scenes = Vec::with_capacity(expanded.len());
+        for (si, (name, s)) in expanded.into_iter().enumerate() {
+            let ctx = format!("scene {si} ({name:?})");
+            if !names.insert(name.clone()) {
                 return Err(invalid(ctx, "another scene has the same name".into()));
             }
             let mut generated: Vec<(ObjectSpec, Option<String>)> = Vec::new();
@@ -132,7 +145,7 @@ impl Suite {
             }
             scenes.push(Scene {
                 index: si,
-                name: s.name.clone(),
+                name,
                 specs: specs.into_iter().map(|(o, _)| o).collect(),
                 objects,
             });
@@ -161,6 +174,16 @@ impl Suite {
             selector: sel.to_string(),
             count: self.scenes.len(),
         })
+    }
+
+    /// The gripper config: the suite's, else the bundled parallel jaw (relative to the working
+    /// folder, as the README's commands run from the repository root).
+    pub fn gripper_path(&self) -> PathBuf {
+        self.spec
+            .gripper
+            .as_deref()
+            .map(|g| self.resolve(g))
+            .unwrap_or_else(|| PathBuf::from("robots/parallel_jaw.toml"))
     }
 
     /// Resolves a path written in the suite.

@@ -132,6 +132,37 @@ pub struct World {
     pub steps: u64,
 }
 
+impl Clone for World {
+    /// A copy of the whole simulation state (bodies, contacts with their warm-start impulses,
+    /// islands, broad phase); rapier's pipelines hold only per-step workspace and start fresh.
+    /// Trials run on copies of one settled world, so each starts from exactly the same state.
+    fn clone(&self) -> World {
+        let pw = &self.physics;
+        World {
+            physics: PhysicsWorld {
+                gravity: pw.gravity,
+                integration_parameters: pw.integration_parameters,
+                physics_pipeline: PhysicsPipeline::new(),
+                collision_pipeline: CollisionPipeline::new(),
+                islands: pw.islands.clone(),
+                broad_phase: pw.broad_phase.clone(),
+                narrow_phase: pw.narrow_phase.clone(),
+                bodies: pw.bodies.clone(),
+                colliders: pw.colliders.clone(),
+                impulse_joints: pw.impulse_joints.clone(),
+                multibody_joints: pw.multibody_joints.clone(),
+                soft_bodies: pw.soft_bodies.clone(),
+                ccd_solver: pw.ccd_solver.clone(),
+            },
+            table: self.table,
+            table_spec: self.table_spec.clone(),
+            objects: self.objects.clone(),
+            time_s: self.time_s,
+            steps: self.steps,
+        }
+    }
+}
+
 /// rapier's settings from the suite's physics section, Z up.
 pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
     IntegrationParameters {

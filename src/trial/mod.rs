@@ -71,7 +71,8 @@ pub struct Outcome {
     pub grasp_height_m: f32,
     pub sim_time_s: f32,
     pub wall_ms: f32,
-    /// Every object's pose at the end, for reproduction checks.
+    /// Every object's pose at the end, for reproduction checks (left out of records).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub final_poses: Vec<ObjectPose>,
 }
 
