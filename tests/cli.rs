@@ -283,3 +283,80 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     try_fails("--world", "0,0,0,-0.07", g, &["positive opening"]);
     try_fails("--world", "0,0,0,0.07", "none.toml", &["none.toml"]);
 }
+
+#[test]
+fn label_writes_a_dataset_and_its_ground_truth_and_rejects_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let gripper = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/parallel_jaw.toml");
+    let with_gt = format!("ground_truth = \"gt.json\"\n{GOOD}");
+    std::fs::write(d.join("s.toml"), with_gt).unwrap();
+    let label = |extra: &[&str]| {
+        let mut args = vec!["label", "s.toml", "--gripper", gripper];
+        if !extra.contains(&"--candidates") {
+            args.extend(["--candidates", "4"]);
+        }
+        args.extend_from_slice(extra);
+        args.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let run = |args: Vec<String>| graspsim(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    let out = run(label(&["--out", "o", "--update-ground-truth"]));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("1 of 1 scenes labelled") && text.contains("candidates 4"),
+        "{text}"
+    );
+    assert!(d.join("o/pcd0000cpos.txt").is_file() && d.join("o/label-stats.json").is_file());
+    let gt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("gt.json")).unwrap()).unwrap();
+    assert_eq!(gt["scenes"][0]["scene"], "cube");
+
+    let bad = |args: Vec<String>, needles: &[&str]| {
+        fails_with(
+            &args.iter().map(String::as_str).collect::<Vec<_>>(),
+            d,
+            needles,
+        )
+    };
+    std::fs::write(d.join("blocker"), "a file").unwrap();
+    bad(
+        label(&["--out", "blocker/sub"]),
+        &["cannot write to", "blocker"],
+    );
+    bad(
+        label(&["--out", "o2", "--candidates", "0"]),
+        &["at least 1"],
+    );
+    // Resuming a folder with other settings is refused.
+    bad(
+        label(&["--out", "o", "--candidates", "5"]),
+        &["other settings"],
+    );
+    std::fs::write(d.join("empty.toml"), "name = \"e\"\n").unwrap();
+    fails_with(
+        &["label", "empty.toml", "--out", "o3", "--gripper", gripper],
+        d,
+        &["no scenes"],
+    );
+
+    // A scene whose object rolls off the table: the others are labelled, it is listed, exit 2.
+    let edge = format!(
+        "{GOOD}[[scenes]]\nname = \"edge\"\n[[scenes.objects]]\nshape = \"sphere\"\n\
+         radius_m = 0.03\nx_m = 0.33\n"
+    );
+    std::fs::write(d.join("s.toml"), edge).unwrap();
+    let out = run(label(&["--out", "o4"]));
+    assert_eq!(out.status.code(), Some(2));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("skipped edge") && text.contains("fell off"),
+        "{text}"
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("could not be labelled"));
+    assert!(d.join("o4/pcd0000.scene.json").is_file() && !d.join("o4/pcd0001r.png").exists());
+}

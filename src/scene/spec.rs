@@ -104,6 +104,11 @@ pub struct PhysicsSpec {
     pub settle_angular_radps: f32,
     pub settle_quiet_s: f32,
     pub settle_max_s: f32,
+    /// Objects still moving after this long get heavy damping until they stop (then none again).
+    /// rapier leaves some objects rocking for ever (standing 32-sided cylinders with friction in
+    /// the bias pass, some tilted hulls without); a real one would have stopped.
+    pub settle_assist_after_s: f32,
+    pub settle_assist_damping: f32,
     /// Height above the table at which generated objects are released.
     pub drop_height_m: f32,
 }
@@ -122,6 +127,8 @@ impl Default for PhysicsSpec {
             settle_angular_radps: 0.05,
             settle_quiet_s: 0.25,
             settle_max_s: 5.0,
+            settle_assist_after_s: 2.0,
+            settle_assist_damping: 10.0,
             drop_height_m: 0.005,
         }
     }

@@ -94,6 +94,9 @@ pub struct SettleReport {
     pub unstable: Vec<String>,
     /// Names of objects still moving when the time limit ran out.
     pub moving: Vec<String>,
+    /// True when objects had to be damped to come to rest.
+    #[serde(default)]
+    pub assisted: bool,
 }
 
 /// A triangle-mesh copy of convex polyhedra for the camera. parry casts rays on a convex
@@ -299,18 +302,33 @@ impl World {
         let mut at_rest = false;
         let mut moving_names = Vec::new();
         let start = self.time_s;
-        for _ in 0..max_steps {
+        let assist_step = (p.settle_assist_after_s / dt).ceil() as usize;
+        let mut assisted = false;
+        for k in 0..max_steps {
+            if k == assist_step && quiet == 0 {
+                assisted = true;
+                self.set_object_damping(p.settle_assist_damping);
+            }
+            let before: Vec<Pose> = (0..self.objects.len())
+                .map(|i| self.object_pose(i))
+                .collect();
             self.step();
+            // Speeds from how far bodies actually moved: the solver's velocities can stay non-zero
+            // on a body that is held still by its contacts (measured on a resting compound).
             moving_names = self
                 .objects
                 .iter()
-                .filter(|o| {
-                    let b = &self.physics.bodies[o.body];
-                    !(b.linvel().length() < p.settle_linear_mps
-                        && b.angvel().length() < p.settle_angular_radps)
-                        && b.translation().is_finite()
+                .zip(&before)
+                .filter(|(o, was)| {
+                    let now = self.physics.bodies[o.body].position();
+                    let lin = (now.translation - was.translation).length() / dt;
+                    let turn = now.rotation * was.rotation.inverse();
+                    // From the vector part: acos of w is all rounding noise for small turns.
+                    let ang = 2.0 * turn.xyz().length().min(1.0).asin() / dt;
+                    !(lin < p.settle_linear_mps && ang < p.settle_angular_radps)
+                        && now.translation.is_finite()
                 })
-                .map(|o| o.name.clone())
+                .map(|(o, _)| o.name.clone())
                 .collect();
             quiet = if moving_names.is_empty() {
                 quiet + 1
@@ -321,6 +339,9 @@ impl World {
                 at_rest = true;
                 break;
             }
+        }
+        if assisted {
+            self.set_object_damping(0.0);
         }
         // Let a settled world start every later stage from zero velocity.
         for o in &self.objects {
@@ -344,10 +365,21 @@ impl World {
                 .map(|o| o.name.clone())
                 .collect(),
             moving: if at_rest { Vec::new() } else { moving_names },
+            assisted,
         }
     }
 
-    /// Indices of objects whose centre is below the table top or outside its extent.
+    fn set_object_damping(&mut self, d: f32) {
+        for o in &self.objects {
+            if let Some(b) = self.physics.bodies.get_mut(o.body) {
+                b.set_linear_damping(d);
+                b.set_angular_damping(d);
+            }
+        }
+    }
+
+    /// Indices of objects whose centre of mass is below the table top or outside its extent (the
+    /// body origin of a mesh may sit on its base, so it would not do).
     pub fn objects_off_table(&self) -> Vec<usize> {
         let [hx, hy] = [
             self.table_spec.size_m[0] / 2.0,
@@ -357,7 +389,7 @@ impl World {
             .iter()
             .enumerate()
             .filter(|(_, o)| {
-                let t = self.physics.bodies[o.body].translation();
+                let t = self.physics.bodies[o.body].center_of_mass();
                 t.is_finite() && (t.z < 0.0 || t.x.abs() > hx || t.y.abs() > hy)
             })
             .map(|(i, _)| i)

@@ -87,9 +87,11 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
     let axis = gripper.closing_axis();
     let palm_rot = Rotation::from_rotation_z(grasp.yaw_deg.to_radians() - axis.y.atan2(axis.x));
 
-    // Grasp height from the top surface under the TCP, as a depth image would give it; over bare
-    // table the fingertips go down to the table clearance (and will close on nothing).
-    let top = surface_height(world, grasp.x_m, grasp.y_m).unwrap_or(0.0);
+    // Grasp height from the highest surface the jaws will sweep, as a depth image of the grasp
+    // rectangle would give it (the centre alone sees the floor of a mug, and the fingers would
+    // come down on its rim); over bare table the fingertips go down to the table clearance.
+    let top =
+        jaw_region_height(world, grasp, gripper.max_opening_m.min(grasp.opening_m)).unwrap_or(0.0);
     let initial: Vec<Pose> = (0..world.objects.len())
         .map(|i| world.object_pose(i))
         .collect();
@@ -262,6 +264,25 @@ fn finite(world: &World, h: &GripperHandles) -> bool {
         && h.fingers
             .iter()
             .all(|f| world.physics.bodies[*f].position().is_finite())
+}
+
+/// Height of the highest object surface in the region the open jaws sweep: `opening` along the
+/// closing axis by 2 cm across, sampled every 2.5 mm or so.
+fn jaw_region_height(world: &World, grasp: &GraspPose, opening: f32) -> Option<f32> {
+    let (s, c) = grasp.yaw_deg.to_radians().sin_cos();
+    let along = (opening / 0.0025).ceil().max(1.0) as i32;
+    let mut top: Option<f32> = None;
+    for i in 0..=along {
+        let a = opening * (i as f32 / along as f32 - 0.5);
+        for j in -4..=4 {
+            let b = 0.0025 * j as f32;
+            let (x, y) = (grasp.x_m + a * c - b * s, grasp.y_m + a * s + b * c);
+            if let Some(z) = surface_height(world, x, y) {
+                top = Some(top.map_or(z, |t: f32| t.max(z)));
+            }
+        }
+    }
+    top
 }
 
 /// Height of the highest object surface under (x, y), or `None` over bare table.
