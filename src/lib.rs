@@ -10,6 +10,7 @@ pub mod eval;
 pub mod grasp;
 pub mod gripper;
 pub mod label;
+pub mod model;
 pub mod render;
 pub mod scene;
 pub mod trial;

@@ -249,3 +249,19 @@ fn a_world_rebuilt_at_settled_poses_without_stepping_still_grasps() {
     let o = trial::run(&mut w, &gripper(), &grasp, &s.spec.trial);
     assert!(o.success && o.lift_m > 0.15, "{o:?}");
 }
+
+#[test]
+fn a_tall_thin_cylinder_is_held_below_its_top_without_the_palm_touching_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(
+        dir.path(),
+        "[[scenes.objects]]\nshape = \"cylinder\"\nradius_m = 0.016\nheight_m = 0.12\n",
+    );
+    let g = gripper();
+    // Half height would put the palm 1 cm into the top; the reach limit keeps it clear.
+    assert!(g.reach_m() < 0.06 && g.reach_m() > 0.03, "{}", g.reach_m());
+    let o = attempt(&s, &g, 0.0, 0.0, 0.0, 0.05);
+    assert_eq!(o.reason, Reason::Held, "{o:?}");
+    let tip = o.grasp_height_m - g.fingertip_below_tcp_m();
+    assert!(tip > 0.12 - g.reach_m() && tip < 0.1, "fingertips at {tip}");
+}

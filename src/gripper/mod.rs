@@ -512,6 +512,22 @@ impl Gripper {
         (self.closed_q(i) - self.open_q(i)).abs()
     }
 
+    /// How far the fingertips reach below the palm's underside: the deepest an object can go
+    /// between the fingers.
+    pub fn reach_m(&self) -> f32 {
+        let palm_bottom = self
+            .palm_shapes
+            .iter()
+            .map(|(p, s)| s.compute_aabb(p).mins.z)
+            .fold(f32::MAX, f32::min);
+        let tip = self.tcp.z - self.fingertip_below_tcp_m();
+        if palm_bottom.is_finite() {
+            (palm_bottom - tip).max(0.0)
+        } else {
+            f32::MAX
+        }
+    }
+
     /// How far the fingertips reach below the TCP (palm frame −z).
     pub fn fingertip_below_tcp_m(&self) -> f32 {
         let mut min_z = f32::MAX;

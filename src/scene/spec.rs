@@ -172,8 +172,11 @@ pub struct TrialSpec {
     /// `approach_move_m`, fails the trial: a kinematic palm would otherwise crush or throw it.
     pub approach_force_n: f32,
     pub approach_move_m: f32,
-    /// Fingertips go this far below the object's top (but no lower than half its height).
+    /// Fingertips go this far below the top of what the jaws sweep ...
     pub fingertip_depth_m: f32,
+    /// ... or lower, to this fraction of the top's height: round and sloped objects are held at
+    /// their widest (near half height), not squeezed out from above it.
+    pub fingertip_height_fraction: f32,
     /// Fingertips stay this far above the table.
     pub table_clearance_m: f32,
     /// Time for the fingers to come to rest on the object after the target has closed.
@@ -196,6 +199,7 @@ impl Default for TrialSpec {
             approach_force_n: 1.0,
             approach_move_m: 0.005,
             fingertip_depth_m: 0.02,
+            fingertip_height_fraction: 0.5,
             table_clearance_m: 0.003,
             grip_settle_s: 0.3,
             lift_height_m: 0.2,

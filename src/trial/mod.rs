@@ -115,8 +115,10 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
         o
     };
     let tip_below_tcp = gripper.fingertip_below_tcp_m();
+    // Never so deep that the palm meets the top.
     let tip_z = (top - spec.fingertip_depth_m)
-        .max(top / 2.0)
+        .min(top * spec.fingertip_height_fraction)
+        .max(top - 0.8 * gripper.reach_m())
         .max(spec.table_clearance_m);
     let grasp_z = tip_z + tip_below_tcp;
     outcome.grasp_height_m = grasp_z;
