@@ -6,6 +6,7 @@
 //! carry a grasp out in physics, and [`label`] makes ground truth from such trials.
 
 pub mod cornell;
+pub mod draw;
 pub mod eval;
 pub mod grasp;
 pub mod gripper;
@@ -13,6 +14,7 @@ pub mod label;
 pub mod model;
 pub mod render;
 pub mod scene;
+pub mod train;
 pub mod trial;
 pub mod util;
 

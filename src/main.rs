@@ -117,12 +117,51 @@ enum Command {
         #[arg(long)]
         package_path: Vec<PathBuf>,
     },
+    /// Train a grasp-identification CNN on a Cornell-format dataset (from `label`, or Cornell's).
+    Train {
+        /// Dataset folder.
+        data_dir: PathBuf,
+        /// Network (§3 of the paper).
+        #[arg(long, value_enum, default_value = "graspingnet")]
+        arch: graspsim::model::Arch,
+        /// Weights file to write; the card (NAME.json) and curves (NAME.curves.csv/.png) go beside.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 30)]
+        epochs: usize,
+        /// Multiply the learning rate by 0.1 every this many epochs (the paper: 60).
+        #[arg(long, default_value_t = 10)]
+        decay_every: usize,
+        #[arg(long, default_value_t = 0.01)]
+        learning_rate: f64,
+        #[arg(long, default_value_t = 64)]
+        batch_size: usize,
+        /// Patches per class per epoch at most.
+        #[arg(long, default_value_t = 20000)]
+        max_per_class: usize,
+        /// Add height above the table (from depth) as a fourth input channel.
+        #[arg(long)]
+        depth: bool,
+        /// Turn off augmentation (translation, rotation, scaling, flips, brightness).
+        #[arg(long)]
+        no_augment: bool,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// The main job: run a suite end to end (detect, execute, judge, record).
     Run {
         /// Suite file (default: scenes/default.toml).
         suite: Option<PathBuf>,
     },
 }
+
+// candle allocates and frees large buffers per layer; glibc's malloc returned them to the kernel
+// and page-faulted them back (measured: 40 s of system time against 67 s of user time).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
@@ -279,6 +318,38 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 package_path,
             )
         }
+        Command::Train {
+            data_dir,
+            arch,
+            out,
+            epochs,
+            decay_every,
+            learning_rate,
+            batch_size,
+            max_per_class,
+            depth,
+            no_augment,
+            seed,
+            jobs,
+        } => {
+            let cfg = graspsim::train::TrainConfig {
+                arch,
+                channels: if depth {
+                    graspsim::model::Channels::Rgbd
+                } else {
+                    graspsim::model::Channels::Rgb
+                },
+                epochs,
+                batch_size,
+                learning_rate,
+                decay_every,
+                max_per_class,
+                augment: !no_augment,
+                seed,
+                ..Default::default()
+            };
+            train(&data_dir, &out, &cfg, jobs)?;
+        }
         Command::Run { suite } => {
             let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
             eprintln!(
@@ -352,4 +423,109 @@ fn label(
         println!("updated the ground truth {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn train(
+    data_dir: &std::path::Path,
+    out: &std::path::Path,
+    cfg: &graspsim::train::TrainConfig,
+    jobs: Option<usize>,
+) -> Result<()> {
+    use graspsim::model::ModelCard;
+    use graspsim::train;
+    if cfg.epochs == 0 || cfg.batch_size < 2 {
+        anyhow::bail!("--epochs must be at least 1 and --batch-size at least 2");
+    }
+    if out.extension().and_then(|e| e.to_str()) != Some("safetensors") {
+        anyhow::bail!("--out must name a .safetensors file, got {}", out.display());
+    }
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.unwrap_or(0))
+        .build()
+        .context("cannot start worker threads")?;
+    let progress = graspsim::util::progress_bar(0, "batches");
+    let stem = out.with_extension("");
+    let csv_path = stem.with_extension("curves.csv");
+    let mut history = Vec::new();
+    let trained = pool.install(|| {
+        train::train(data_dir, cfg, &progress, &mut |e, best| {
+            graspsim::util::say(&progress, format!(
+                "epoch {:3}  lr {:.0e}  train loss {:.4} acc {:.3}  val loss {:.4} acc {:.3} (+ {:.3}, - {:.3}){}",
+                e.epoch,
+                e.learning_rate,
+                e.train_loss,
+                e.train_accuracy,
+                e.val_loss,
+                e.val_accuracy,
+                e.val_positive_accuracy,
+                e.val_negative_accuracy,
+                if best { "  best" } else { "" }
+            ));
+            history.push(e.clone());
+            // Curves so far, so that a long run can be watched.
+            graspsim::util::write_atomic(&csv_path, train::curves_csv(&history).as_bytes())
+                .map_err(|e| train::TrainError::Data(format!("cannot write {}: {e}", csv_path.display())))
+        })
+    })?;
+    progress.finish_and_clear();
+    let best = &trained.history[trained.best_epoch - 1];
+    let mut info = serde_json::Map::new();
+    let mut put = |k: &str, v: serde_json::Value| {
+        info.insert(k.to_string(), v);
+    };
+    put("data", serde_json::json!(data_dir.display().to_string()));
+    put(
+        "train_images_positives_negatives",
+        serde_json::json!(trained.train_set),
+    );
+    put(
+        "val_images_positives_negatives",
+        serde_json::json!(trained.val_set),
+    );
+    put("epochs", serde_json::json!(cfg.epochs));
+    put("best_epoch", serde_json::json!(trained.best_epoch));
+    put("train_accuracy", serde_json::json!(best.train_accuracy));
+    put("val_accuracy", serde_json::json!(best.val_accuracy));
+    put(
+        "val_positive_accuracy",
+        serde_json::json!(best.val_positive_accuracy),
+    );
+    put(
+        "val_negative_accuracy",
+        serde_json::json!(best.val_negative_accuracy),
+    );
+    put(
+        "train_seconds",
+        serde_json::json!(trained.history.iter().map(|e| e.seconds).sum::<f32>()),
+    );
+    put("config", serde_json::to_value(cfg)?);
+    put("date", serde_json::json!(graspsim::util::now_rfc3339()));
+    put(
+        "git_commit",
+        serde_json::json!(graspsim::util::git_commit()),
+    );
+    put("graspsim_version", serde_json::json!(graspsim::VERSION));
+    let card = ModelCard {
+        arch: cfg.arch,
+        channels: cfg.channels,
+        parameters: trained.model.parameter_count(),
+        training: info,
+    };
+    trained.model.save(out, &card)?;
+    let png = stem.with_extension("curves.png");
+    graspsim::render::write_png(&png, &train::curves_png(&trained.history, cfg.arch.name()))?;
+    println!(
+        "best epoch {} of {}: validation accuracy {:.1} % (train {:.1} %); wrote {}, its card, {} and {}",
+        trained.best_epoch,
+        cfg.epochs,
+        100.0 * best.val_accuracy,
+        100.0 * best.train_accuracy,
+        out.display(),
+        csv_path.display(),
+        png.display()
+    );
+    Ok(())
 }

@@ -50,3 +50,28 @@ pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
     );
     bar
 }
+
+/// The git commit of the working folder, if it is a repository (recorded in outputs).
+pub fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// Now, as an RFC 3339 timestamp (UTC).
+pub fn now_rfc3339() -> String {
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
+}
+
+/// A line above the progress bar, or on stderr when the bar is hidden (not a terminal).
+pub fn say(bar: &indicatif::ProgressBar, line: String) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}

@@ -483,7 +483,7 @@ pub fn label_suite(
                 Ok(p) => p,
                 Err(reason) => {
                     progress.inc(settings.candidates as u64);
-                    progress.println(format!("skipping scene {}: {reason}", scene.name));
+                    crate::util::say(progress, format!("skipping scene {}: {reason}", scene.name));
                     return Ok(Err(Skipped {
                         scene: scene.name.clone(),
                         reason,

@@ -35,13 +35,13 @@ fn to_vec(t: &Tensor) -> Result<Vec<f32>> {
 /// Conv weights (cout, cin, k, k) → (ky, kx, cin) × cout, each output channel scaled.
 fn reorder(w: &[f32], cout: usize, cin: usize, k: usize, scale: &[f32]) -> Vec<f32> {
     let mut out = vec![0.0; k * k * cin * cout];
-    for o in 0..cout {
+    for (o, so) in scale.iter().enumerate().take(cout) {
         for i in 0..cin {
             for ky in 0..k {
                 for kx in 0..k {
                     let src = ((o * cin + i) * k + ky) * k + kx;
                     let dst = ((ky * k + kx) * cin + i) * cout + o;
-                    out[dst] = w[src] * scale[o];
+                    out[dst] = w[src] * so;
                 }
             }
         }

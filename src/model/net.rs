@@ -100,6 +100,7 @@ impl ConvBn {
     }
 }
 
+#[allow(clippy::large_enum_variant)] // one per model, never moved in bulk
 pub enum Net {
     AlexnetS {
         convs: Vec<Conv2d>,

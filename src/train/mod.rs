@@ -1,0 +1,469 @@
+//! Training the identification CNN on a Cornell-format dataset (ours from `label`, or Cornell's):
+//! positive and negative rectangles become patches, split by scene so that validation objects
+//! are never trained on; SGD with momentum, learning rate decayed in stages (§5.3), augmentation,
+//! balanced classes, best-validation checkpoint.
+
+use std::path::Path;
+use std::time::Instant;
+
+use candle_core::{Device, Tensor, Var, D};
+use candle_nn::Optimizer;
+use indicatif::ProgressBar;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::cornell::{Dataset, Split, SplitKind};
+use crate::grasp::Grasp;
+use crate::model::{Arch, Channels, Model, ModelError, PatchSource, PATCH};
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Cornell(#[from] crate::cornell::CornellError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("{0}")]
+    Data(String),
+}
+
+impl From<candle_core::Error> for TrainError {
+    fn from(e: candle_core::Error) -> Self {
+        TrainError::Model(ModelError::Candle(e))
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TrainConfig {
+    pub arch: Arch,
+    pub channels: Channels,
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub momentum: f64,
+    pub weight_decay: f64,
+    /// The learning rate is multiplied by `decay_factor` every `decay_every` epochs.
+    pub decay_every: usize,
+    pub decay_factor: f64,
+    /// Patches per class per epoch at most (all of the smaller class when it has fewer).
+    pub max_per_class: usize,
+    /// Validation: this fold of a 5-fold object-wise (scene-wise) split.
+    pub val_fold: usize,
+    pub augment: bool,
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            arch: Arch::Graspingnet,
+            channels: Channels::Rgb,
+            epochs: 30,
+            batch_size: 64,
+            learning_rate: 0.01,
+            momentum: 0.9,
+            weight_decay: 5e-4,
+            decay_every: 10,
+            decay_factor: 0.1,
+            max_per_class: 20_000,
+            val_fold: 0,
+            augment: true,
+            seed: 1,
+        }
+    }
+}
+
+/// One epoch's figures (a row of `curves.csv`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EpochStats {
+    pub epoch: usize,
+    pub learning_rate: f64,
+    pub train_loss: f32,
+    pub train_accuracy: f32,
+    pub val_loss: f32,
+    /// Mean of the per-class accuracies (the validation set is not balanced).
+    pub val_accuracy: f32,
+    pub val_positive_accuracy: f32,
+    pub val_negative_accuracy: f32,
+    pub seconds: f32,
+}
+
+/// SGD with momentum and weight decay (candle-nn's `SGD` has neither):
+/// v ← μ·v + (g + λ·w), w ← w − η·v.
+pub struct MomentumSgd {
+    vars: Vec<(Var, Tensor)>,
+    lr: f64,
+    momentum: f64,
+    weight_decay: f64,
+}
+
+impl Optimizer for MomentumSgd {
+    type Config = (f64, f64, f64);
+
+    fn new(
+        vars: Vec<Var>,
+        (lr, momentum, weight_decay): Self::Config,
+    ) -> candle_core::Result<Self> {
+        let vars = vars
+            .into_iter()
+            .map(|v| {
+                let z = v.zeros_like()?;
+                Ok((v, z))
+            })
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        Ok(MomentumSgd {
+            vars,
+            lr,
+            momentum,
+            weight_decay,
+        })
+    }
+
+    fn step(&mut self, grads: &candle_core::backprop::GradStore) -> candle_core::Result<()> {
+        for (var, velocity) in &mut self.vars {
+            if let Some(g) = grads.get(var.as_tensor()) {
+                let g = (g + (var.as_tensor() * self.weight_decay)?)?;
+                *velocity = ((&*velocity * self.momentum)? + g)?;
+                var.set(&(var.as_tensor() - (&*velocity * self.lr)?)?)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn learning_rate(&self) -> f64 {
+        self.lr
+    }
+
+    fn set_learning_rate(&mut self, lr: f64) {
+        self.lr = lr;
+    }
+}
+
+/// A labelled rectangle of one image.
+#[derive(Debug, Clone, Copy)]
+struct Item {
+    image: usize,
+    grasp: Grasp,
+    positive: bool,
+}
+
+/// Patches and labels, loaded once.
+pub struct PatchSet {
+    sources: Vec<PatchSource>,
+    items: Vec<Item>,
+    pub images: usize,
+    pub positives: usize,
+    pub negatives: usize,
+}
+
+impl PatchSet {
+    fn load(ds: &Dataset, indices: &[usize], channels: Channels) -> Result<PatchSet, TrainError> {
+        let mut sources = Vec::with_capacity(indices.len());
+        let mut items = Vec::new();
+        for (k, &i) in indices.iter().enumerate() {
+            let s = &ds.samples[i];
+            let rgb = s.load_rgb()?;
+            let depth = if channels == Channels::Rgbd {
+                s.load_depth()?
+            } else {
+                None
+            };
+            // Cornell's depth is not relative to a known camera; ours is, at 1 m.
+            let src = PatchSource::new(
+                &rgb,
+                depth.as_ref().map(|(_, _, d)| (d.as_slice(), 1.0)),
+                channels,
+            );
+            sources.push(src);
+            items.extend(s.positives.iter().map(|g| Item {
+                image: k,
+                grasp: *g,
+                positive: true,
+            }));
+            items.extend(s.negatives.iter().map(|g| Item {
+                image: k,
+                grasp: *g,
+                positive: false,
+            }));
+        }
+        let positives = items.iter().filter(|i| i.positive).count();
+        Ok(PatchSet {
+            images: sources.len(),
+            negatives: items.len() - positives,
+            positives,
+            sources,
+            items,
+        })
+    }
+
+    /// The patches of `items` (with augmentation drawn from `rng` when given) and their labels.
+    fn batch(&self, items: &[Item], rng: Option<&mut ChaCha8Rng>) -> (Vec<f32>, Vec<u32>) {
+        let len = self.sources[0].channels.count() * PATCH * PATCH;
+        let mut out = vec![0.0f32; items.len() * len];
+        let mut rng = rng;
+        for (it, o) in items.iter().zip(out.chunks_mut(len)) {
+            let mut g = it.grasp;
+            let mut flip = false;
+            let mut gain = 1.0f32;
+            if let Some(r) = rng.as_deref_mut() {
+                // Small perturbations keep the label: translation, rotation, scaling; the grasp is
+                // symmetric, so a half turn (a flipped patch) is the same grasp.
+                g.x += r.random_range(-2.0..2.0);
+                g.y += r.random_range(-2.0..2.0);
+                g.theta_deg = crate::grasp::wrap_angle_deg(g.theta_deg + r.random_range(-6.0..6.0));
+                let s: f32 = r.random_range(0.92..1.08);
+                g.w *= s;
+                g.h *= r.random_range(0.92..1.08);
+                flip = r.random_bool(0.5);
+                gain = r.random_range(0.85..1.15);
+            }
+            self.sources[it.image].patch_into(&g, o);
+            if flip {
+                for c in o.chunks_mut(PATCH * PATCH) {
+                    c.reverse();
+                }
+            }
+            if gain != 1.0 {
+                o.iter_mut().for_each(|v| *v *= gain);
+            }
+        }
+        let labels = items.iter().map(|i| i.positive as u32).collect();
+        (out, labels)
+    }
+}
+
+/// What training produced.
+pub struct Trained {
+    /// The best-validation weights.
+    pub model: Model,
+    pub history: Vec<EpochStats>,
+    pub best_epoch: usize,
+    pub train_set: (usize, usize, usize),
+    pub val_set: (usize, usize, usize),
+}
+
+fn evaluate(model: &Model, set: &PatchSet) -> Result<(f32, f32, f32, f32), TrainError> {
+    let (mut loss_sum, mut n) = (0.0f64, 0usize);
+    let (mut tp, mut np, mut tn, mut nn) = (0usize, 0usize, 0usize, 0usize);
+    for chunk in set.items.chunks(256) {
+        let (x, y) = set.batch(chunk, None);
+        let p = model.probabilities_reference(&x, chunk.len())?;
+        for (pi, yi) in p.iter().zip(&y) {
+            let q = if *yi == 1 { *pi } else { 1.0 - *pi };
+            loss_sum += -(q.max(1e-7) as f64).ln();
+            n += 1;
+            if *yi == 1 {
+                np += 1;
+                tp += (*pi >= 0.5) as usize;
+            } else {
+                nn += 1;
+                tn += (*pi < 0.5) as usize;
+            }
+        }
+    }
+    let pos = tp as f32 / np.max(1) as f32;
+    let neg = tn as f32 / nn.max(1) as f32;
+    Ok((
+        (loss_sum / n.max(1) as f64) as f32,
+        (pos + neg) / 2.0,
+        pos,
+        neg,
+    ))
+}
+
+/// Trains on `data_dir`; `on_epoch` sees each epoch's figures as they come.
+pub fn train(
+    data_dir: &Path,
+    cfg: &TrainConfig,
+    progress: &ProgressBar,
+    on_epoch: &mut dyn FnMut(&EpochStats, bool) -> Result<(), TrainError>,
+) -> Result<Trained, TrainError> {
+    let ds = Dataset::open(data_dir)?;
+    let (val_idx, train_idx) = ds.split(&Split {
+        kind: SplitKind::Object,
+        folds: 5,
+        fold: cfg.val_fold,
+    })?;
+    if train_idx.is_empty() || val_idx.is_empty() {
+        return Err(TrainError::Data(format!(
+            "{}: {} images cannot be split into training and validation scenes; label more scenes",
+            data_dir.display(),
+            ds.samples.len()
+        )));
+    }
+    let train_set = PatchSet::load(&ds, &train_idx, cfg.channels)?;
+    let val_set = PatchSet::load(&ds, &val_idx, cfg.channels)?;
+    if train_set.positives == 0 || train_set.negatives == 0 {
+        return Err(TrainError::Data(format!(
+            "{}: training needs both classes; found {} positive and {} negative rectangles",
+            data_dir.display(),
+            train_set.positives,
+            train_set.negatives
+        )));
+    }
+    let mut model = Model::new(cfg.arch, cfg.channels, cfg.seed)?;
+    let trainable: Vec<Var> = {
+        let data = model.varmap.data().lock().expect("varmap");
+        let mut named: Vec<(&String, &Var)> = data
+            .iter()
+            .filter(|(k, _)| !k.contains("running_"))
+            .collect();
+        named.sort_by(|a, b| a.0.cmp(b.0));
+        named.into_iter().map(|(_, v)| v.clone()).collect()
+    };
+    let mut opt = MomentumSgd::new(
+        trainable,
+        (cfg.learning_rate, cfg.momentum, cfg.weight_decay),
+    )?;
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let (mut pos, mut neg): (Vec<Item>, Vec<Item>) =
+        train_set.items.iter().partition(|i| i.positive);
+    let per_class = pos.len().min(neg.len()).min(cfg.max_per_class);
+    let batches_per_epoch = (2 * per_class).div_ceil(cfg.batch_size);
+    progress.set_length((cfg.epochs * batches_per_epoch) as u64);
+    let mut history = Vec::new();
+    let mut best: Option<(f32, usize, Snapshot)> = None;
+    for epoch in 1..=cfg.epochs {
+        let started = Instant::now();
+        let lr = cfg.learning_rate
+            * cfg
+                .decay_factor
+                .powi(((epoch - 1) / cfg.decay_every.max(1)) as i32);
+        opt.set_learning_rate(lr);
+        pos.shuffle(&mut rng);
+        neg.shuffle(&mut rng);
+        let mut items: Vec<Item> = pos[..per_class]
+            .iter()
+            .chain(&neg[..per_class])
+            .copied()
+            .collect();
+        items.shuffle(&mut rng);
+        let (mut loss_sum, mut correct, mut seen) = (0.0f64, 0usize, 0usize);
+        for chunk in items.chunks(cfg.batch_size) {
+            if chunk.len() < 2 {
+                // BatchNorm divides by zero on a batch of one at the 1×1 layers.
+                continue;
+            }
+            let (x, y) = train_set.batch(chunk, cfg.augment.then_some(&mut rng));
+            let xt = Tensor::from_vec(
+                x,
+                (chunk.len(), cfg.channels.count(), PATCH, PATCH),
+                &Device::Cpu,
+            )?;
+            let yt = Tensor::from_vec(y.clone(), chunk.len(), &Device::Cpu)?;
+            let logits = model.net.forward_t(&xt, true)?;
+            let loss = candle_nn::loss::cross_entropy(&logits, &yt)?;
+            opt.backward_step(&loss)?;
+            let pred: Vec<u32> = logits.argmax(D::Minus1)?.to_vec1()?;
+            correct += pred.iter().zip(&y).filter(|(a, b)| a == b).count();
+            seen += chunk.len();
+            loss_sum += loss.to_scalar::<f32>()? as f64 * chunk.len() as f64;
+            progress.inc(1);
+        }
+        let (val_loss, val_acc, vpos, vneg) = evaluate(&model, &val_set)?;
+        let stats = EpochStats {
+            epoch,
+            learning_rate: lr,
+            train_loss: (loss_sum / seen.max(1) as f64) as f32,
+            train_accuracy: correct as f32 / seen.max(1) as f32,
+            val_loss,
+            val_accuracy: val_acc,
+            val_positive_accuracy: vpos,
+            val_negative_accuracy: vneg,
+            seconds: started.elapsed().as_secs_f32(),
+        };
+        let improved = best.as_ref().is_none_or(|(a, _, _)| val_acc > *a);
+        if improved {
+            let snapshot = snapshot(&model);
+            best = Some((val_acc, epoch, snapshot));
+        }
+        on_epoch(&stats, improved)?;
+        history.push(stats);
+    }
+    let (_, best_epoch, weights) = best.expect("at least one epoch");
+    restore(&model, &weights)?;
+    model.freeze()?;
+    Ok(Trained {
+        model,
+        history,
+        best_epoch,
+        train_set: (train_set.images, train_set.positives, train_set.negatives),
+        val_set: (val_set.images, val_set.positives, val_set.negatives),
+    })
+}
+
+/// Every variable's values, by name.
+type Snapshot = Vec<(String, Tensor)>;
+
+fn snapshot(model: &Model) -> Snapshot {
+    let data = model.varmap.data().lock().expect("varmap");
+    data.iter()
+        .map(|(k, v)| (k.clone(), v.as_tensor().copy().expect("copy")))
+        .collect()
+}
+
+fn restore(model: &Model, weights: &[(String, Tensor)]) -> Result<(), TrainError> {
+    let data = model.varmap.data().lock().expect("varmap");
+    for (k, t) in weights {
+        if let Some(v) = data.get(k) {
+            v.set(t)?;
+        }
+    }
+    Ok(())
+}
+
+/// `curves.csv` text.
+pub fn curves_csv(history: &[EpochStats]) -> String {
+    let mut s = String::from(
+        "epoch,learning_rate,train_loss,train_accuracy,val_loss,val_accuracy,val_positive_accuracy,val_negative_accuracy,seconds\n",
+    );
+    for e in history {
+        s += &format!(
+            "{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.2}\n",
+            e.epoch,
+            e.learning_rate,
+            e.train_loss,
+            e.train_accuracy,
+            e.val_loss,
+            e.val_accuracy,
+            e.val_positive_accuracy,
+            e.val_negative_accuracy,
+            e.seconds
+        );
+    }
+    s
+}
+
+/// The paper's Fig. 7: accuracy and loss per epoch.
+pub fn curves_png(history: &[EpochStats], title: &str) -> image::RgbImage {
+    use crate::draw::{line_chart, Series, BLUE, GREEN, RED, YELLOW};
+    let pts = |f: fn(&EpochStats) -> f32| history.iter().map(|e| (e.epoch as f32, f(e))).collect();
+    line_chart(
+        title,
+        "epoch",
+        "accuracy / loss",
+        &[
+            Series {
+                name: "train accuracy".into(),
+                color: BLUE,
+                points: pts(|e| e.train_accuracy),
+            },
+            Series {
+                name: "val accuracy".into(),
+                color: GREEN,
+                points: pts(|e| e.val_accuracy),
+            },
+            Series {
+                name: "train loss".into(),
+                color: YELLOW,
+                points: pts(|e| e.train_loss),
+            },
+            Series {
+                name: "val loss".into(),
+                color: RED,
+                points: pts(|e| e.val_loss),
+            },
+        ],
+    )
+}
