@@ -12,6 +12,7 @@ pub mod grasp;
 pub mod gripper;
 pub mod label;
 pub mod model;
+pub mod pso;
 pub mod render;
 pub mod scene;
 pub mod train;

@@ -123,9 +123,12 @@ impl Optimizer for MomentumSgd {
     fn step(&mut self, grads: &candle_core::backprop::GradStore) -> candle_core::Result<()> {
         for (var, velocity) in &mut self.vars {
             if let Some(g) = grads.get(var.as_tensor()) {
-                let g = (g + (var.as_tensor() * self.weight_decay)?)?;
-                *velocity = ((&*velocity * self.momentum)? + g)?;
-                var.set(&(var.as_tensor() - (&*velocity * self.lr)?)?)?;
+                // Detached: tensors derived from a variable record how they were made, and a
+                // velocity kept across steps would keep every earlier step's graph alive.
+                let w = var.as_tensor().detach();
+                let g = (g.detach() + (&w * self.weight_decay)?)?;
+                *velocity = ((&*velocity * self.momentum)? + g)?.detach();
+                var.set(&(w - (&*velocity * self.lr)?)?)?;
             }
         }
         Ok(())

@@ -1,0 +1,421 @@
+//! The candidate estimator of the paper's §4: particle swarm optimisation of a score over the 5-D
+//! rectangle space (x, y, θ, h, w), with §4.4's improvements (particles start on the object,
+//! sized from its estimated extent; sizes held in range by correction factors).
+//!
+//! The velocity update is the standard one, v ← w·v + c1·r1·(pbest − x) + c2·r2·(gbest − x). The
+//! paper's equation (14) prints it without the "− x" terms; taken literally, every particle is
+//! pulled by the absolute position of the bests each step and the swarm diverges.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::grasp::{angle_diff_deg, wrap_angle_deg, Grasp};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PsoConfig {
+    pub particles: usize,
+    /// Initialisation repeats until the best score reaches this (the paper's `init`, 0.7) …
+    pub init: f32,
+    /// … or this many rounds have run (`max_init`).
+    pub max_init: usize,
+    /// The search stops when the best score reaches this (`prob`) …
+    pub prob: f32,
+    /// … or after this many iterations (`max_iter`).
+    pub max_iter: usize,
+    /// Inertia `w` and acceleration factors `c1`, `c2`.
+    pub inertia: f32,
+    pub c1: f32,
+    pub c2: f32,
+    /// Opening (w) range in pixels; the upper end is further capped by the gripper's stroke.
+    pub opening_px: [f32; 2],
+    /// Jaw size (h) range in pixels.
+    pub jaw_px: [f32; 2],
+    /// Aspect ratio w / h range.
+    pub aspect: [f32; 2],
+    /// Area w·h range in square pixels.
+    pub area_px2: [f32; 2],
+    /// Velocity limit per step as a fraction of the object extent (x, y, w, h) and in degrees (θ).
+    pub max_step_fraction: f32,
+    pub max_step_deg: f32,
+}
+
+impl Default for PsoConfig {
+    fn default() -> Self {
+        PsoConfig {
+            particles: 32,
+            init: 0.7,
+            max_init: 4,
+            prob: 0.98,
+            max_iter: 12,
+            inertia: 0.6,
+            c1: 1.4,
+            c2: 1.4,
+            opening_px: [10.0, 100.0],
+            jaw_px: [8.0, 40.0],
+            aspect: [0.6, 8.0],
+            area_px2: [100.0, 4000.0],
+            max_step_fraction: 0.25,
+            max_step_deg: 30.0,
+        }
+    }
+}
+
+/// Where the search happens: the image, and the estimated object (from the image alone).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SearchSpace {
+    pub width: f32,
+    pub height: f32,
+    /// Centre of the foreground estimate.
+    pub centre: [f32; 2],
+    /// Its size: particles spread over it and are sized from it.
+    pub extent_px: f32,
+    /// The gripper's stroke in pixels: no opening exceeds it.
+    pub max_opening_px: f32,
+}
+
+/// One iteration of the swarm, for records and plots (the paper's Fig. 9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceStep {
+    /// `init` for initialisation rounds, `search` for iterations.
+    pub phase: String,
+    pub gbest_score: f32,
+    pub gbest: Grasp,
+    pub particles: Vec<Grasp>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PsoResult {
+    /// The best rectangle found, with its score.
+    pub best: Grasp,
+    /// Every particle's personal best, with scores.
+    pub personal_bests: Vec<Grasp>,
+    pub trace: Vec<TraceStep>,
+    /// Rectangles scored in all.
+    pub evaluations: usize,
+}
+
+type V5 = [f32; 5];
+
+fn sc(g: &Grasp) -> f32 {
+    g.score.unwrap_or(f32::NEG_INFINITY)
+}
+
+fn to_v(g: &Grasp) -> V5 {
+    [g.x, g.y, g.theta_deg, g.h, g.w]
+}
+
+fn from_v(v: &V5) -> Grasp {
+    Grasp::new(v[0], v[1], v[2], v[3], v[4])
+}
+
+/// Holds a rectangle's size in the configured ranges by multiplying it with correction factors:
+/// aspect first, then area, then the opening (the gripper's limit, last so that it always holds),
+/// then the jaw.
+pub fn constrain(g: &mut Grasp, cfg: &PsoConfig, max_opening_px: f32) {
+    let w_max = cfg.opening_px[1].min(max_opening_px).max(cfg.opening_px[0]);
+    if !(g.w.is_finite() && g.h.is_finite()) || g.w <= 0.0 || g.h <= 0.0 {
+        g.w = cfg.opening_px[0].max(1.0);
+        g.h = cfg.jaw_px[0].max(1.0);
+    }
+    let ratio = g.w / g.h;
+    let r = ratio.clamp(cfg.aspect[0], cfg.aspect[1]);
+    if r != ratio {
+        // Same area, corrected aspect.
+        let area = g.w * g.h;
+        g.w = (area * r).sqrt();
+        g.h = g.w / r;
+    }
+    let area = g.w * g.h;
+    let a = area.clamp(cfg.area_px2[0], cfg.area_px2[1]);
+    if a != area {
+        let f = (a / area).sqrt();
+        g.w *= f;
+        g.h *= f;
+    }
+    g.w = g.w.clamp(cfg.opening_px[0], w_max);
+    g.h = g.h.clamp(cfg.jaw_px[0], cfg.jaw_px[1]);
+}
+
+fn in_image(g: &Grasp, s: &SearchSpace) -> bool {
+    g.x >= 0.0 && g.y >= 0.0 && g.x <= s.width - 1.0 && g.y <= s.height - 1.0
+}
+
+/// A new particle on and around the object, sized from its extent.
+fn spawn(s: &SearchSpace, cfg: &PsoConfig, rng: &mut ChaCha8Rng) -> Grasp {
+    let e = s.extent_px.max(4.0);
+    let x = (s.centre[0] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.width - 1.0);
+    let y = (s.centre[1] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.height - 1.0);
+    let w = rng.random_range(0.6..1.4) * e;
+    let h = rng.random_range(cfg.jaw_px[0]..cfg.jaw_px[1].max(cfg.jaw_px[0] + 1e-3));
+    let mut g = Grasp::new(x, y, rng.random_range(-90.0..90.0), h, w);
+    constrain(&mut g, cfg, s.max_opening_px);
+    g
+}
+
+fn random_velocity(s: &SearchSpace, cfg: &PsoConfig, rng: &mut ChaCha8Rng) -> V5 {
+    let m = cfg.max_step_fraction * s.extent_px.max(4.0) * 0.5;
+    [
+        rng.random_range(-m..m),
+        rng.random_range(-m..m),
+        rng.random_range(-cfg.max_step_deg..cfg.max_step_deg) * 0.5,
+        rng.random_range(-m..m) * 0.2,
+        rng.random_range(-m..m) * 0.5,
+    ]
+}
+
+/// Runs Algorithm 1. `score` rates a batch of rectangles in [0, 1] (one batched call per
+/// iteration: the CNN's forward pass); the result depends only on `rng`'s state and the scores.
+pub fn optimise(
+    space: &SearchSpace,
+    cfg: &PsoConfig,
+    rng: &mut ChaCha8Rng,
+    score: &mut dyn FnMut(&[Grasp]) -> Vec<f32>,
+) -> PsoResult {
+    let n = cfg.particles.max(1);
+    let mut evaluations = 0;
+    let mut eval = |gs: &[Grasp], evaluations: &mut usize| -> Vec<f32> {
+        *evaluations += gs.len();
+        let s = score(gs);
+        s.into_iter()
+            .map(|v| if v.is_finite() { v } else { 0.0 })
+            .collect()
+    };
+    let mut trace = Vec::new();
+    let mut pos: Vec<Grasp> = Vec::new();
+    let mut vel: Vec<V5> = Vec::new();
+    let mut pbest: Vec<Grasp> = Vec::new();
+    let mut gbest = Grasp::new(space.centre[0], space.centre[1], 0.0, 1.0, 1.0).with_score(-1.0);
+    // Initialisation: fresh swarms until one holds a particle scoring at least `init`.
+    for _ in 0..cfg.max_init.max(1) {
+        let swarm: Vec<Grasp> = (0..n).map(|_| spawn(space, cfg, rng)).collect();
+        let scores = eval(&swarm, &mut evaluations);
+        let swarm: Vec<Grasp> = swarm
+            .iter()
+            .zip(&scores)
+            .map(|(g, s)| g.with_score(*s))
+            .collect();
+        let round_best = swarm
+            .iter()
+            .copied()
+            .fold(swarm[0], |a, b| if sc(&b) > sc(&a) { b } else { a });
+        if sc(&round_best) > sc(&gbest) {
+            gbest = round_best;
+            pos = swarm.clone();
+            pbest = swarm.clone();
+            vel = (0..n).map(|_| random_velocity(space, cfg, rng)).collect();
+        }
+        trace.push(TraceStep {
+            phase: "init".into(),
+            gbest_score: sc(&gbest),
+            gbest,
+            particles: swarm,
+        });
+        if sc(&gbest) >= cfg.init {
+            break;
+        }
+    }
+    let step_limit = |k: usize| -> f32 {
+        match k {
+            2 => cfg.max_step_deg,
+            _ => cfg.max_step_fraction * space.extent_px.max(4.0),
+        }
+    };
+    let mut iteration = 0;
+    while sc(&gbest) < cfg.prob && iteration < cfg.max_iter {
+        for i in 0..n {
+            let (x, p, g) = (to_v(&pos[i]), to_v(&pbest[i]), to_v(&gbest));
+            let mut next = [0.0f32; 5];
+            for k in 0..5 {
+                let (r1, r2): (f32, f32) = (rng.random(), rng.random());
+                // θ lives on a circle of 180°: pull along the shorter way round.
+                let (dp, dg) = if k == 2 {
+                    (signed_angle(p[k], x[k]), signed_angle(g[k], x[k]))
+                } else {
+                    (p[k] - x[k], g[k] - x[k])
+                };
+                let lim = step_limit(k);
+                vel[i][k] = (cfg.inertia * vel[i][k] + cfg.c1 * r1 * dp + cfg.c2 * r2 * dg)
+                    .clamp(-lim, lim);
+                next[k] = x[k] + vel[i][k];
+            }
+            next[2] = wrap_angle_deg(next[2]);
+            let mut cand = from_v(&next);
+            if !in_image(&cand, space) {
+                // Particles that leave the image are replaced by new random ones.
+                cand = spawn(space, cfg, rng);
+                vel[i] = random_velocity(space, cfg, rng);
+            }
+            constrain(&mut cand, cfg, space.max_opening_px);
+            pos[i] = cand;
+        }
+        let scores = eval(&pos, &mut evaluations);
+        for i in 0..n {
+            pos[i] = pos[i].with_score(scores[i]);
+            if scores[i] > sc(&pbest[i]) {
+                pbest[i] = pos[i];
+            }
+            if scores[i] > sc(&gbest) {
+                gbest = pos[i];
+            }
+        }
+        iteration += 1;
+        trace.push(TraceStep {
+            phase: "search".into(),
+            gbest_score: sc(&gbest),
+            gbest,
+            particles: pos.clone(),
+        });
+    }
+    PsoResult {
+        best: gbest,
+        personal_bests: pbest,
+        trace,
+        evaluations,
+    }
+}
+
+/// `a − b` for angles of period 180°, in (−90, 90].
+fn signed_angle(a: f32, b: f32) -> f32 {
+    let d = (a - b).rem_euclid(180.0);
+    if d > 90.0 {
+        d - 180.0
+    } else {
+        d
+    }
+}
+
+/// The best `k` rectangles that differ from each other (§5.4's multigrasp): best first, each at
+/// least `min_centre_px` away from the ones kept, or turned by at least `min_angle_deg`.
+pub fn distinct_best(
+    candidates: &[Grasp],
+    k: usize,
+    min_centre_px: f32,
+    min_angle_deg: f32,
+) -> Vec<Grasp> {
+    let mut sorted: Vec<Grasp> = candidates.to_vec();
+    sorted.sort_by(|a, b| sc(&b).total_cmp(&sc(&a)));
+    let mut kept: Vec<Grasp> = Vec::new();
+    for g in sorted {
+        if kept.len() >= k {
+            break;
+        }
+        let close = kept.iter().any(|q| {
+            (q.x - g.x).hypot(q.y - g.y) < min_centre_px
+                && angle_diff_deg(q.theta_deg, g.theta_deg) < min_angle_deg
+        });
+        if !close {
+            kept.push(g);
+        }
+    }
+    kept
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn space() -> SearchSpace {
+        SearchSpace {
+            width: 224.0,
+            height: 224.0,
+            centre: [112.0, 112.0],
+            extent_px: 60.0,
+            max_opening_px: 80.0,
+        }
+    }
+
+    /// Smooth bumps in (x, y, θ, w): the global peak (1.0) at (120, 100, 40°, w 50), local
+    /// ones lower (0.6, 0.5) elsewhere.
+    fn objective(g: &Grasp) -> f32 {
+        let bump = |x: f32, y: f32, t: f32, w: f32, height: f32, sx: f32| {
+            let d2 = ((g.x - x).powi(2) + (g.y - y).powi(2)) / (sx * sx)
+                + (angle_diff_deg(g.theta_deg, t) / 25.0).powi(2)
+                + ((g.w - w) / 20.0).powi(2);
+            height * (-0.5 * d2).exp()
+        };
+        bump(120.0, 100.0, 40.0, 50.0, 1.0, 12.0)
+            .max(bump(90.0, 135.0, -60.0, 35.0, 0.6, 15.0))
+            .max(bump(140.0, 140.0, 0.0, 60.0, 0.5, 15.0))
+    }
+
+    fn run(seed: u64, cfg: &PsoConfig) -> PsoResult {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        optimise(&space(), cfg, &mut rng, &mut |gs| {
+            gs.iter().map(objective).collect()
+        })
+    }
+
+    #[test]
+    fn finds_the_global_maximum_of_a_multimodal_objective() {
+        let cfg = PsoConfig {
+            // The paper's init threshold (0.7) is what keeps the swarm off the 0.6 bump.
+            prob: 0.99,
+            max_iter: 60,
+            ..Default::default()
+        };
+        let mut found = 0;
+        for seed in 0..10 {
+            let r = run(seed, &cfg);
+            let b = r.best;
+            if (b.x - 120.0).abs() < 4.0
+                && (b.y - 100.0).abs() < 4.0
+                && angle_diff_deg(b.theta_deg, 40.0) < 8.0
+                && (b.w - 50.0).abs() < 8.0
+            {
+                found += 1;
+            }
+            // The trace's gbest never gets worse.
+            assert!(r
+                .trace
+                .windows(2)
+                .all(|w| w[1].gbest_score >= w[0].gbest_score));
+        }
+        assert!(found >= 9, "global maximum found in {found} of 10 runs");
+    }
+
+    #[test]
+    fn constraints_hold_for_every_particle_at_every_iteration() {
+        let cfg = PsoConfig {
+            max_iter: 30,
+            prob: 2.0,
+            ..Default::default()
+        };
+        let s = space();
+        let r = run(3, &cfg);
+        assert_eq!(r.trace.iter().filter(|t| t.phase == "search").count(), 30);
+        for t in &r.trace {
+            for g in &t.particles {
+                assert!(
+                    g.w <= s.max_opening_px + 1e-3 && g.w >= cfg.opening_px[0] - 1e-3,
+                    "{g:?}"
+                );
+                assert!(
+                    g.h >= cfg.jaw_px[0] - 1e-3 && g.h <= cfg.jaw_px[1] + 1e-3,
+                    "{g:?}"
+                );
+                assert!(in_image(g, &s), "{g:?}");
+                assert!((-90.0..90.0).contains(&g.theta_deg));
+            }
+        }
+    }
+
+    #[test]
+    fn same_seed_same_result() {
+        let cfg = PsoConfig::default();
+        assert_eq!(run(5, &cfg), run(5, &cfg));
+        assert_ne!(run(5, &cfg).best, run(6, &cfg).best);
+    }
+
+    #[test]
+    fn multigrasp_keeps_distinct_rectangles() {
+        let a = Grasp::new(10.0, 10.0, 0.0, 10.0, 30.0).with_score(0.9);
+        let a2 = Grasp::new(12.0, 10.0, 5.0, 10.0, 30.0).with_score(0.8);
+        let turned = Grasp::new(10.0, 10.0, 60.0, 10.0, 30.0).with_score(0.7);
+        let far = Grasp::new(60.0, 10.0, 0.0, 10.0, 30.0).with_score(0.6);
+        let kept = distinct_best(&[far, a2, turned, a], 3, 8.0, 20.0);
+        assert_eq!(kept, vec![a, turned, far]);
+    }
+}
