@@ -6,6 +6,7 @@
 //! carry a grasp out in physics, and [`label`] makes ground truth from such trials.
 
 pub mod cornell;
+pub mod detect;
 pub mod draw;
 pub mod eval;
 pub mod grasp;

@@ -151,6 +151,51 @@ enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Detect grasps on an RGB image, or on every image of a folder (a Cornell-format dataset:
+    /// the JSON is then the predictions file `eval` reads).
+    Detect {
+        /// An image (PNG), e.g. a Cornell pcdNNNNr.png, or a folder of them.
+        input: PathBuf,
+        /// Depth for a single image (16-bit PNG in 0.1 mm, or a float TIFF in metres); for a
+        /// folder, `--depth` alone uses each image's pcdNNNNd file.
+        #[arg(long, num_args = 0..=1, default_missing_value = "")]
+        depth: Option<PathBuf>,
+        /// pso-cnn, grid-cnn, antipodal, random, or external:<command>.
+        #[arg(long, default_value = "pso-cnn")]
+        detector: String,
+        /// CNN weights (the card NAME.json beside them names the architecture).
+        #[arg(long, default_value = "models/graspingnet.safetensors")]
+        model: PathBuf,
+        /// Rectangles per image, best first (multigrasp).
+        #[arg(long, default_value_t = 5)]
+        top_k: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Crop a square this size at the image centre first (§5.2: 300 for Cornell's 640×480) …
+        #[arg(long)]
+        crop: Option<u32>,
+        /// … and resize it to this.
+        #[arg(long, default_value_t = 224)]
+        resize: u32,
+        /// The widest opening the gripper has, in pixels of the detector's input.
+        #[arg(long, default_value_t = 80.0)]
+        max_opening_px: f32,
+        /// camera.json of the image (from `render`), for depth and external detectors.
+        #[arg(long)]
+        camera: Option<PathBuf>,
+        /// Write the predictions (JSON lines) here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Draw the rectangles on the image (single image only).
+        #[arg(long)]
+        overlay: Option<PathBuf>,
+        /// Plot the swarm's best score per iteration (pso-cnn, single image only).
+        #[arg(long)]
+        trace: Option<PathBuf>,
+        /// Worker threads for a folder (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// The main job: run a suite end to end (detect, execute, judge, record).
     Run {
         /// Suite file (default: scenes/default.toml).
@@ -350,6 +395,36 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             };
             train(&data_dir, &out, &cfg, jobs)?;
         }
+        Command::Detect {
+            input,
+            depth,
+            detector,
+            model,
+            top_k,
+            seed,
+            crop,
+            resize,
+            max_opening_px,
+            camera,
+            json,
+            overlay,
+            trace,
+            jobs,
+        } => detect(DetectArgs {
+            input,
+            depth,
+            detector,
+            model,
+            top_k,
+            seed,
+            pre: graspsim::detect::batch::Preprocess { crop, resize },
+            max_opening_px,
+            camera,
+            json,
+            overlay,
+            trace,
+            jobs,
+        })?,
         Command::Run { suite } => {
             let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
             eprintln!(
@@ -527,5 +602,182 @@ fn train(
         csv_path.display(),
         png.display()
     );
+    Ok(())
+}
+
+struct DetectArgs {
+    input: PathBuf,
+    depth: Option<PathBuf>,
+    detector: String,
+    model: PathBuf,
+    top_k: usize,
+    seed: u64,
+    pre: graspsim::detect::batch::Preprocess,
+    max_opening_px: f32,
+    camera: Option<PathBuf>,
+    json: Option<PathBuf>,
+    overlay: Option<PathBuf>,
+    trace: Option<PathBuf>,
+    jobs: Option<usize>,
+}
+
+fn detect(a: DetectArgs) -> Result<()> {
+    use graspsim::detect::{self, batch, DetectorSettings};
+    if a.top_k == 0 {
+        anyhow::bail!("--top-k must be at least 1");
+    }
+    if !(a.max_opening_px.is_finite() && a.max_opening_px > 0.0) {
+        anyhow::bail!("--max-opening-px must be a positive number");
+    }
+    let camera = match &a.camera {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            let file: graspsim::render::CameraFile = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a camera.json", p.display()))?;
+            Some(file.camera)
+        }
+        None => None,
+    };
+    let needs_model = matches!(a.detector.as_str(), "pso-cnn" | "grid-cnn");
+    let model = if needs_model {
+        Some(std::sync::Arc::new(graspsim::model::Model::load(&a.model)?))
+    } else {
+        None
+    };
+    let settings = DetectorSettings::new(a.max_opening_px);
+    // Fails early on an unknown name.
+    detect::by_name(&a.detector, model.clone(), &settings)?;
+    let make = || detect::by_name(&a.detector, model.clone(), &settings);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs.unwrap_or(0))
+        .build()
+        .context("cannot start worker threads")?;
+    if a.input.is_dir() {
+        if a.overlay.is_some() || a.trace.is_some() {
+            anyhow::bail!("--overlay and --trace draw one image: give an image, not a folder");
+        }
+        let images = batch::folder_images(&a.input).map_err(anyhow::Error::msg)?;
+        let progress = graspsim::util::progress_bar(0, "images");
+        let use_depth = a.depth.is_some();
+        let found = pool
+            .install(|| {
+                batch::detect_all(
+                    &images,
+                    use_depth,
+                    camera.as_ref(),
+                    a.pre,
+                    a.top_k,
+                    a.seed,
+                    &make,
+                    &progress,
+                )
+            })
+            .map_err(anyhow::Error::msg)?;
+        progress.finish_and_clear();
+        let lines: String = found
+            .iter()
+            .map(|d| serde_json::json!({"image": d.image, "grasps": d.grasps}).to_string() + "\n")
+            .collect();
+        match &a.json {
+            Some(p) => graspsim::util::write_atomic(p, lines.as_bytes())
+                .with_context(|| format!("cannot write {}", p.display()))?,
+            None => print!("{lines}"),
+        }
+        let st = batch::stats(&found);
+        eprintln!(
+            "{}: {} images, {:.1} ms median, {:.1} ms p95, {:.0} CNN evaluations per image",
+            a.detector, st.images, st.median_ms, st.p95_ms, st.mean_evaluations
+        );
+        return Ok(());
+    }
+    let depth_path = a.depth.filter(|p| !p.as_os_str().is_empty());
+    let loaded = batch::load(&a.input, depth_path.as_deref(), camera.as_ref(), a.pre)
+        .map_err(anyhow::Error::msg)?;
+    let input = detect::DetectInput {
+        id: a
+            .input
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        rgb: &loaded.rgb,
+        depth: loaded.depth.as_deref().map(|d| (d, loaded.camera_height_m)),
+        camera,
+        rgb_path: a.pre.crop.is_none().then(|| a.input.clone()),
+        depth_path: if a.pre.crop.is_none() {
+            depth_path.clone()
+        } else {
+            None
+        },
+    };
+    let mut det = make()?;
+    let found = pool.install(|| det.detect(&input, a.top_k, a.seed))?;
+    let grasps: Vec<_> = found
+        .grasps
+        .iter()
+        .map(|g| loaded.to_file_pixels(g))
+        .collect();
+    let name = a
+        .input
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let line = serde_json::json!({"image": name, "grasps": grasps}).to_string();
+    match &a.json {
+        Some(p) => graspsim::util::write_atomic(p, format!("{line}\n").as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?,
+        None => println!("{line}"),
+    }
+    eprintln!(
+        "{}: {} rectangles in {:.1} ms, {} CNN evaluations",
+        a.detector,
+        grasps.len(),
+        found.millis,
+        found.evaluations
+    );
+    if let Some(p) = &a.overlay {
+        let src = image::open(&a.input)
+            .with_context(|| format!("cannot read {}", a.input.display()))?
+            .to_rgb8();
+        let scale = 2u32;
+        let mut img = image::imageops::resize(
+            &src,
+            src.width() * scale,
+            src.height() * scale,
+            image::imageops::FilterType::Nearest,
+        );
+        use graspsim::draw;
+        for (i, g) in grasps.iter().enumerate().rev() {
+            let (jaw, open, width) = if i == 0 {
+                (draw::RED, draw::BLUE, 2)
+            } else {
+                (draw::YELLOW, draw::GREY, 1)
+            };
+            draw::grasp(&mut img, g, scale as f32, jaw, open, width);
+        }
+        graspsim::render::write_png(p, &img)?;
+    }
+    if let Some(p) = &a.trace {
+        if found.trace.is_empty() {
+            anyhow::bail!("--trace needs the pso-cnn detector (the others keep no swarm)");
+        }
+        let pts = found
+            .trace
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (i as f32, t.gbest_score))
+            .collect();
+        let chart = graspsim::draw::line_chart(
+            "PSO: best score per iteration",
+            "iteration (initialisation rounds first)",
+            "gbest score",
+            &[graspsim::draw::Series {
+                name: "gbest".into(),
+                color: graspsim::draw::BLUE,
+                points: pts,
+            }],
+        );
+        graspsim::render::write_png(p, &chart)?;
+    }
     Ok(())
 }

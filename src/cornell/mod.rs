@@ -162,44 +162,45 @@ impl Sample {
 
     /// Depth in metres, row-major, if the sample has a depth file.
     pub fn load_depth(&self) -> Result<Option<(u32, u32, Vec<f32>)>, CornellError> {
-        let Some(p) = &self.depth_path else {
-            return Ok(None);
-        };
-        let bad = |m: String| CornellError::Invalid {
-            path: p.clone(),
-            message: m,
-        };
-        if p.extension().is_some_and(|e| e == "tiff" || e == "tif") {
-            let bytes = std::fs::read(p).map_err(|e| CornellError::Io {
-                path: p.clone(),
-                source: e,
-            })?;
-            let mut dec =
-                tiff::decoder::Decoder::new(Cursor::new(bytes)).map_err(|e| bad(e.to_string()))?;
-            let (w, h) = dec.dimensions().map_err(|e| bad(e.to_string()))?;
-            let data = match dec.read_image().map_err(|e| bad(e.to_string()))? {
-                tiff::decoder::DecodingResult::F32(v) => v,
-                tiff::decoder::DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
-                tiff::decoder::DecodingResult::U16(v) => {
-                    v.into_iter().map(|x| x as f32 / 1000.0).collect()
-                }
-                _ => {
-                    return Err(bad(
-                        "unsupported TIFF sample type: use 32-bit float metres".into()
-                    ))
-                }
-            };
-            if data.len() != (w * h) as usize {
-                return Err(bad(
-                    "a multi-channel depth TIFF: expected one channel".into()
-                ));
+        self.depth_path.as_deref().map(read_depth).transpose()
+    }
+}
+
+/// A depth image in metres: a 32-bit float TIFF (Cornell's `d.tiff`; 16-bit TIFFs read as
+/// millimetres) or a 16-bit PNG in 0.1 mm (ours).
+pub fn read_depth(p: &Path) -> Result<(u32, u32, Vec<f32>), CornellError> {
+    let bad = |m: String| CornellError::Invalid {
+        path: p.to_path_buf(),
+        message: m,
+    };
+    if p.extension().is_some_and(|e| e == "tiff" || e == "tif") {
+        let bytes = std::fs::read(p).map_err(|e| CornellError::Io {
+            path: p.to_path_buf(),
+            source: e,
+        })?;
+        let mut dec =
+            tiff::decoder::Decoder::new(Cursor::new(bytes)).map_err(|e| bad(e.to_string()))?;
+        let (w, h) = dec.dimensions().map_err(|e| bad(e.to_string()))?;
+        let data = match dec.read_image().map_err(|e| bad(e.to_string()))? {
+            tiff::decoder::DecodingResult::F32(v) => v,
+            tiff::decoder::DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
+            tiff::decoder::DecodingResult::U16(v) => {
+                v.into_iter().map(|x| x as f32 / 1000.0).collect()
             }
-            Ok(Some((w, h, data)))
-        } else {
-            crate::render::read_depth_png(p)
-                .map(Some)
-                .map_err(|e| bad(e.to_string()))
+            _ => {
+                return Err(bad(
+                    "unsupported TIFF sample type: use 32-bit float metres".into()
+                ))
+            }
+        };
+        if data.len() != (w * h) as usize {
+            return Err(bad(
+                "a multi-channel depth TIFF: expected one channel".into()
+            ));
         }
+        Ok((w, h, data))
+    } else {
+        crate::render::read_depth_png(p).map_err(|e| bad(e.to_string()))
     }
 }
 

@@ -115,6 +115,17 @@ impl PatchSource {
         }
     }
 
+    /// The patches of many rectangles, one after another (N × C × 24 × 24), on this thread
+    /// (detectors run one per worker).
+    pub fn patches_serial(&self, grasps: &[Grasp]) -> Vec<f32> {
+        let len = self.channels.count() * PATCH * PATCH;
+        let mut out = vec![0.0f32; grasps.len() * len];
+        for (o, g) in out.chunks_mut(len).zip(grasps) {
+            self.patch_into(g, o);
+        }
+        out
+    }
+
     /// The patches of many rectangles, one after another (N × C × 24 × 24), in parallel.
     pub fn patches(&self, grasps: &[Grasp]) -> Vec<f32> {
         let len = self.channels.count() * PATCH * PATCH;

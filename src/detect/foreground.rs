@@ -1,0 +1,135 @@
+//! Where the object is, from what a real camera gives (DESIGN.md's fairness rule): height above
+//! the table from depth when there is depth, else colour distance from the table, whose colour is
+//! estimated from the image border (the paper's grey-level histogram serves the same end).
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Foreground {
+    pub width: u32,
+    pub height: u32,
+    /// 1 on the object, 0 elsewhere, row-major.
+    pub mask: Vec<u32>,
+    pub pixels: usize,
+    pub centroid: [f32; 2],
+    /// Larger side of the foreground's bounding box, px.
+    pub extent_px: f32,
+}
+
+/// Heights above this count as object when depth is given (m).
+const MIN_HEIGHT_M: f32 = 0.004;
+
+impl Foreground {
+    /// From depth (metres from a camera `camera_height_m` above the table), if given; else from
+    /// colour.
+    pub fn estimate(rgb: &RgbImage, depth: Option<(&[f32], f32)>) -> Foreground {
+        let (w, h) = (rgb.width(), rgb.height());
+        let mask: Vec<u32> = match depth {
+            Some((d, cam)) if d.len() == (w * h) as usize => d
+                .iter()
+                .map(|&z| (z.is_finite() && cam - z > MIN_HEIGHT_M) as u32)
+                .collect(),
+            _ => colour_mask(rgb),
+        };
+        Foreground::from_mask(w, h, mask)
+    }
+
+    pub fn from_mask(width: u32, height: u32, mask: Vec<u32>) -> Foreground {
+        let (mut n, mut su, mut sv) = (0usize, 0.0f64, 0.0f64);
+        let (mut u0, mut v0, mut u1, mut v1) = (u32::MAX, u32::MAX, 0u32, 0u32);
+        for (i, &m) in mask.iter().enumerate() {
+            if m != 0 {
+                let (u, v) = (i as u32 % width, i as u32 / width);
+                n += 1;
+                su += u as f64;
+                sv += v as f64;
+                u0 = u0.min(u);
+                v0 = v0.min(v);
+                u1 = u1.max(u);
+                v1 = v1.max(v);
+            }
+        }
+        let (centroid, extent_px) = if n == 0 {
+            // Nothing found: search the whole image from its centre.
+            (
+                [(width as f32 - 1.0) / 2.0, (height as f32 - 1.0) / 2.0],
+                width.min(height) as f32 / 2.0,
+            )
+        } else {
+            (
+                [(su / n as f64) as f32, (sv / n as f64) as f32],
+                ((u1 - u0).max(v1 - v0) + 1) as f32,
+            )
+        };
+        Foreground {
+            width,
+            height,
+            mask,
+            pixels: n,
+            centroid,
+            extent_px,
+        }
+    }
+}
+
+/// Pixels whose colour is far from the table's. The table colour is the per-channel median of a
+/// 4-pixel border; "far" is 6 median absolute deviations of the border's own distances, at least
+/// 30 (of 255 per channel, summed).
+fn colour_mask(rgb: &RgbImage) -> Vec<u32> {
+    let (w, h) = (rgb.width(), rgb.height());
+    let mut border = Vec::new();
+    for v in 0..h {
+        for u in 0..w {
+            if u < 4 || v < 4 || u + 4 >= w || v + 4 >= h {
+                border.push(rgb.get_pixel(u, v).0);
+            }
+        }
+    }
+    let median = |mut xs: Vec<f32>| {
+        xs.sort_by(f32::total_cmp);
+        xs.get(xs.len() / 2).copied().unwrap_or(0.0)
+    };
+    let table: Vec<f32> = (0..3)
+        .map(|c| median(border.iter().map(|p| p[c] as f32).collect()))
+        .collect();
+    let dist = |p: [u8; 3]| -> f32 { (0..3).map(|c| (p[c] as f32 - table[c]).abs()).sum() };
+    let mad = median(border.iter().map(|p| dist(*p)).collect());
+    let threshold = (6.0 * mad).max(30.0);
+    rgb.pixels()
+        .map(|p| (dist(p.0) > threshold) as u32)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_coloured_square_on_a_grey_table_is_found_from_colour_and_from_depth() {
+        let rgb = RgbImage::from_fn(64, 64, |u, v| {
+            if (20..40).contains(&u) && (10..30).contains(&v) {
+                image::Rgb([200, 40, 40])
+            } else {
+                let n = ((u * 7 + v * 13) % 9) as u8;
+                image::Rgb([200 + n, 200 + n, 195 + n])
+            }
+        });
+        let f = Foreground::estimate(&rgb, None);
+        assert_eq!(f.pixels, 400);
+        assert_eq!(f.centroid, [29.5, 19.5]);
+        assert_eq!(f.extent_px, 20.0);
+        let depth: Vec<f32> = (0..64 * 64)
+            .map(|i| {
+                let (u, v) = (i % 64, i / 64);
+                if (20..40).contains(&u) && (10..30).contains(&v) {
+                    0.95
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let g = Foreground::estimate(&rgb, Some((&depth, 1.0)));
+        assert_eq!(g.mask, f.mask);
+    }
+}

@@ -1,0 +1,405 @@
+//! Stage 3: grasp detection on an image. A detector sees what a real robot's camera gives it (RGB,
+//! depth where it asks for it, the camera mapping) and returns ranked rectangles.
+
+pub mod batch;
+pub mod external;
+pub mod foreground;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use image::RgbImage;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::grasp::Grasp;
+use crate::model::{Model, PatchSource};
+use crate::pso::{self, PsoConfig, SearchSpace, TraceStep};
+use crate::render::Camera;
+pub use foreground::Foreground;
+
+#[derive(Debug, thiserror::Error)]
+pub enum DetectError {
+    #[error(
+        "unknown detector {0:?}: use pso-cnn, grid-cnn, antipodal, random or external:<command>"
+    )]
+    Unknown(String),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    #[error("external detector `{command}`: {message}")]
+    External { command: String, message: String },
+}
+
+/// One image to detect on.
+pub struct DetectInput<'a> {
+    /// A name for the image (records, external detectors).
+    pub id: String,
+    pub rgb: &'a RgbImage,
+    /// Depth in metres, row-major, with the camera's height above the table.
+    pub depth: Option<(&'a [f32], f32)>,
+    pub camera: Option<Camera>,
+    /// Files holding the image (external detectors read them); written on demand if absent.
+    pub rgb_path: Option<PathBuf>,
+    pub depth_path: Option<PathBuf>,
+}
+
+/// What a detector found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Best first, distinct (multigrasp), with scores where the detector has them.
+    pub grasps: Vec<Grasp>,
+    /// Rectangles the CNN scored.
+    pub evaluations: usize,
+    pub millis: f32,
+    /// The swarm, iteration by iteration (pso-cnn only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<TraceStep>,
+}
+
+pub trait Detector: Send {
+    fn name(&self) -> String;
+    /// Up to `k` ranked rectangles; `seed` drives any randomness.
+    fn detect(
+        &mut self,
+        input: &DetectInput,
+        k: usize,
+        seed: u64,
+    ) -> Result<Detection, DetectError>;
+}
+
+/// Settings shared by the detectors.
+#[derive(Debug, Clone)]
+pub struct DetectorSettings {
+    /// The gripper's stroke in pixels: no opening exceeds it.
+    pub max_opening_px: f32,
+    pub pso: PsoConfig,
+    /// Multigrasp thinning: rectangles closer than this and within `distinct_angle_deg` are one.
+    pub distinct_px: f32,
+    pub distinct_angle_deg: f32,
+    /// Seconds an external detector may take per image.
+    pub external_timeout_s: f32,
+}
+
+impl DetectorSettings {
+    pub fn new(max_opening_px: f32) -> Self {
+        DetectorSettings {
+            max_opening_px,
+            pso: PsoConfig::default(),
+            distinct_px: 10.0,
+            distinct_angle_deg: 25.0,
+            external_timeout_s: 30.0,
+        }
+    }
+}
+
+/// Builds a detector from its name. The CNN detectors need `model`.
+pub fn by_name(
+    name: &str,
+    model: Option<std::sync::Arc<Model>>,
+    settings: &DetectorSettings,
+) -> Result<Box<dyn Detector>, DetectError> {
+    let need_model = || {
+        model.clone().ok_or_else(|| {
+            DetectError::Model(crate::model::ModelError::File {
+                path: PathBuf::from("models/graspingnet.safetensors"),
+                message: format!("the {name} detector needs a model (--model)"),
+            })
+        })
+    };
+    Ok(match name {
+        "pso-cnn" => Box::new(PsoCnn {
+            model: need_model()?,
+            settings: settings.clone(),
+        }),
+        "grid-cnn" => Box::new(GridCnn {
+            model: need_model()?,
+            settings: settings.clone(),
+        }),
+        "antipodal" => Box::new(Antipodal {
+            settings: settings.clone(),
+        }),
+        "random" => Box::new(RandomOnObject {
+            settings: settings.clone(),
+        }),
+        _ => match name.strip_prefix("external:") {
+            Some(cmd) if !cmd.trim().is_empty() => Box::new(external::External::new(
+                cmd,
+                std::time::Duration::from_secs_f32(settings.external_timeout_s),
+            )),
+            _ => return Err(DetectError::Unknown(name.into())),
+        },
+    })
+}
+
+fn search_space(input: &DetectInput, fg: &Foreground, settings: &DetectorSettings) -> SearchSpace {
+    SearchSpace {
+        width: input.rgb.width() as f32,
+        height: input.rgb.height() as f32,
+        centre: fg.centroid,
+        extent_px: fg.extent_px,
+        max_opening_px: settings.max_opening_px,
+    }
+}
+
+fn patch_source(model: &Model, input: &DetectInput) -> PatchSource {
+    PatchSource::new(input.rgb, input.depth, model.channels)
+}
+
+fn cnn_scores(model: &Model, src: &PatchSource, gs: &[Grasp]) -> Vec<f32> {
+    let patches = src.patches_serial(gs);
+    model
+        .probabilities(&patches, gs.len())
+        .unwrap_or_else(|_| vec![0.0; gs.len()])
+}
+
+/// The paper's detector: PSO proposes rectangles, the CNN scores them.
+pub struct PsoCnn {
+    pub model: std::sync::Arc<Model>,
+    pub settings: DetectorSettings,
+}
+
+impl Detector for PsoCnn {
+    fn name(&self) -> String {
+        "pso-cnn".into()
+    }
+
+    fn detect(
+        &mut self,
+        input: &DetectInput,
+        k: usize,
+        seed: u64,
+    ) -> Result<Detection, DetectError> {
+        let started = Instant::now();
+        let fg = Foreground::estimate(input.rgb, input.depth);
+        let src = patch_source(&self.model, input);
+        let space = search_space(input, &fg, &self.settings);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let model = &self.model;
+        let result = pso::optimise(&space, &self.settings.pso, &mut rng, &mut |gs| {
+            cnn_scores(model, &src, gs)
+        });
+        // Multigrasp: the best distinct rectangles among everything the swarm scored.
+        let mut pool: Vec<Grasp> = result.personal_bests.clone();
+        pool.extend(
+            result
+                .trace
+                .iter()
+                .flat_map(|t| t.particles.iter().copied()),
+        );
+        pool.push(result.best);
+        let grasps = pso::distinct_best(
+            &pool,
+            k.max(1),
+            self.settings.distinct_px,
+            self.settings.distinct_angle_deg,
+        );
+        Ok(Detection {
+            grasps,
+            evaluations: result.evaluations,
+            millis: started.elapsed().as_secs_f32() * 1000.0,
+            trace: result.trace,
+        })
+    }
+}
+
+/// The sliding-window baseline: the CNN over a coarse grid of positions, angles and openings on
+/// and around the object.
+pub struct GridCnn {
+    pub model: std::sync::Arc<Model>,
+    pub settings: DetectorSettings,
+}
+
+impl Detector for GridCnn {
+    fn name(&self) -> String {
+        "grid-cnn".into()
+    }
+
+    fn detect(
+        &mut self,
+        input: &DetectInput,
+        k: usize,
+        _seed: u64,
+    ) -> Result<Detection, DetectError> {
+        let started = Instant::now();
+        let fg = Foreground::estimate(input.rgb, input.depth);
+        let src = patch_source(&self.model, input);
+        let e = fg.extent_px.max(8.0);
+        let step = (e / 6.0).max(4.0);
+        let mut grid = Vec::new();
+        for iy in -3..=3 {
+            for ix in -3..=3 {
+                let (x, y) = (
+                    fg.centroid[0] + ix as f32 * step,
+                    fg.centroid[1] + iy as f32 * step,
+                );
+                if x < 0.0 || y < 0.0 || x > src.width as f32 - 1.0 || y > src.height as f32 - 1.0 {
+                    continue;
+                }
+                for a in 0..12 {
+                    for wf in [0.6f32, 0.9, 1.2] {
+                        let w = (wf * e).clamp(10.0, self.settings.max_opening_px);
+                        grid.push(Grasp::new(x, y, -90.0 + 15.0 * a as f32, 20.0, w));
+                    }
+                }
+            }
+        }
+        let mut scored = Vec::with_capacity(grid.len());
+        for chunk in grid.chunks(256) {
+            let s = cnn_scores(&self.model, &src, chunk);
+            scored.extend(chunk.iter().zip(s).map(|(g, s)| g.with_score(s)));
+        }
+        let grasps = pso::distinct_best(
+            &scored,
+            k.max(1),
+            self.settings.distinct_px,
+            self.settings.distinct_angle_deg,
+        );
+        Ok(Detection {
+            grasps,
+            evaluations: grid.len(),
+            millis: started.elapsed().as_secs_f32() * 1000.0,
+            trace: Vec::new(),
+        })
+    }
+}
+
+/// A learning-free heuristic: across the foreground's short axis through its centre, opened a
+/// little wider than its extent there; then turned 30° and 60° either way, narrowest first.
+pub struct Antipodal {
+    pub settings: DetectorSettings,
+}
+
+impl Detector for Antipodal {
+    fn name(&self) -> String {
+        "antipodal".into()
+    }
+
+    fn detect(
+        &mut self,
+        input: &DetectInput,
+        k: usize,
+        _seed: u64,
+    ) -> Result<Detection, DetectError> {
+        let started = Instant::now();
+        let fg = Foreground::estimate(input.rgb, input.depth);
+        let blobs = crate::label::sample::blobs(&fg.mask, fg.width);
+        let mut out = Vec::new();
+        if let Some(b) = blobs.first() {
+            for turn in [0.0f32, 30.0, -30.0, 60.0, -60.0, 90.0] {
+                let theta = b.major_axis_deg + 90.0 + turn;
+                let h = 20.0;
+                if let Some((lo, hi)) =
+                    crate::label::sample::band_extent(&b.pixels, b.centroid, theta, h / 2.0)
+                {
+                    let t = theta.to_radians();
+                    let mid = (lo + hi) / 2.0;
+                    let c = [b.centroid[0] + mid * t.cos(), b.centroid[1] - mid * t.sin()];
+                    let w = (hi - lo + 12.0).min(self.settings.max_opening_px);
+                    let fits = hi - lo + 4.0 <= self.settings.max_opening_px;
+                    // Narrow and fitting first.
+                    let score = if fits {
+                        1.0 - (hi - lo) / self.settings.max_opening_px
+                    } else {
+                        0.0
+                    };
+                    out.push(Grasp::new(c[0], c[1], theta, h, w).with_score(score.max(0.0)));
+                }
+            }
+        }
+        if out.is_empty() {
+            out.push(Grasp::new(fg.centroid[0], fg.centroid[1], 0.0, 20.0, 40.0).with_score(0.0));
+        }
+        let grasps = pso::distinct_best(&out, k.max(1), 0.0, 1.0);
+        Ok(Detection {
+            grasps,
+            evaluations: 0,
+            millis: started.elapsed().as_secs_f32() * 1000.0,
+            trace: Vec::new(),
+        })
+    }
+}
+
+/// The floor: a random rectangle on the foreground.
+pub struct RandomOnObject {
+    pub settings: DetectorSettings,
+}
+
+impl Detector for RandomOnObject {
+    fn name(&self) -> String {
+        "random".into()
+    }
+
+    fn detect(
+        &mut self,
+        input: &DetectInput,
+        k: usize,
+        seed: u64,
+    ) -> Result<Detection, DetectError> {
+        let started = Instant::now();
+        let fg = Foreground::estimate(input.rgb, input.depth);
+        let on: Vec<usize> = fg
+            .mask
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| **m != 0)
+            .map(|(i, _)| i)
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let grasps = (0..k.max(1))
+            .map(|_| {
+                let (x, y) = if on.is_empty() {
+                    (fg.centroid[0], fg.centroid[1])
+                } else {
+                    let i = on[rng.random_range(0..on.len())] as u32;
+                    ((i % fg.width) as f32, (i / fg.width) as f32)
+                };
+                let w = rng.random_range(0.3..1.0) * self.settings.max_opening_px;
+                Grasp::new(x, y, rng.random_range(-90.0..90.0), 20.0, w)
+            })
+            .collect();
+        Ok(Detection {
+            grasps,
+            evaluations: 0,
+            millis: started.elapsed().as_secs_f32() * 1000.0,
+            trace: Vec::new(),
+        })
+    }
+}
+
+/// Writes what an external detector reads when the input is not on disk yet.
+pub fn ensure_files(
+    input: &DetectInput,
+    dir: &Path,
+) -> std::io::Result<(PathBuf, Option<PathBuf>)> {
+    let rgb = match &input.rgb_path {
+        Some(p) => p.clone(),
+        None => {
+            let p = dir.join(format!("{}.png", input.id));
+            input
+                .rgb
+                .save(&p)
+                .map_err(|e| std::io::Error::other(e.to_string()))?;
+            p
+        }
+    };
+    let depth = match (&input.depth_path, input.depth) {
+        (Some(p), _) => Some(p.clone()),
+        (None, Some((d, _))) => {
+            let p = dir.join(format!("{}-depth.png", input.id));
+            let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(
+                input.rgb.width(),
+                input.rgb.height(),
+                |u, v| {
+                    let z = d[(v * input.rgb.width() + u) as usize];
+                    image::Luma([(z * 10_000.0).round().clamp(0.0, 65_535.0) as u16])
+                },
+            );
+            img.save(&p)
+                .map_err(|e| std::io::Error::other(e.to_string()))?;
+            Some(p)
+        }
+        (None, None) => None,
+    };
+    Ok((rgb, depth))
+}
