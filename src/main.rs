@@ -577,6 +577,12 @@ fn train(
         serde_json::json!(trained.history.iter().map(|e| e.seconds).sum::<f32>()),
     );
     put("config", serde_json::to_value(cfg)?);
+    let (reference, fast) = pool.install(|| throughput(&trained.model));
+    put(
+        "patches_per_s_reference_batch256",
+        serde_json::json!(reference),
+    );
+    put("patches_per_s_fast_batch256", serde_json::json!(fast));
     put("date", serde_json::json!(graspsim::util::now_rfc3339()));
     put(
         "git_commit",
@@ -639,6 +645,9 @@ fn detect(a: DetectArgs) -> Result<()> {
         }
         None => None,
     };
+    if a.trace.is_some() && a.detector != "pso-cnn" {
+        anyhow::bail!("--trace needs the pso-cnn detector (the others keep no swarm)");
+    }
     let needs_model = matches!(a.detector.as_str(), "pso-cnn" | "grid-cnn");
     let model = if needs_model {
         Some(std::sync::Arc::new(graspsim::model::Model::load(&a.model)?))
@@ -758,9 +767,6 @@ fn detect(a: DetectArgs) -> Result<()> {
         graspsim::render::write_png(p, &img)?;
     }
     if let Some(p) = &a.trace {
-        if found.trace.is_empty() {
-            anyhow::bail!("--trace needs the pso-cnn detector (the others keep no swarm)");
-        }
         let pts = found
             .trace
             .iter()
@@ -780,4 +786,30 @@ fn detect(a: DetectArgs) -> Result<()> {
         graspsim::render::write_png(p, &chart)?;
     }
     Ok(())
+}
+
+/// Patches per second through the model at batch 256 (reference path, and the fast path where the
+/// architecture has one), measured on 4,096 patches.
+fn throughput(model: &graspsim::model::Model) -> (f32, Option<f32>) {
+    let per = model.channels.count() * graspsim::model::PATCH * graspsim::model::PATCH;
+    let x: Vec<f32> = (0..256 * per)
+        .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5)
+        .collect();
+    let time = |f: &dyn Fn()| {
+        f();
+        let t = std::time::Instant::now();
+        for _ in 0..16 {
+            f();
+        }
+        4096.0 / t.elapsed().as_secs_f32()
+    };
+    let reference = time(&|| {
+        let _ = model.probabilities_reference(&x, 256);
+    });
+    let fast = model.fast.as_ref().map(|f| {
+        time(&|| {
+            let _ = f.probabilities(&x, 256);
+        })
+    });
+    (reference, fast)
 }

@@ -360,3 +360,82 @@ fn label_writes_a_dataset_and_its_ground_truth_and_rejects_bad_input() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("could not be labelled"));
     assert!(d.join("o4/pcd0000.scene.json").is_file() && !d.join("o4/pcd0001r.png").exists());
 }
+
+#[test]
+fn detect_and_train_reject_bad_input_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("s.toml"), GOOD).unwrap();
+    let out = graspsim(&["render", "s.toml", "--out", "r"], d);
+    assert!(out.status.success());
+    let out = graspsim(
+        &[
+            "detect",
+            "r/rgb.png",
+            "--detector",
+            "antipodal",
+            "--json",
+            "p.jsonl",
+            "--overlay",
+            "o.png",
+        ],
+        d,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = std::fs::read_to_string(d.join("p.jsonl")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap();
+    assert_eq!(v["image"], "rgb.png");
+    assert!(!v["grasps"].as_array().unwrap().is_empty());
+    assert!(image::open(d.join("o.png")).unwrap().width() == 448);
+
+    fails_with(
+        &["detect", "r/rgb.png", "--detector", "bogus"],
+        d,
+        &["unknown detector"],
+    );
+    fails_with(
+        &["detect", "r/rgb.png", "--model", "missing.safetensors"],
+        d,
+        &["missing.json", "model card"],
+    );
+    fails_with(
+        &["detect", "nothing.png", "--detector", "random"],
+        d,
+        &["nothing.png"],
+    );
+    fails_with(
+        &[
+            "detect",
+            "r/rgb.png",
+            "--detector",
+            "random",
+            "--crop",
+            "500",
+        ],
+        d,
+        &["does not fit"],
+    );
+    fails_with(
+        &[
+            "detect",
+            "r/rgb.png",
+            "--detector",
+            "antipodal",
+            "--trace",
+            "t.png",
+        ],
+        d,
+        &["pso-cnn"],
+    );
+    fails_with(&["train", "r", "--out", "m.bin"], d, &[".safetensors"]);
+    fails_with(
+        &["train", "r", "--out", "m.safetensors"],
+        d,
+        &["no Cornell images"],
+    );
+    assert!(!d.join("m.safetensors").exists());
+}
