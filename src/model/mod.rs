@@ -189,6 +189,15 @@ impl Model {
     /// one, else the reference.
     pub fn probabilities(&self, patches: &[f32], n: usize) -> Result<Vec<f32>, ModelError> {
         match &self.fast {
+            // Large batches are split over the current rayon pool, 64 patches a task.
+            Some(f) if n >= 128 => {
+                use rayon::prelude::*;
+                let per = self.channels.count() * PATCH * PATCH;
+                Ok(patches[..n * per]
+                    .par_chunks(64 * per)
+                    .flat_map_iter(|c| f.probabilities(c, c.len() / per))
+                    .collect())
+            }
             Some(f) => Ok(f.probabilities(patches, n)),
             None => self.probabilities_reference(patches, n),
         }

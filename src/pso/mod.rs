@@ -44,11 +44,11 @@ pub struct PsoConfig {
 impl Default for PsoConfig {
     fn default() -> Self {
         PsoConfig {
-            particles: 32,
+            particles: 24,
             init: 0.7,
             max_init: 4,
             prob: 0.98,
-            max_iter: 12,
+            max_iter: 7,
             inertia: 0.6,
             c1: 1.4,
             c2: 1.4,
