@@ -124,3 +124,41 @@ fn the_external_protocol_answers_fails_clearly_and_never_hangs() {
         .to_string();
     assert!(e.contains("invalid rectangle"), "{e}");
 }
+
+#[test]
+fn a_cornell_sized_image_is_cropped_resized_and_mapped_back() {
+    use graspsim::detect::batch::{load, Preprocess};
+    let dir = tempfile::tempdir().unwrap();
+    // 640×480 with a 60×24 bar centred at (330, 250), 10 px right of and 10 below the centre.
+    let img = RgbImage::from_fn(640, 480, |u, v| {
+        if (300..360).contains(&u) && (238..262).contains(&v) {
+            Rgb([200, 40, 40])
+        } else {
+            Rgb([225, 222, 215])
+        }
+    });
+    let path = dir.path().join("pcd0100r.png");
+    img.save(&path).unwrap();
+    let pre = Preprocess {
+        crop: Some(300),
+        resize: 224,
+    };
+    let loaded = load(&path, None, None, pre).unwrap();
+    assert_eq!(loaded.rgb.dimensions(), (224, 224));
+    assert_eq!(loaded.origin, (170.0, 90.0));
+    let mut a = detect::by_name("antipodal", None, &DetectorSettings::new(80.0)).unwrap();
+    let input = DetectInput {
+        id: "pcd0100r".into(),
+        rgb: &loaded.rgb,
+        depth: None,
+        camera: None,
+        rgb_path: None,
+        depth_path: None,
+    };
+    let g = loaded.to_file_pixels(&a.detect(&input, 1, 0).unwrap().grasps[0]);
+    assert!(
+        (g.x - 329.5).abs() < 2.0 && (g.y - 249.5).abs() < 2.0,
+        "{g:?}"
+    );
+    assert!(g.w > 24.0 && g.w < 60.0, "{g:?}");
+}
