@@ -92,115 +92,124 @@ enum Command {
     },
     /// Label a suite by physics: execute many candidate grasps per scene, keep the ones that held
     /// as positives; writes a Cornell-format folder (resumable).
-    Label {
-        /// Suite file (TOML).
-        suite: PathBuf,
-        /// Output folder; a folder labelled before with the same suite and settings is resumed.
-        #[arg(long)]
-        out: PathBuf,
-        /// Candidate grasps executed per scene.
-        #[arg(long, default_value_t = 96)]
-        candidates: usize,
-        /// Worker threads (default: all cores). The output does not depend on it.
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Seed of the candidate draw (default: the suite's seed).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Also write the suite's cached ground truth (its `ground_truth` file) from the result.
-        #[arg(long)]
-        update_ground_truth: bool,
-        /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
-        #[arg(long)]
-        gripper: Option<PathBuf>,
-        /// Extra folders for the URDF's package:// URIs.
-        #[arg(long)]
-        package_path: Vec<PathBuf>,
-    },
+    Label(LabelArgs),
     /// Train a grasp-identification CNN on a Cornell-format dataset (from `label`, or Cornell's).
-    Train {
-        /// Dataset folder.
-        data_dir: PathBuf,
-        /// Network (§3 of the paper).
-        #[arg(long, value_enum, default_value = "graspingnet")]
-        arch: graspsim::model::Arch,
-        /// Weights file to write; the card (NAME.json) and curves (NAME.curves.csv/.png) go beside.
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value_t = 30)]
-        epochs: usize,
-        /// Multiply the learning rate by 0.1 every this many epochs (the paper: 60).
-        #[arg(long, default_value_t = 10)]
-        decay_every: usize,
-        #[arg(long, default_value_t = 0.01)]
-        learning_rate: f64,
-        #[arg(long, default_value_t = 64)]
-        batch_size: usize,
-        /// Patches per class per epoch at most.
-        #[arg(long, default_value_t = 20000)]
-        max_per_class: usize,
-        /// Add height above the table (from depth) as a fourth input channel.
-        #[arg(long)]
-        depth: bool,
-        /// Turn off augmentation (translation, rotation, scaling, flips, brightness).
-        #[arg(long)]
-        no_augment: bool,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-    },
+    Train(TrainArgs),
     /// Detect grasps on an RGB image, or on every image of a folder (a Cornell-format dataset:
     /// the JSON is then the predictions file `eval` reads).
-    Detect {
-        /// An image (PNG), e.g. a Cornell pcdNNNNr.png, or a folder of them.
-        input: PathBuf,
-        /// Depth for a single image (16-bit PNG in 0.1 mm, or a float TIFF in metres); for a
-        /// folder, `--depth` alone uses each image's pcdNNNNd file.
-        #[arg(long, num_args = 0..=1, default_missing_value = "")]
-        depth: Option<PathBuf>,
-        /// pso-cnn, grid-cnn, antipodal, random, or external:<command>.
-        #[arg(long, default_value = "pso-cnn")]
-        detector: String,
-        /// CNN weights (the card NAME.json beside them names the architecture).
-        #[arg(long, default_value = "models/graspingnet.safetensors")]
-        model: PathBuf,
-        /// Rectangles per image, best first (multigrasp).
-        #[arg(long, default_value_t = 5)]
-        top_k: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Crop a square this size at the image centre first (§5.2: 300 for Cornell's 640×480) …
-        #[arg(long)]
-        crop: Option<u32>,
-        /// … and resize it to this.
-        #[arg(long, default_value_t = 224)]
-        resize: u32,
-        /// The widest opening the gripper has, in pixels of the detector's input.
-        #[arg(long, default_value_t = 80.0)]
-        max_opening_px: f32,
-        /// camera.json of the image (from `render`), for depth and external detectors.
-        #[arg(long)]
-        camera: Option<PathBuf>,
-        /// Write the predictions (JSON lines) here.
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Draw the rectangles on the image (single image only).
-        #[arg(long)]
-        overlay: Option<PathBuf>,
-        /// Plot the swarm's best score per iteration (pso-cnn, single image only).
-        #[arg(long)]
-        trace: Option<PathBuf>,
-        /// Worker threads for a folder (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-    },
+    Detect(DetectArgs),
     /// The main job: run a suite end to end (detect, execute, judge, record).
     Run {
         /// Suite file (default: scenes/default.toml).
         suite: Option<PathBuf>,
     },
+}
+
+#[derive(clap::Args)]
+struct LabelArgs {
+    /// Suite file (TOML).
+    suite: PathBuf,
+    /// Output folder; a folder labelled before with the same suite and settings is resumed.
+    #[arg(long)]
+    out: PathBuf,
+    /// Candidate grasps executed per scene.
+    #[arg(long, default_value_t = 96)]
+    candidates: usize,
+    /// Worker threads (default: all cores). The output does not depend on it.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Seed of the candidate draw (default: the suite's seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Also write the suite's cached ground truth (its `ground_truth` file) from the result.
+    #[arg(long)]
+    update_ground_truth: bool,
+    /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
+    #[arg(long)]
+    gripper: Option<PathBuf>,
+    /// Extra folders for the URDF's package:// URIs.
+    #[arg(long)]
+    package_path: Vec<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Dataset folder.
+    data_dir: PathBuf,
+    /// Network (§3 of the paper).
+    #[arg(long, value_enum, default_value = "graspingnet")]
+    arch: graspsim::model::Arch,
+    /// Weights file to write; the card (NAME.json) and curves (NAME.curves.csv/.png) go beside.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 30)]
+    epochs: usize,
+    /// Multiply the learning rate by 0.1 every this many epochs (the paper: 60).
+    #[arg(long, default_value_t = 10)]
+    decay_every: usize,
+    #[arg(long, default_value_t = 0.01)]
+    learning_rate: f64,
+    #[arg(long, default_value_t = 64)]
+    batch_size: usize,
+    /// Patches per class per epoch at most.
+    #[arg(long, default_value_t = 20000)]
+    max_per_class: usize,
+    /// Add height above the table (from depth) as a fourth input channel.
+    #[arg(long)]
+    depth: bool,
+    /// Turn off augmentation (translation, rotation, scaling, flips, brightness).
+    #[arg(long)]
+    no_augment: bool,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct DetectArgs {
+    /// An image (PNG), e.g. a Cornell pcdNNNNr.png, or a folder of them.
+    input: PathBuf,
+    /// Depth for a single image (16-bit PNG in 0.1 mm, or a float TIFF in metres); for a
+    /// folder, `--depth` alone uses each image's pcdNNNNd file.
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    depth: Option<PathBuf>,
+    /// pso-cnn, grid-cnn, antipodal, random, or external:<command>.
+    #[arg(long, default_value = "pso-cnn")]
+    detector: String,
+    /// CNN weights (the card NAME.json beside them names the architecture).
+    #[arg(long, default_value = "models/graspingnet.safetensors")]
+    model: PathBuf,
+    /// Rectangles per image, best first (multigrasp).
+    #[arg(long, default_value_t = 5)]
+    top_k: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Crop a square this size at the image centre first (§5.2: 300 for Cornell's 640×480) …
+    #[arg(long)]
+    crop: Option<u32>,
+    /// … and resize it to this.
+    #[arg(long, default_value_t = 224)]
+    resize: u32,
+    /// The widest opening the gripper has, in pixels of the detector's input.
+    #[arg(long, default_value_t = 80.0)]
+    max_opening_px: f32,
+    /// camera.json of the image (from `render`), for depth and external detectors.
+    #[arg(long)]
+    camera: Option<PathBuf>,
+    /// Write the predictions (JSON lines) here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Draw the rectangles on the image (single image only).
+    #[arg(long)]
+    overlay: Option<PathBuf>,
+    /// Plot the swarm's best score per iteration (pso-cnn, single image only).
+    #[arg(long)]
+    trace: Option<PathBuf>,
+    /// Worker threads for a folder (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 // candle allocates and frees large buffers per layer; glibc's malloc returned them to the kernel
@@ -342,89 +351,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let json = serde_json::json!({ "scene": scene.name, "grasp": pose, "settle": settle, "outcome": outcome });
             println!("{}", serde_json::to_string_pretty(&json)?);
         }
-        Command::Label {
-            suite,
-            out,
-            candidates,
-            jobs,
-            seed,
-            update_ground_truth,
-            gripper,
-            package_path,
-        } => {
-            return label(
-                suite,
-                out,
-                candidates,
-                jobs,
-                seed,
-                update_ground_truth,
-                gripper,
-                package_path,
-            )
-        }
-        Command::Train {
-            data_dir,
-            arch,
-            out,
-            epochs,
-            decay_every,
-            learning_rate,
-            batch_size,
-            max_per_class,
-            depth,
-            no_augment,
-            seed,
-            jobs,
-        } => {
-            let cfg = graspsim::train::TrainConfig {
-                arch,
-                channels: if depth {
-                    graspsim::model::Channels::Rgbd
-                } else {
-                    graspsim::model::Channels::Rgb
-                },
-                epochs,
-                batch_size,
-                learning_rate,
-                decay_every,
-                max_per_class,
-                augment: !no_augment,
-                seed,
-                ..Default::default()
-            };
-            train(&data_dir, &out, &cfg, jobs)?;
-        }
-        Command::Detect {
-            input,
-            depth,
-            detector,
-            model,
-            top_k,
-            seed,
-            crop,
-            resize,
-            max_opening_px,
-            camera,
-            json,
-            overlay,
-            trace,
-            jobs,
-        } => detect(DetectArgs {
-            input,
-            depth,
-            detector,
-            model,
-            top_k,
-            seed,
-            pre: graspsim::detect::batch::Preprocess { crop, resize },
-            max_opening_px,
-            camera,
-            json,
-            overlay,
-            trace,
-            jobs,
-        })?,
+        Command::Label(a) => return label(a),
+        Command::Train(a) => train_command(a)?,
+        Command::Detect(a) => detect(a)?,
         Command::Run { suite } => {
             let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
             eprintln!(
@@ -440,18 +369,18 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn label(
-    suite: PathBuf,
-    out: PathBuf,
-    candidates: usize,
-    jobs: Option<usize>,
-    seed: Option<u64>,
-    update_ground_truth: bool,
-    gripper: Option<PathBuf>,
-    package_path: Vec<PathBuf>,
-) -> Result<ExitCode> {
+fn label(a: LabelArgs) -> Result<ExitCode> {
     use graspsim::label::{self, truth::GroundTruth, LabelSettings};
+    let LabelArgs {
+        suite,
+        out,
+        candidates,
+        jobs,
+        seed,
+        update_ground_truth,
+        gripper,
+        package_path,
+    } = a;
     if candidates == 0 {
         anyhow::bail!("--candidates must be at least 1");
     }
@@ -498,6 +427,26 @@ fn label(
         println!("updated the ground truth {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn train_command(a: TrainArgs) -> Result<()> {
+    let cfg = graspsim::train::TrainConfig {
+        arch: a.arch,
+        channels: if a.depth {
+            graspsim::model::Channels::Rgbd
+        } else {
+            graspsim::model::Channels::Rgb
+        },
+        epochs: a.epochs,
+        batch_size: a.batch_size,
+        learning_rate: a.learning_rate,
+        decay_every: a.decay_every,
+        max_per_class: a.max_per_class,
+        augment: !a.no_augment,
+        seed: a.seed,
+        ..Default::default()
+    };
+    train(&a.data_dir, &a.out, &cfg, a.jobs)
 }
 
 fn train(
@@ -611,24 +560,12 @@ fn train(
     Ok(())
 }
 
-struct DetectArgs {
-    input: PathBuf,
-    depth: Option<PathBuf>,
-    detector: String,
-    model: PathBuf,
-    top_k: usize,
-    seed: u64,
-    pre: graspsim::detect::batch::Preprocess,
-    max_opening_px: f32,
-    camera: Option<PathBuf>,
-    json: Option<PathBuf>,
-    overlay: Option<PathBuf>,
-    trace: Option<PathBuf>,
-    jobs: Option<usize>,
-}
-
 fn detect(a: DetectArgs) -> Result<()> {
     use graspsim::detect::{self, batch, DetectorSettings};
+    let pre = batch::Preprocess {
+        crop: a.crop,
+        resize: a.resize,
+    };
     if a.top_k == 0 {
         anyhow::bail!("--top-k must be at least 1");
     }
@@ -675,7 +612,7 @@ fn detect(a: DetectArgs) -> Result<()> {
                     &images,
                     use_depth,
                     camera.as_ref(),
-                    a.pre,
+                    pre,
                     a.top_k,
                     a.seed,
                     &make,
@@ -701,7 +638,7 @@ fn detect(a: DetectArgs) -> Result<()> {
         return Ok(());
     }
     let depth_path = a.depth.filter(|p| !p.as_os_str().is_empty());
-    let loaded = batch::load(&a.input, depth_path.as_deref(), camera.as_ref(), a.pre)
+    let loaded = batch::load(&a.input, depth_path.as_deref(), camera.as_ref(), pre)
         .map_err(anyhow::Error::msg)?;
     let input = detect::DetectInput {
         id: a
@@ -712,8 +649,8 @@ fn detect(a: DetectArgs) -> Result<()> {
         rgb: &loaded.rgb,
         depth: loaded.depth.as_deref().map(|d| (d, loaded.camera_height_m)),
         camera,
-        rgb_path: a.pre.crop.is_none().then(|| a.input.clone()),
-        depth_path: if a.pre.crop.is_none() {
+        rgb_path: pre.crop.is_none().then(|| a.input.clone()),
+        depth_path: if pre.crop.is_none() {
             depth_path.clone()
         } else {
             None
