@@ -476,22 +476,13 @@ fn train(
     let mut history = Vec::new();
     let trained = pool.install(|| {
         train::train(data_dir, cfg, &progress, &mut |e, best| {
-            graspsim::util::say(&progress, format!(
-                "epoch {:3}  lr {:.0e}  train loss {:.4} acc {:.3}  val loss {:.4} acc {:.3} (+ {:.3}, - {:.3}){}",
-                e.epoch,
-                e.learning_rate,
-                e.train_loss,
-                e.train_accuracy,
-                e.val_loss,
-                e.val_accuracy,
-                e.val_positive_accuracy,
-                e.val_negative_accuracy,
-                if best { "  best" } else { "" }
-            ));
+            let mark = if best { "  best" } else { "" };
+            graspsim::util::say(&progress, format!("{}{mark}", e.line()));
             history.push(e.clone());
             // Curves so far, so that a long run can be watched.
-            graspsim::util::write_atomic(&csv_path, train::curves_csv(&history).as_bytes())
-                .map_err(|e| train::TrainError::Data(format!("cannot write {}: {e}", csv_path.display())))
+            graspsim::util::write_atomic(&csv_path, train::curves_csv(&history).as_bytes()).map_err(
+                |e| train::TrainError::Data(format!("cannot write {}: {e}", csv_path.display())),
+            )
         })
     })?;
     progress.finish_and_clear();

@@ -89,6 +89,23 @@ pub struct EpochStats {
     pub seconds: f32,
 }
 
+impl EpochStats {
+    /// One line for the terminal.
+    pub fn line(&self) -> String {
+        format!(
+            "epoch {:3}  lr {:.0e}  train loss {:.4} acc {:.3}  val loss {:.4} acc {:.3} (+ {:.3}, - {:.3})",
+            self.epoch,
+            self.learning_rate,
+            self.train_loss,
+            self.train_accuracy,
+            self.val_loss,
+            self.val_accuracy,
+            self.val_positive_accuracy,
+            self.val_negative_accuracy,
+        )
+    }
+}
+
 /// SGD with momentum and weight decay (candle-nn's `SGD` has neither):
 /// v ← μ·v + (g + λ·w), w ← w − η·v.
 pub struct MomentumSgd {
