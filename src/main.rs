@@ -357,10 +357,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Run { suite } => {
             let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
             eprintln!(
-                "graspsim run {}: not built yet. The pipeline's stages land issue by issue: \
-                 scenes and rendering (`graspsim render`) and the rectangle metric (`graspsim eval`) \
-                 work now; the gripper trial, labelling, the CNN, the PSO detector and the recorder \
-                 come next.",
+                "graspsim run {}: not built yet. Every stage it chains works on its own now: \
+                 `graspsim label` (ground truth by physics), `graspsim train` (the CNN), \
+                 `graspsim detect` (PSO + CNN and baselines), `graspsim try` (one grasp in \
+                 physics) and `graspsim eval` (rectangle metric); `run` with its MCAP recorder \
+                 and report comes next.",
                 suite.display()
             );
             return Ok(ExitCode::from(3));
