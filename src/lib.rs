@@ -15,6 +15,7 @@ pub mod label;
 pub mod model;
 pub mod pso;
 pub mod render;
+pub mod run;
 pub mod scene;
 pub mod train;
 pub mod trial;

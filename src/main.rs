@@ -98,11 +98,45 @@ enum Command {
     /// Detect grasps on an RGB image, or on every image of a folder (a Cornell-format dataset:
     /// the JSON is then the predictions file `eval` reads).
     Detect(DetectArgs),
-    /// The main job: run a suite end to end (detect, execute, judge, record).
-    Run {
-        /// Suite file (default: scenes/default.toml).
-        suite: Option<PathBuf>,
-    },
+    /// The main job: run a suite end to end (detect, execute, judge, report).
+    Run(RunArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Suite file.
+    #[arg(default_value = "scenes/default.toml")]
+    suite: PathBuf,
+    /// pso-cnn, grid-cnn, antipodal, random, or external:<command>.
+    #[arg(long, default_value = "pso-cnn")]
+    detector: String,
+    /// CNN weights for pso-cnn and grid-cnn.
+    #[arg(long, default_value = "models/graspingnet.safetensors")]
+    model: PathBuf,
+    /// Execute each of the top K grasps in a fresh copy of the settled scene; the scene succeeds
+    /// if any holds (the paper's multigrasp count).
+    #[arg(long, default_value_t = 1)]
+    top_k: usize,
+    /// Output folder (report.json, contact_sheet.png).
+    #[arg(long, default_value = "logs/run")]
+    out: PathBuf,
+    /// Worker threads (default: all cores). The report does not depend on it (but timings).
+    #[arg(long)]
+    jobs: Option<usize>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A previous report.json: exit with status 4 if physical success dropped by more than
+    /// --max-drop points, listing the scenes that went from success to failure.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+    #[arg(long, default_value_t = 2.0)]
+    max_drop: f32,
+    /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
+    #[arg(long)]
+    gripper: Option<PathBuf>,
+    /// Extra folders for the URDF's package:// URIs.
+    #[arg(long)]
+    package_path: Vec<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -354,18 +388,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Label(a) => return label(a),
         Command::Train(a) => train_command(a)?,
         Command::Detect(a) => detect(a)?,
-        Command::Run { suite } => {
-            let suite = suite.unwrap_or_else(|| PathBuf::from("scenes/default.toml"));
-            eprintln!(
-                "graspsim run {}: not built yet. Every stage it chains works on its own now: \
-                 `graspsim label` (ground truth by physics), `graspsim train` (the CNN), \
-                 `graspsim detect` (PSO + CNN and baselines), `graspsim try` (one grasp in \
-                 physics) and `graspsim eval` (rectangle metric); `run` with its MCAP recorder \
-                 and report comes next.",
-                suite.display()
-            );
-            return Ok(ExitCode::from(3));
-        }
+        Command::Run(a) => return run(a),
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -741,4 +764,94 @@ fn throughput(model: &graspsim::model::Model) -> (f32, Option<f32>) {
         })
     });
     (reference, fast)
+}
+
+fn run(a: RunArgs) -> Result<ExitCode> {
+    use graspsim::run::{self, report, Report, RunConfig};
+    if a.top_k == 0 {
+        anyhow::bail!("--top-k must be at least 1");
+    }
+    let baseline: Option<Report> = match &a.baseline {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read the baseline {}", p.display()))?;
+            Some(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("{}: not a graspsim report.json", p.display()))?,
+            )
+        }
+        None => None,
+    };
+    let suite = Suite::load(&a.suite)?;
+    let cache = MeshCache::from_env();
+    let gripper = Gripper::load(
+        &a.gripper.clone().unwrap_or_else(|| suite.gripper_path()),
+        &a.package_path,
+        &cache,
+    )?;
+    let needs_model = matches!(a.detector.as_str(), "pso-cnn" | "grid-cnn");
+    let (model, model_hash) = if needs_model {
+        let bytes = std::fs::read(&a.model)
+            .with_context(|| format!("cannot read the model {}", a.model.display()))?;
+        (
+            Some(std::sync::Arc::new(graspsim::model::Model::load(&a.model)?)),
+            Some(graspsim::util::sha256_hex(&bytes)),
+        )
+    } else {
+        (None, None)
+    };
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let cfg = RunConfig {
+        detector: a.detector.clone(),
+        top_k: a.top_k,
+        seed: a.seed,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs.unwrap_or(0))
+        .build()
+        .context("cannot start worker threads")?;
+    let progress = graspsim::util::progress_bar(0, "scenes");
+    let results =
+        pool.install(|| run::run_suite(&suite, &gripper, model, &cfg, &cache, &progress))?;
+    progress.finish_and_clear();
+    let (scenes, images): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+    let rep = Report {
+        graspsim_version: graspsim::VERSION.into(),
+        git_commit: graspsim::util::git_commit(),
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        suite: suite.spec.name.clone(),
+        suite_hash: suite.hash.clone(),
+        detector: a.detector.clone(),
+        model: needs_model.then(|| a.model.display().to_string()),
+        model_sha256: model_hash,
+        top_k: a.top_k,
+        seed: a.seed,
+        rows: report::rows(&scenes),
+        scenes,
+    };
+    print!("{}", rep.table());
+    let (json_path, sheet_path) = run::output_paths(&a.out);
+    graspsim::util::write_atomic(&json_path, serde_json::to_string_pretty(&rep)?.as_bytes())
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
+    graspsim::render::write_png(&sheet_path, &report::contact_sheet(&rep.scenes, &images))?;
+    println!("wrote {} and {}", json_path.display(), sheet_path.display());
+    if let Some(base) = baseline {
+        let r = report::compare(&base, &rep, a.max_drop);
+        println!(
+            "against the baseline: physical success {:+.1} points",
+            -r.drop_points
+        );
+        for s in &r.newly_failing {
+            println!("  newly failing: {s}");
+        }
+        if r.regressed {
+            eprintln!(
+                "error: physical success dropped {:.1} points, more than --max-drop {:.1}",
+                r.drop_points, a.max_drop
+            );
+            return Ok(ExitCode::from(4));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

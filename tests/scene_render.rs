@@ -107,16 +107,22 @@ fn markers_appear_where_camera_json_predicts_and_depth_is_exact() {
         .camera
         .world_to_pixel(0.1203, 0.071)
         .map(|c| c.round() as u32);
-    let d = frame.depth_at(u, v);
-    assert!((d - 0.037).abs() < 0.001, "depth {d}");
+    let d = frame.height_at(u, v);
+    assert!((d - 0.037).abs() < 0.001, "height {d}");
     assert!(
-        frame.depth_at(2, 2).abs() < 1e-6,
+        frame.height_at(2, 2).abs() < 1e-6,
         "the table is at height 0"
+    );
+    // Depth is the distance from the camera, as a depth camera reports it.
+    let depth = frame.depth_at(u, v);
+    assert!(
+        (depth - (file.camera.height_m - 0.037)).abs() < 0.001,
+        "depth {depth}"
     );
     // The 16-bit depth PNG keeps it to its 0.1 mm step.
     let (w, h, back) = render::read_depth_png(&dir.path().join("out/depth.png")).unwrap();
     assert_eq!((w, h), (200, 150));
-    assert!((back[frame.index(u, v)] - d).abs() <= 0.00005 + 1e-6);
+    assert!((back[frame.index(u, v)] - depth).abs() <= 0.00005 + 1e-6);
 }
 
 fn write_l_shape_obj(path: &Path) {
@@ -268,9 +274,9 @@ y_m = -0.05
         .world_to_pixel(t.x - 0.01, t.y - 0.01)
         .map(|c| c.round() as u32);
     assert!(
-        (frame.depth_at(u, v) - 0.02).abs() < 0.001,
+        (frame.height_at(u, v) - 0.02).abs() < 0.001,
         "L top at {}",
-        frame.depth_at(u, v)
+        frame.height_at(u, v)
     );
     // The decomposition was cached on disk.
     let cached = std::fs::read_dir(dir.path().join("cache/vhacd"))

@@ -196,6 +196,7 @@ pub fn folder_images(dir: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>, Stri
 
 /// Runs one detector per worker over `images`; results in input order, whatever the thread
 /// count (each image's seed is `seed` mixed with its index).
+#[allow(clippy::too_many_arguments)] // the folder run's settings, each used once
 pub fn detect_all(
     images: &[(PathBuf, Option<PathBuf>)],
     use_depth: bool,

@@ -28,7 +28,7 @@ impl Foreground {
         let mask: Vec<u32> = match depth {
             Some((d, cam)) if d.len() == (w * h) as usize => d
                 .iter()
-                .map(|&z| (z.is_finite() && cam - z > MIN_HEIGHT_M) as u32)
+                .map(|&z| (z.is_finite() && z > 0.0 && cam - z > MIN_HEIGHT_M) as u32)
                 .collect(),
             _ => colour_mask(rgb),
         };

@@ -61,7 +61,11 @@ impl PatchSource {
         if channels == Channels::Rgbd {
             if let Some((d, camera_height)) = depth {
                 for i in 0..n.min(d.len()) {
-                    let height = (camera_height - d[i]).max(0.0);
+                    let height = if d[i] > 0.0 {
+                        (camera_height - d[i]).max(0.0)
+                    } else {
+                        0.0
+                    };
                     planes[3 * n + i] = (height * HEIGHT_SCALE_PER_M).min(1.0) - 0.5;
                 }
             }

@@ -295,7 +295,7 @@ pub fn distinct_best(
     min_angle_deg: f32,
 ) -> Vec<Grasp> {
     let mut sorted: Vec<Grasp> = candidates.to_vec();
-    sorted.sort_by(|a, b| sc(&b).total_cmp(&sc(&a)));
+    sorted.sort_by(|a, b| sc(b).total_cmp(&sc(a)));
     let mut kept: Vec<Grasp> = Vec::new();
     for g in sorted {
         if kept.len() >= k {

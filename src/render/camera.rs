@@ -86,7 +86,7 @@ impl CameraFile {
                          y = center_m[1] - (v - (height_px - 1) / 2) * m_per_px; table top at z = 0, Z up; \
                          image angles anticlockwise equal world yaw about +Z"
                 .into(),
-            depth_png: "16-bit grey, height above the table top in units of 0.1 mm".into(),
+            depth_png: "16-bit grey, depth (distance from the camera plane) in units of 0.1 mm; 0 = no return; height above the table = height_m - depth".into(),
         }
     }
 }

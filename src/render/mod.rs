@@ -39,7 +39,8 @@ pub enum RenderError {
 pub struct Frame {
     pub camera: Camera,
     pub rgb: RgbImage,
-    /// Height above the table top in metres, row-major; 0 on the table and off it.
+    /// Depth in metres: distance from the camera plane along its axis (−z), row-major, as a depth
+    /// camera gives it (the table top reads `camera.height_m`); 0 where a ray hit nothing.
     pub depth_m: Vec<f32>,
     /// Instance ids, row-major: 0 for the table or background, k for the world's object k − 1.
     /// For labelling and evaluation only: detectors never see it (DESIGN.md, fairness rule).
@@ -52,6 +53,16 @@ impl Frame {
     }
     pub fn depth_at(&self, u: u32, v: u32) -> f32 {
         self.depth_m[self.index(u, v)]
+    }
+
+    /// Height above the table top at a pixel (0 where nothing was hit).
+    pub fn height_at(&self, u: u32, v: u32) -> f32 {
+        let d = self.depth_at(u, v);
+        if d > 0.0 {
+            self.camera.height_m - d
+        } else {
+            0.0
+        }
     }
     pub fn mask_at(&self, u: u32, v: u32) -> u32 {
         self.mask[self.index(u, v)]
@@ -233,7 +244,6 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
                 let (color, d, id) = match qp.cast_ray_and_get_normal(&ray, max_toi, true) {
                     Some((handle, hit)) => {
                         let (id, _) = decode_user_data(pw.colliders[handle].user_data);
-                        let z = camera.height_m - hit.time_of_impact;
                         let mut n = hit.normal;
                         if n.z < 0.0 && id != 0 {
                             // Rays starting inside nothing hit outer faces; a back face means a
@@ -254,7 +264,7 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
                                 .copied()
                                 .unwrap_or([1.0, 0.0, 1.0])
                         };
-                        (look.shade(base, n), z.max(0.0), id)
+                        (look.shade(base, n), hit.time_of_impact, id)
                     }
                     None => (BACKGROUND, 0.0, 0),
                 };

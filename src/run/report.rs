@@ -1,0 +1,206 @@
+//! The run's report: a table per object family and overall (physical success, rectangle metric,
+//! where the two disagree, time), `report.json`, a contact sheet, and the regression check.
+
+use std::collections::BTreeMap;
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+
+use super::SceneResult;
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub family: String,
+    pub scenes: usize,
+    pub physical_success_pct: f32,
+    pub rectangle_accuracy_pct: f32,
+    pub both_pass: usize,
+    pub both_fail: usize,
+    /// The rectangle metric says correct, physics says it failed.
+    pub rectangle_only: usize,
+    /// Physics says it held, the rectangle metric says wrong.
+    pub physics_only: usize,
+    /// Scenes whose labelling found no grasp that holds.
+    pub without_ground_truth: usize,
+    pub mean_detect_ms: f32,
+    pub mean_trial_ms: f32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    pub graspsim_version: String,
+    pub git_commit: Option<String>,
+    pub command_line: String,
+    pub suite: String,
+    pub suite_hash: String,
+    pub detector: String,
+    pub model: Option<String>,
+    pub model_sha256: Option<String>,
+    pub top_k: usize,
+    pub seed: u64,
+    pub rows: Vec<Row>,
+    pub scenes: Vec<SceneResult>,
+}
+
+fn row(family: &str, scenes: &[&SceneResult]) -> Row {
+    let n = scenes.len();
+    let count = |f: &dyn Fn(&SceneResult) -> bool| scenes.iter().filter(|s| f(s)).count();
+    let pct = |k: usize| {
+        if n == 0 {
+            f32::NAN
+        } else {
+            100.0 * k as f32 / n as f32
+        }
+    };
+    let mean = |f: &dyn Fn(&SceneResult) -> f32| {
+        scenes.iter().map(|s| f(s)).sum::<f32>() / n.max(1) as f32
+    };
+    Row {
+        family: family.into(),
+        scenes: n,
+        physical_success_pct: pct(count(&|s| s.success)),
+        rectangle_accuracy_pct: pct(count(&|s| s.rectangle.pass)),
+        both_pass: count(&|s| s.success && s.rectangle.pass),
+        both_fail: count(&|s| !s.success && !s.rectangle.pass),
+        rectangle_only: count(&|s| !s.success && s.rectangle.pass),
+        physics_only: count(&|s| s.success && !s.rectangle.pass),
+        without_ground_truth: count(&|s| s.ground_truth_positives == 0),
+        mean_detect_ms: mean(&|s| s.detect_ms),
+        mean_trial_ms: mean(&|s| s.trial_ms),
+    }
+}
+
+/// Rows per family (alphabetical) and `all` last.
+pub fn rows(scenes: &[SceneResult]) -> Vec<Row> {
+    let mut by: BTreeMap<&str, Vec<&SceneResult>> = BTreeMap::new();
+    for s in scenes {
+        by.entry(s.family.as_str()).or_default().push(s);
+    }
+    let mut out: Vec<Row> = by.iter().map(|(f, v)| row(f, v)).collect();
+    out.push(row("all", &scenes.iter().collect::<Vec<_>>()));
+    out
+}
+
+impl Report {
+    /// The terminal table.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{} on {} (top-{}): physical success, rectangle metric (angle ≤ 30°, IoU > 0.25), and where they disagree\n",
+            self.detector, self.suite, self.top_k
+        );
+        s += &format!(
+            "{:<14} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9} {:>9} {:>6} {:>9} {:>9}\n",
+            "family",
+            "scenes",
+            "success%",
+            "rect-acc%",
+            "both",
+            "none",
+            "rect-only",
+            "phys-only",
+            "no-gt",
+            "detect ms",
+            "trial ms"
+        );
+        for r in &self.rows {
+            s += &format!(
+                "{:<14} {:>6} {:>9.1} {:>9.1} {:>6} {:>6} {:>9} {:>9} {:>6} {:>9.1} {:>9.1}\n",
+                r.family,
+                r.scenes,
+                r.physical_success_pct,
+                r.rectangle_accuracy_pct,
+                r.both_pass,
+                r.both_fail,
+                r.rectangle_only,
+                r.physics_only,
+                r.without_ground_truth,
+                r.mean_detect_ms,
+                r.mean_trial_ms
+            );
+        }
+        let drifted: Vec<&str> = self
+            .scenes
+            .iter()
+            .filter(|x| x.drifted)
+            .map(|x| x.scene.as_str())
+            .collect();
+        if !drifted.is_empty() {
+            s += &format!(
+                "warning: these scenes settled differently from when their ground truth was labelled: {}\n",
+                drifted.join(", ")
+            );
+        }
+        s
+    }
+
+    pub fn overall(&self) -> &Row {
+        self.rows.last().expect("the all row")
+    }
+}
+
+/// Each scene's image with its executed (top-ranked) grasp: green where it held, red where not.
+pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
+    use crate::draw;
+    let cols = 8u32;
+    let tile = 224u32;
+    let label_h = 14u32;
+    let rows = (scenes.len() as u32).div_ceil(cols).max(1);
+    let mut sheet = RgbImage::from_pixel(cols * tile, rows * (tile + label_h), draw::WHITE);
+    for (i, (s, img)) in scenes.iter().zip(images).enumerate() {
+        let (cx, cy) = (
+            (i as u32 % cols) * tile,
+            (i as u32 / cols) * (tile + label_h),
+        );
+        let mut t = image::imageops::resize(img, tile, tile, image::imageops::FilterType::Triangle);
+        let f = tile as f32 / img.width().max(1) as f32;
+        if let Some(e) = s.executed.first() {
+            let c = if e.outcome.success {
+                draw::GREEN
+            } else {
+                draw::RED
+            };
+            draw::grasp(&mut t, &e.grasp, f, c, c, 2);
+        }
+        image::imageops::overlay(&mut sheet, &t, cx as i64, (cy + label_h) as i64);
+        let mark = if s.success { "ok" } else { "FAIL" };
+        draw::text(
+            &mut sheet,
+            cx as i32 + 2,
+            cy as i32 + 3,
+            &format!("{} {mark}", s.scene),
+            draw::BLACK,
+            1,
+        );
+    }
+    sheet
+}
+
+/// The regression check's verdict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Regression {
+    pub drop_points: f32,
+    /// Scenes that held in the baseline and fail now.
+    pub newly_failing: Vec<String>,
+    pub regressed: bool,
+}
+
+pub fn compare(baseline: &Report, now: &Report, max_drop_points: f32) -> Regression {
+    let before: BTreeMap<&str, bool> = baseline
+        .scenes
+        .iter()
+        .map(|s| (s.scene.as_str(), s.success))
+        .collect();
+    let newly_failing = now
+        .scenes
+        .iter()
+        .filter(|s| !s.success && before.get(s.scene.as_str()) == Some(&true))
+        .map(|s| s.scene.clone())
+        .collect();
+    let drop = baseline.overall().physical_success_pct - now.overall().physical_success_pct;
+    Regression {
+        drop_points: drop,
+        newly_failing,
+        regressed: drop > max_drop_points,
+    }
+}
