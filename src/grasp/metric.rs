@@ -40,7 +40,8 @@ pub struct RectScore {
     /// The largest IoU with any ground-truth rectangle, whatever its angle.
     pub max_iou: f32,
     /// Angle error against the best match: the passing rectangle of highest IoU if one passes,
-    /// else the rectangle of highest IoU.
+    /// else the rectangle of highest IoU; 90° (the largest possible) when there is no ground
+    /// truth, so that records stay comparable and JSON-safe.
     pub angle_err_deg: f32,
     pub pass: bool,
     /// Index of that best match in the ground truth.
@@ -67,7 +68,7 @@ pub fn rectangle_score(pred: &Grasp, truth: &[Grasp]) -> RectScore {
     let best = best_pass.or(best_any);
     RectScore {
         max_iou,
-        angle_err_deg: best.map_or(f32::NAN, |(i, _)| {
+        angle_err_deg: best.map_or(90.0, |(i, _)| {
             angle_diff_deg(pred.theta_deg, truth[i].theta_deg)
         }),
         pass: best_pass.is_some(),
