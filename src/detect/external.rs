@@ -181,11 +181,6 @@ impl Detector for External {
             return Err(self.err(format!("answered an invalid rectangle {bad:?}")));
         }
         grasps.truncate(k.max(1));
-        Ok(Detection {
-            grasps,
-            evaluations: 0,
-            millis: started.elapsed().as_secs_f32() * 1000.0,
-            trace: Vec::new(),
-        })
+        Ok(Detection::since(started, grasps, 0, Vec::new()))
     }
 }

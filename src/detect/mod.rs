@@ -91,6 +91,28 @@ impl DetectorSettings {
             external_timeout_s: 30.0,
         }
     }
+
+    /// Multigrasp: the `k` best rectangles that differ from each other.
+    pub fn distinct(&self, pool: &[Grasp], k: usize) -> Vec<Grasp> {
+        pso::distinct_best(pool, k.max(1), self.distinct_px, self.distinct_angle_deg)
+    }
+}
+
+impl Detection {
+    /// A detection timed from `started`.
+    pub fn since(
+        started: Instant,
+        grasps: Vec<Grasp>,
+        evaluations: usize,
+        trace: Vec<TraceStep>,
+    ) -> Self {
+        Detection {
+            grasps,
+            evaluations,
+            millis: started.elapsed().as_secs_f32() * 1000.0,
+            trace,
+        }
+    }
 }
 
 /// Builds a detector from its name. The CNN detectors need `model`.
@@ -188,18 +210,13 @@ impl Detector for PsoCnn {
                 .flat_map(|t| t.particles.iter().copied()),
         );
         pool.push(result.best);
-        let grasps = pso::distinct_best(
-            &pool,
-            k.max(1),
-            self.settings.distinct_px,
-            self.settings.distinct_angle_deg,
-        );
-        Ok(Detection {
+        let grasps = self.settings.distinct(&pool, k);
+        Ok(Detection::since(
+            started,
             grasps,
-            evaluations: result.evaluations,
-            millis: started.elapsed().as_secs_f32() * 1000.0,
-            trace: result.trace,
-        })
+            result.evaluations,
+            result.trace,
+        ))
     }
 }
 
@@ -249,18 +266,8 @@ impl Detector for GridCnn {
             let s = cnn_scores(&self.model, &src, chunk);
             scored.extend(chunk.iter().zip(s).map(|(g, s)| g.with_score(s)));
         }
-        let grasps = pso::distinct_best(
-            &scored,
-            k.max(1),
-            self.settings.distinct_px,
-            self.settings.distinct_angle_deg,
-        );
-        Ok(Detection {
-            grasps,
-            evaluations: grid.len(),
-            millis: started.elapsed().as_secs_f32() * 1000.0,
-            trace: Vec::new(),
-        })
+        let grasps = self.settings.distinct(&scored, k);
+        Ok(Detection::since(started, grasps, grid.len(), Vec::new()))
     }
 }
 
@@ -311,12 +318,7 @@ impl Detector for Antipodal {
             out.push(Grasp::new(fg.centroid[0], fg.centroid[1], 0.0, 20.0, 40.0).with_score(0.0));
         }
         let grasps = pso::distinct_best(&out, k.max(1), 0.0, 1.0);
-        Ok(Detection {
-            grasps,
-            evaluations: 0,
-            millis: started.elapsed().as_secs_f32() * 1000.0,
-            trace: Vec::new(),
-        })
+        Ok(Detection::since(started, grasps, 0, Vec::new()))
     }
 }
 
@@ -358,12 +360,7 @@ impl Detector for RandomOnObject {
                 Grasp::new(x, y, rng.random_range(-90.0..90.0), 20.0, w)
             })
             .collect();
-        Ok(Detection {
-            grasps,
-            evaluations: 0,
-            millis: started.elapsed().as_secs_f32() * 1000.0,
-            trace: Vec::new(),
-        })
+        Ok(Detection::since(started, grasps, 0, Vec::new()))
     }
 }
 
