@@ -53,12 +53,17 @@ impl External {
         if self.running.is_some() {
             return Ok(());
         }
-        let mut child = Command::new("sh")
-            .arg("-c")
+        let mut cmd = Command::new("sh");
+        cmd.arg("-c")
             .arg(&self.command)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(Stdio::inherit());
+        // Its own process group, so that stopping it also stops what its shell started (a
+        // script's `sleep` would otherwise outlive it holding our output pipes).
+        #[cfg(unix)]
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let mut child = cmd
             .spawn()
             .map_err(|e| self.err(format!("cannot start: {e}")))?;
         let stdin = child.stdin.take().expect("piped stdin");
@@ -85,6 +90,11 @@ impl External {
 
     fn stop(&mut self) {
         if let Some(mut r) = self.running.take() {
+            #[cfg(unix)]
+            let _ = Command::new("kill")
+                .args(["-KILL", "--", &format!("-{}", r.child.id())])
+                .stderr(Stdio::null())
+                .status();
             let _ = r.child.kill();
             let _ = r.child.wait();
         }
