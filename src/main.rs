@@ -511,48 +511,27 @@ fn train(
     })?;
     progress.finish_and_clear();
     let best = &trained.history[trained.best_epoch - 1];
-    let mut info = serde_json::Map::new();
-    let mut put = |k: &str, v: serde_json::Value| {
-        info.insert(k.to_string(), v);
-    };
-    put("data", serde_json::json!(data_dir.display().to_string()));
-    put(
-        "train_images_positives_negatives",
-        serde_json::json!(trained.train_set),
-    );
-    put(
-        "val_images_positives_negatives",
-        serde_json::json!(trained.val_set),
-    );
-    put("epochs", serde_json::json!(cfg.epochs));
-    put("best_epoch", serde_json::json!(trained.best_epoch));
-    put("train_accuracy", serde_json::json!(best.train_accuracy));
-    put("val_accuracy", serde_json::json!(best.val_accuracy));
-    put(
-        "val_positive_accuracy",
-        serde_json::json!(best.val_positive_accuracy),
-    );
-    put(
-        "val_negative_accuracy",
-        serde_json::json!(best.val_negative_accuracy),
-    );
-    put(
-        "train_seconds",
-        serde_json::json!(trained.history.iter().map(|e| e.seconds).sum::<f32>()),
-    );
-    put("config", serde_json::to_value(cfg)?);
     let (reference, fast) = pool.install(|| throughput(&trained.model));
-    put(
-        "patches_per_s_reference_batch256",
-        serde_json::json!(reference),
-    );
-    put("patches_per_s_fast_batch256", serde_json::json!(fast));
-    put("date", serde_json::json!(graspsim::util::now_rfc3339()));
-    put(
-        "git_commit",
-        serde_json::json!(graspsim::util::git_commit()),
-    );
-    put("graspsim_version", serde_json::json!(graspsim::VERSION));
+    let serde_json::Value::Object(info) = serde_json::json!({
+        "data": data_dir.display().to_string(),
+        "train_images_positives_negatives": trained.train_set,
+        "val_images_positives_negatives": trained.val_set,
+        "epochs": cfg.epochs,
+        "best_epoch": trained.best_epoch,
+        "train_accuracy": best.train_accuracy,
+        "val_accuracy": best.val_accuracy,
+        "val_positive_accuracy": best.val_positive_accuracy,
+        "val_negative_accuracy": best.val_negative_accuracy,
+        "train_seconds": trained.history.iter().map(|e| e.seconds).sum::<f32>(),
+        "config": cfg,
+        "patches_per_s_reference_batch256": reference,
+        "patches_per_s_fast_batch256": fast,
+        "date": graspsim::util::now_rfc3339(),
+        "git_commit": graspsim::util::git_commit(),
+        "graspsim_version": graspsim::VERSION,
+    }) else {
+        unreachable!("json! of a map is an object")
+    };
     let card = ModelCard {
         arch: cfg.arch,
         channels: cfg.channels,

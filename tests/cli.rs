@@ -16,6 +16,17 @@ fn graspsim(args: &[&str], dir: &Path) -> Output {
         .unwrap()
 }
 
+/// Runs and expects success, showing stderr otherwise.
+fn succeeds(args: &[&str], dir: &Path) -> Output {
+    let out = graspsim(args, dir);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// Runs and expects failure whose stderr names every `needle`.
 fn fails_with(args: &[&str], dir: &Path, needles: &[&str]) {
     let out = graspsim(args, dir);
@@ -33,14 +44,9 @@ const GOOD: &str = "name = \"t\"\n[[scenes]]\nname = \"cube\"\n[[scenes.objects]
 fn render_writes_the_four_files_and_scenes_lists_objects() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
-    let out = graspsim(
+    succeeds(
         &["render", "s.toml", "--scene", "cube", "--out", "o"],
         dir.path(),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     for f in ["rgb.png", "depth.png", "mask.png", "camera.json"] {
         assert!(dir.path().join("o").join(f).is_file(), "{f} missing");
@@ -242,7 +248,7 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     let gripper = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/parallel_jaw.toml");
     let g = gripper.to_str().unwrap();
     // Image rectangle at the image centre, 70 px (= 70 mm) opening.
-    let out = graspsim(
+    let out = succeeds(
         &[
             "try",
             "s.toml",
@@ -254,11 +260,6 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
             g,
         ],
         d,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["outcome"]["reason"], "held", "{v}");
@@ -366,9 +367,8 @@ fn detect_and_train_reject_bad_input_clearly() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::write(d.join("s.toml"), GOOD).unwrap();
-    let out = graspsim(&["render", "s.toml", "--out", "r"], d);
-    assert!(out.status.success());
-    let out = graspsim(
+    succeeds(&["render", "s.toml", "--out", "r"], d);
+    succeeds(
         &[
             "detect",
             "r/rgb.png",
@@ -380,11 +380,6 @@ fn detect_and_train_reject_bad_input_clearly() {
             "o.png",
         ],
         d,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let line = std::fs::read_to_string(d.join("p.jsonl")).unwrap();
     let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap();

@@ -1,25 +1,14 @@
 //! Labelling by physics: Cornell output that reads back, determinism over thread counts and
 //! re-execution, resuming, and scenes that cannot be labelled.
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::gripper;
+
+use std::path::Path;
 
 use graspsim::cornell::Dataset;
-use graspsim::gripper::Gripper;
 use graspsim::label::{self, LabelSettings, Labelled, SceneRecord};
 use graspsim::scene::{MeshCache, Suite};
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
-
-fn gripper() -> Gripper {
-    Gripper::load(
-        &repo("robots/parallel_jaw.toml"),
-        &[],
-        &MeshCache::default(),
-    )
-    .unwrap_or_else(|e| panic!("{e}"))
-}
 
 /// A cube and a lying cylinder, one per scene.
 const SMALL: &str = r#"name = "small"

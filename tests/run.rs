@@ -1,7 +1,8 @@
 //! The main job on a small suite: ground truth from `label`, the same report with 1 and 2
 //! threads, the report's rows agreeing with its scenes, and the regression check.
 
-use std::path::Path;
+mod common;
+use common::gripper;
 
 use graspsim::gripper::Gripper;
 use graspsim::label::{self, truth::GroundTruth, LabelSettings};
@@ -24,11 +25,6 @@ name = "wide"
 shape = "box"
 size_m = [0.11, 0.1, 0.04]
 "#;
-
-fn gripper() -> Gripper {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/parallel_jaw.toml");
-    Gripper::load(&p, &[], &MeshCache::default()).unwrap()
-}
 
 fn run_with(threads: usize, suite: &Suite, g: &Gripper) -> Vec<SceneResult> {
     let pool = rayon::ThreadPoolBuilder::new()

@@ -1,23 +1,13 @@
 //! The gripper and the physical grasp trial.
 
+mod common;
+use common::gripper;
+
 use std::path::{Path, PathBuf};
 
 use graspsim::gripper::Gripper;
 use graspsim::scene::{MeshCache, Suite, World};
 use graspsim::trial::{self, GraspPose, Outcome, Reason};
-
-fn repo(p: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
-}
-
-fn gripper() -> Gripper {
-    Gripper::load(
-        &repo("robots/parallel_jaw.toml"),
-        &[],
-        &MeshCache::default(),
-    )
-    .unwrap_or_else(|e| panic!("{e}"))
-}
 
 fn suite(dir: &Path, objects: &str) -> Suite {
     let path = dir.join("s.toml");

@@ -273,13 +273,16 @@ fn finite(world: &World, h: &GripperHandles) -> bool {
 fn jaw_region_height(world: &World, grasp: &GraspPose, opening: f32) -> Option<f32> {
     let (s, c) = grasp.yaw_deg.to_radians().sin_cos();
     let along = (opening / 0.0025).ceil().max(1.0) as i32;
+    // One query pipeline for all ~300 rays of the probe.
+    let keep = solid_object;
+    let qp = world.query_pipeline(&keep);
     let mut top: Option<f32> = None;
     for i in 0..=along {
         let a = opening * (i as f32 / along as f32 - 0.5);
         for j in -4..=4 {
             let b = 0.0025 * j as f32;
             let (x, y) = (grasp.x_m + a * c - b * s, grasp.y_m + a * s + b * c);
-            if let Some(z) = surface_height(world, x, y) {
+            if let Some(z) = height_under(&qp, x, y) {
                 top = Some(top.map_or(z, |t: f32| t.max(z)));
             }
         }
@@ -287,13 +290,19 @@ fn jaw_region_height(world: &World, grasp: &GraspPose, opening: f32) -> Option<f
     top
 }
 
+/// Object colliders that a depth camera would see (not the table, the robot or sensors).
+fn solid_object(_: ColliderHandle, c: &Collider) -> bool {
+    let (id, role) = crate::scene::world::decode_user_data(c.user_data);
+    id != 0 && role != crate::scene::world::ColliderRole::Robot && !c.is_sensor()
+}
+
 /// Height of the highest object surface under (x, y), or `None` over bare table.
 pub fn surface_height(world: &World, x: f32, y: f32) -> Option<f32> {
-    let solid_object = |_: ColliderHandle, c: &Collider| {
-        let (id, role) = crate::scene::world::decode_user_data(c.user_data);
-        id != 0 && role != crate::scene::world::ColliderRole::Robot && !c.is_sensor()
-    };
-    let qp = world.query_pipeline(&solid_object);
+    let keep = solid_object;
+    height_under(&world.query_pipeline(&keep), x, y)
+}
+
+fn height_under(qp: &QueryPipeline, x: f32, y: f32) -> Option<f32> {
     let from = 2.0;
     qp.cast_ray(
         &Ray::new(Vector::new(x, y, from), Vector::new(0.0, 0.0, -1.0)),
