@@ -100,6 +100,38 @@ enum Command {
     Detect(DetectArgs),
     /// The main job: run a suite end to end (detect, execute, judge, report).
     Run(RunArgs),
+    /// Look into a recording: list its trials, export one as pictures, or re-run them all.
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("action").required(true).args(["list", "export", "verify"])))]
+struct ReplayArgs {
+    /// A recording written by `run` or `try --record` (a killed run's .part file too).
+    file: PathBuf,
+    /// One line per trial: scene, detector, outcome, reason, IoU, rectangle pass, times.
+    #[arg(long)]
+    list: bool,
+    /// With --list or --verify: JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// The trial to export (its number in --list).
+    #[arg(long, requires = "export")]
+    trial: Option<usize>,
+    /// Export trial --trial N as pictures into this folder: annotated.png, pso.png,
+    /// frames/frame_NNNN.png (side and top views) and trial.gif.
+    #[arg(long, requires = "trial")]
+    export: Option<PathBuf>,
+    /// Re-run every trial from what the file records and compare outcomes and final poses bit
+    /// for bit; exit 5 on any mismatch.
+    #[arg(long)]
+    verify: bool,
+    /// Worker threads for --verify.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Extra folders for the gripper URDF's package:// URIs.
+    #[arg(long)]
+    package_path: Vec<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -117,9 +149,12 @@ struct RunArgs {
     /// if any holds (the paper's multigrasp count).
     #[arg(long, default_value_t = 1)]
     top_k: usize,
-    /// Output folder (report.json, contact_sheet.png).
+    /// Output folder (report.json, contact_sheet.png, run.mcap).
     #[arg(long, default_value = "logs/run")]
     out: PathBuf,
+    /// Do not write the MCAP recording.
+    #[arg(long)]
+    no_record: bool,
     /// Worker threads (default: all cores). The report does not depend on it (but timings).
     #[arg(long)]
     jobs: Option<usize>,
@@ -341,9 +376,6 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             package_path,
             record,
         } => {
-            if record.is_some() {
-                eprintln!("note: --record is not built yet (it comes with the MCAP recorder); running without it");
-            }
             let suite = Suite::load(&suite)?;
             let scene = suite.scene(&scene)?;
             let cache = MeshCache::from_env();
@@ -381,7 +413,36 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     "the grasp needs finite numbers and a positive opening, got {pose:?}"
                 );
             }
-            let outcome = graspsim::trial::run(&mut w, &gripper, &pose, &suite.spec.trial);
+            let outcome = match &record {
+                None => graspsim::trial::run(&mut w, &gripper, &pose, &suite.spec.trial),
+                Some(path) => {
+                    let prepared = graspsim::label::prepare(&suite, scene, &cache)
+                        .map_err(|m| anyhow::anyhow!("scene {}: {m}", scene.name))?;
+                    let (outcome, rec) =
+                        graspsim::run::record_one(&suite, scene, &prepared, &gripper, &pose);
+                    let cfg = graspsim::run::RunConfig {
+                        detector: "given".into(),
+                        top_k: 1,
+                        seed: 0,
+                    };
+                    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+                    let info = graspsim::run::RecordingInfo {
+                        suite: &suite,
+                        gripper: &gripper,
+                        detector: "given",
+                        model: None,
+                        model_sha256: None,
+                        cfg: &cfg,
+                        command_line: &command_line,
+                    };
+                    let (metadata, attachments) = info.metadata()?;
+                    let mut r = graspsim::record::Recorder::create(path, metadata, &attachments)?;
+                    r.write_scene(&rec)?;
+                    r.finish()?;
+                    eprintln!("recorded {}", path.display());
+                    outcome
+                }
+            };
             let json = serde_json::json!({ "scene": scene.name, "grasp": pose, "settle": settle, "outcome": outcome });
             println!("{}", serde_json::to_string_pretty(&json)?);
         }
@@ -389,6 +450,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Train(a) => train_command(a)?,
         Command::Detect(a) => detect(a)?,
         Command::Run(a) => return run(a),
+        Command::Replay(a) => return replay(a),
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -790,15 +852,77 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         .num_threads(a.jobs.unwrap_or(0))
         .build()
         .context("cannot start worker threads")?;
+    let command_line = std::env::args().collect::<Vec<_>>().join(" ");
+    let mcap_path = run::recording_path(&a.out);
+    let recorder = if a.no_record {
+        None
+    } else {
+        let meta = run::RecordingInfo {
+            suite: &suite,
+            gripper: &gripper,
+            detector: &a.detector,
+            model: needs_model.then_some(a.model.as_path()),
+            model_sha256: model_hash.as_deref(),
+            cfg: &cfg,
+            command_line: &command_line,
+        };
+        let (metadata, attachments) = meta.metadata()?;
+        let r = graspsim::record::Recorder::create(&mcap_path, metadata, &attachments)?;
+        Some(std::sync::Mutex::new(graspsim::record::InOrder::new(r)))
+    };
+    stop_on_ctrl_c();
     let progress = graspsim::util::progress_bar(0, "scenes");
-    let results =
-        pool.install(|| run::run_suite(&suite, &gripper, model, &cfg, &cache, &progress))?;
+    let sink = |position: usize, scene: graspsim::record::SceneRecording| {
+        if let Some(r) = &recorder {
+            r.lock()
+                .expect("the recorder lock is never poisoned")
+                .push(position, scene);
+        }
+    };
+    let sink_ref: &(dyn Fn(usize, graspsim::record::SceneRecording) + Sync) = &sink;
+    let output = pool.install(|| {
+        run::run_suite(
+            &suite,
+            &gripper,
+            model,
+            &cfg,
+            &cache,
+            &progress,
+            recorder.is_some().then_some(sink_ref),
+        )
+    })?;
     progress.finish_and_clear();
-    let (scenes, images): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+    let (scenes, images): (Vec<_>, Vec<_>) = output.results.into_iter().unzip();
+    let recording = match recorder {
+        Some(r) => {
+            let line = format!(
+                "run finished: {} scene(s){}",
+                scenes.len(),
+                if output.interrupted {
+                    ", interrupted"
+                } else {
+                    ""
+                }
+            );
+            let p = r
+                .into_inner()
+                .expect("the recorder lock is never poisoned")
+                .finish(&line)?;
+            Some(p.display().to_string())
+        }
+        None => None,
+    };
+    if output.interrupted {
+        eprintln!(
+            "interrupted: {} of {} scenes finished; reporting those",
+            scenes.len(),
+            suite.scenes.len()
+        );
+    }
     let rep = Report {
         graspsim_version: graspsim::VERSION.into(),
         git_commit: graspsim::util::git_commit(),
-        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        command_line,
         suite: suite.spec.name.clone(),
         suite_hash: suite.hash.clone(),
         detector: a.detector.clone(),
@@ -808,6 +932,8 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         seed: a.seed,
         rows: report::rows(&scenes),
         scenes,
+        interrupted: output.interrupted,
+        recording,
     };
     print!("{}", rep.table());
     let (json_path, sheet_path) = run::output_paths(&a.out);
@@ -815,6 +941,12 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         .with_context(|| format!("cannot write {}", json_path.display()))?;
     graspsim::render::write_png(&sheet_path, &report::contact_sheet(&rep.scenes, &images))?;
     println!("wrote {} and {}", json_path.display(), sheet_path.display());
+    if let Some(r) = &rep.recording {
+        println!("recorded {r} (open it in Foxglove, or `graspsim replay {r} --list`)");
+    }
+    if rep.interrupted {
+        return Ok(ExitCode::from(130));
+    }
     if let Some(base) = baseline {
         let r = report::compare(&base, &rep, a.max_drop);
         println!(
@@ -830,6 +962,95 @@ fn run(a: RunArgs) -> Result<ExitCode> {
                 r.drop_points, a.max_drop
             );
             return Ok(ExitCode::from(4));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The first Ctrl-C lets the scenes in hand finish and the run report them (and close its
+/// recording); a second one quits at once.
+fn stop_on_ctrl_c() {
+    let result = ctrlc::set_handler(|| {
+        if graspsim::util::interrupted() {
+            eprintln!("\nstopped");
+            std::process::exit(130);
+        }
+        graspsim::util::interrupt();
+        eprintln!("\nstopping after the scenes in hand (Ctrl-C again to quit now)");
+    });
+    if let Err(e) = result {
+        tracing::warn!("cannot catch Ctrl-C: {e}");
+    }
+}
+
+fn replay(a: ReplayArgs) -> Result<ExitCode> {
+    use graspsim::replay;
+    let rec = graspsim::record::read::Recording::open(&a.file)?;
+    if let Some(why) = &rec.truncated {
+        eprintln!(
+            "note: {} is incomplete ({why}); reading what it holds",
+            a.file.display()
+        );
+    }
+    if a.list {
+        let rows = replay::list(&rec)?;
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            print!("{}", replay::list_table(&rows));
+        }
+    }
+    if let (Some(n), Some(dir)) = (a.trial, &a.export) {
+        let e = replay::export(&rec, n, dir)?;
+        println!(
+            "exported trial {n} to {}: {}{}{} frames{}",
+            dir.display(),
+            if e.annotated.is_some() {
+                "annotated.png, "
+            } else {
+                ""
+            },
+            if e.pso_plot.is_some() {
+                "pso.png, "
+            } else {
+                ""
+            },
+            e.frames.len(),
+            if e.gif.is_some() { ", trial.gif" } else { "" }
+        );
+    }
+    if a.verify {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(a.jobs.unwrap_or(0))
+            .build()
+            .context("cannot start worker threads")?;
+        let progress = graspsim::util::progress_bar(0, "trials");
+        let inputs = replay::VerifyInputs {
+            package_path: a.package_path.clone(),
+        };
+        let v = pool.install(|| replay::verify(&rec, &inputs, &progress))?;
+        progress.finish_and_clear();
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&v)?);
+        } else {
+            for n in &v.notes {
+                println!("note: {n}");
+            }
+            for m in &v.mismatches {
+                println!("trial {} ({}): {}", m.trial, m.scene, m.what);
+            }
+            println!(
+                "{} trial(s) re-run: {}",
+                v.trials,
+                if v.mismatches.is_empty() {
+                    "all reproduce bit for bit".to_string()
+                } else {
+                    format!("{} mismatch(es)", v.mismatches.len())
+                }
+            );
+        }
+        if !v.mismatches.is_empty() {
+            return Ok(ExitCode::from(5));
         }
     }
     Ok(ExitCode::SUCCESS)

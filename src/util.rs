@@ -75,3 +75,15 @@ pub fn say(bar: &indicatif::ProgressBar, line: String) {
         bar.println(line);
     }
 }
+
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// True once the user asked to stop (Ctrl-C): long loops finish the item in hand and stop.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Asks long loops to stop (what the Ctrl-C handler calls).
+pub fn interrupt() {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+}

@@ -37,8 +37,9 @@ fn run_with(threads: usize, suite: &Suite, g: &Gripper) -> Vec<SceneResult> {
         seed: 0,
     };
     let bar = indicatif::ProgressBar::hidden();
-    pool.install(|| run::run_suite(suite, g, None, &cfg, &MeshCache::default(), &bar))
+    pool.install(|| run::run_suite(suite, g, None, &cfg, &MeshCache::default(), &bar, None))
         .unwrap_or_else(|e| panic!("{e}"))
+        .results
         .into_iter()
         .map(|(mut r, _)| {
             r.detect_ms = 0.0;
@@ -70,6 +71,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         },
         &MeshCache::default(),
         &indicatif::ProgressBar::hidden(),
+        None,
     )
     .err()
     .unwrap()
@@ -123,6 +125,8 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         seed: 0,
         rows: report::rows(&scenes),
         scenes,
+        interrupted: false,
+        recording: None,
     };
     let mut better = one.clone();
     better[1].success = true;
@@ -130,4 +134,180 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
     assert_eq!(r.newly_failing, vec!["wide".to_string()]);
     assert!(r.regressed && (r.drop_points - 50.0).abs() < 1e-4);
     assert!(!report::compare(&make(one.clone()), &make(one), 0.0).regressed);
+}
+
+/// Labels the small suite into `dir` (ground truth `gt.json` beside it) and loads it.
+fn labelled_suite(dir: &std::path::Path, g: &Gripper) -> Suite {
+    let path = dir.join("s.toml");
+    std::fs::write(&path, SUITE).unwrap();
+    let suite = Suite::load(&path).unwrap();
+    let settings = LabelSettings::new(12, 1);
+    let labelled = label::label_suite(
+        &suite,
+        g,
+        &MeshCache::default(),
+        &dir.join("labels"),
+        &settings,
+        &indicatif::ProgressBar::hidden(),
+    )
+    .unwrap();
+    GroundTruth::from_records(&suite, &settings, &labelled.records)
+        .save(&dir.join("gt.json"))
+        .unwrap();
+    suite
+}
+
+#[test]
+fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
+    use foxglove::messages::{
+        CompressedImage, FrameTransforms, ImageAnnotations, Log, RawImage, SceneUpdate,
+    };
+    use foxglove::Decode;
+    use graspsim::record::{read::Recording, PsoMessage, Topic, TrialRecord};
+
+    let dir = tempfile::tempdir().unwrap();
+    let g = gripper();
+    labelled_suite(dir.path(), &g);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args([
+            "run", "s.toml", "--top-k", "2", "--out", "out", "--jobs", "2",
+        ])
+        .arg("--gripper")
+        .arg(common::repo("robots/parallel_jaw.toml"))
+        .arg("--model")
+        .arg(common::repo("models/graspingnet.safetensors"))
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: report::Report =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
+            .unwrap();
+    let path = dir.path().join("out/run.mcap");
+    assert!(!dir.path().join("out/run.mcap.part").exists());
+    // The file is valid for the mcap crate's own reader, summary and all.
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    assert_eq!(summary.channels.len(), Topic::ALL.len());
+    let stream_count = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .inspect(|m| assert!(m.is_ok()))
+        .count();
+
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.complete && rec.truncated.is_none());
+    assert_eq!(rec.messages.len(), stream_count);
+    let meta = &rec.metadata["graspsim"];
+    for key in [
+        "graspsim_version",
+        "git_commit",
+        "suite_sha256",
+        "model_sha256",
+        "command_line",
+    ] {
+        assert!(meta.contains_key(key), "metadata lacks {key}");
+    }
+    assert_eq!(meta["suite_sha256"], report.suite_hash);
+    assert_eq!(meta["model_sha256"], report.model_sha256.clone().unwrap());
+    assert!(rec.attachments.iter().any(|a| a.name == "suite.toml"));
+
+    for topic in Topic::ALL {
+        let msgs: Vec<_> = rec.on(topic.name()).collect();
+        assert!(!msgs.is_empty(), "{} is empty", topic.name());
+        for m in msgs {
+            let d = m.data.as_slice();
+            match topic {
+                Topic::CameraRgb => {
+                    let img = CompressedImage::decode(d).unwrap();
+                    assert_eq!(img.format, "png");
+                    let png = image::load_from_memory(&img.data).unwrap();
+                    assert_eq!((png.width(), png.height()), (224, 224));
+                }
+                Topic::CameraDepth => {
+                    let img = RawImage::decode(d).unwrap();
+                    assert_eq!(img.encoding, "32FC1");
+                    assert_eq!(img.data.len(), (img.step * img.height) as usize);
+                }
+                Topic::Annotations => {
+                    let a = ImageAnnotations::decode(d).unwrap();
+                    assert!(!a.points.is_empty());
+                }
+                Topic::World => {
+                    let u = SceneUpdate::decode(d).unwrap();
+                    // The table, an object and the gripper's palm and two fingers.
+                    assert_eq!(u.entities.len(), 5);
+                    assert!(u.entities.iter().any(|e| e.id == "gripper/palm"));
+                }
+                Topic::Tf => {
+                    let t = FrameTransforms::decode(d).unwrap();
+                    assert_eq!(t.transforms.len(), 5);
+                }
+                Topic::Pso => {
+                    let p: PsoMessage = serde_json::from_slice(d).unwrap();
+                    assert!(!p.step.particles.is_empty());
+                }
+                Topic::Trial => {
+                    serde_json::from_slice::<TrialRecord>(d).unwrap();
+                }
+                Topic::Log => {
+                    assert!(!Log::decode(d).unwrap().message.is_empty());
+                }
+            }
+        }
+        let info = rec
+            .channels
+            .values()
+            .find(|c| c.topic == topic.name())
+            .unwrap();
+        if info.message_encoding == "json" {
+            let schema: serde_json::Value = serde_json::from_slice(&info.schema).unwrap();
+            assert_eq!(info.schema_encoding, "jsonschema");
+            assert!(schema["properties"].is_object(), "{}", info.topic);
+        } else {
+            assert!(
+                info.schema_name.starts_with("foxglove."),
+                "{}",
+                info.schema_name
+            );
+        }
+    }
+
+    // /world runs at 30 Hz or more through every trial, and log time never goes back.
+    let times: Vec<u64> = rec.on("/world").map(|m| m.log_time_ns).collect();
+    let gaps: Vec<u64> = times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d < 400_000_000)
+        .collect();
+    assert!(gaps.iter().all(|&d| d > 0 && d <= 34_000_000), "{gaps:?}");
+    assert!(rec
+        .messages
+        .windows(2)
+        .all(|w| w[0].log_time_ns <= w[1].log_time_ns));
+
+    // /trial says what report.json says, trial by trial, in the same order.
+    let trials = rec.trials().unwrap();
+    let executed: Vec<_> = report
+        .scenes
+        .iter()
+        .flat_map(|s| s.executed.iter().map(move |e| (s, e)))
+        .collect();
+    assert_eq!(trials.len(), executed.len());
+    assert_eq!(trials.len(), 4);
+    for (t, (s, e)) in trials.iter().zip(&executed) {
+        assert_eq!((t.scene.as_str(), t.rank), (s.scene.as_str(), e.rank));
+        assert_eq!(t.grasp, e.grasp);
+        assert_eq!(t.outcome, e.outcome);
+        assert_eq!(t.scene_success, s.success);
+        if t.rank == 0 {
+            assert_eq!(t.rectangle, s.rectangle);
+        }
+        assert!(!t.outcome.final_poses.is_empty());
+    }
 }

@@ -35,7 +35,7 @@ pub fn iou(a: &Grasp, b: &Grasp) -> f32 {
 }
 
 /// How one prediction fares against the ground-truth positives.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RectScore {
     /// The largest IoU with any ground-truth rectangle, whatever its angle.
     pub max_iou: f32,

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 pub use metric::{iou, rectangle_score, RectScore, ANGLE_TOLERANCE_DEG, IOU_THRESHOLD};
 
 /// A grasp rectangle in image pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Grasp {
     pub x: f32,
     pub y: f32,

@@ -76,7 +76,7 @@ pub struct SearchSpace {
 }
 
 /// One iteration of the swarm, for records and plots (the paper's Fig. 9).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TraceStep {
     /// `init` for initialisation rounds, `search` for iterations.
     pub phase: String,

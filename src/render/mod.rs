@@ -130,6 +130,23 @@ where
     })
 }
 
+/// An RGB image as PNG bytes, compressed for speed (records hold one per scene; the default
+/// compression costs some 25 times more for a few per cent of size).
+pub fn png_bytes_fast(img: &image::RgbImage) -> Vec<u8> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    let mut buf = Vec::new();
+    PngEncoder::new_with_quality(&mut buf, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(
+            img.as_raw(),
+            img.width(),
+            img.height(),
+            image::ExtendedColorType::Rgb8,
+        )
+        .expect("encoding a well-formed RGB image to memory cannot fail");
+    buf
+}
+
 /// Reads a depth PNG written by [`Frame::depth_image`] back to metres.
 pub fn read_depth_png(path: &Path) -> Result<(u32, u32, Vec<f32>), RenderError> {
     let img = image::open(path).map_err(|e| RenderError::Read {

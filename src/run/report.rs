@@ -41,6 +41,12 @@ pub struct Report {
     pub seed: u64,
     pub rows: Vec<Row>,
     pub scenes: Vec<SceneResult>,
+    /// Stopped by Ctrl-C: `scenes` are those finished before.
+    #[serde(default)]
+    pub interrupted: bool,
+    /// The run's MCAP recording.
+    #[serde(default)]
+    pub recording: Option<String>,
 }
 
 fn row(family: &str, scenes: &[&SceneResult]) -> Row {

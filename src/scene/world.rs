@@ -61,7 +61,7 @@ pub struct SceneObject {
 }
 
 /// A settled pose, as stored in records.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ObjectPose {
     pub position_m: [f32; 3],
     /// Quaternion (x, y, z, w).
@@ -83,7 +83,7 @@ impl ObjectPose {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct SettleReport {
     /// True when every object came to rest before the time limit.
     pub at_rest: bool,

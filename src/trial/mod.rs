@@ -15,7 +15,7 @@ use crate::scene::world::{ObjectPose, World};
 
 /// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
 /// the jaws open before closing.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct GraspPose {
     pub x_m: f32,
     pub y_m: f32,
@@ -37,7 +37,7 @@ impl GraspPose {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Reason {
     /// Held: lifted and touching both fingers.
@@ -53,7 +53,7 @@ pub enum Reason {
 }
 
 /// What happened, with the measured figures.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Outcome {
     pub success: bool,
     pub reason: Reason,
@@ -78,6 +78,18 @@ pub struct Outcome {
 
 /// Runs a trial in `world` (settled, without a gripper); the gripper is added to it.
 pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &TrialSpec) -> Outcome {
+    run_observed(world, gripper, grasp, spec, &mut |_, _| {})
+}
+
+/// [`run`], calling `observe` once when the gripper has been added and after every physics step
+/// (recorders sample the world from it; it cannot change the trial).
+pub fn run_observed(
+    world: &mut World,
+    gripper: &Gripper,
+    grasp: &GraspPose,
+    spec: &TrialSpec,
+    observe: &mut dyn FnMut(&World, &GripperHandles),
+) -> Outcome {
     let started = Instant::now();
     let t0 = world.time_s;
     let dt = world.physics.integration_parameters.dt;
@@ -126,6 +138,11 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
 
     let pre_z = grasp_z + spec.pregrasp_height_m;
     let h = gripper.spawn(world, tcp_at(pre_z));
+    observe(world, &h);
+    let mut step = |world: &mut World| {
+        world.step();
+        observe(world, &h);
+    };
     let full = gripper.max_opening_m;
     let closed = gripper.opening_at([gripper.closed_q(0), gripper.closed_q(1)]);
     let opening = grasp.opening_m.clamp(closed, full);
@@ -142,7 +159,7 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
     // Let the fingers reach the pre-grasp opening above the scene.
     for _ in 0..steps(0.3, dt) {
         move_palm(world, tcp_at(pre_z));
-        world.step();
+        step(world);
     }
 
     // Descent.
@@ -152,7 +169,7 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
             world,
             tcp_at(pre_z - spec.pregrasp_height_m * k as f32 / n as f32),
         );
-        world.step();
+        step(world);
         if !finite(world, &h) {
             outcome.reason = Reason::Unstable;
             return finish(world, outcome);
@@ -183,12 +200,12 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
             closure_open + (1.0 - closure_open) * k as f32 / n as f32,
         );
         move_palm(world, tcp_at(grasp_z));
-        world.step();
+        step(world);
     }
     gripper.set_closure(world, &h, 1.0);
     for _ in 0..steps(spec.grip_settle_s, dt) {
         move_palm(world, tcp_at(grasp_z));
-        world.step();
+        step(world);
     }
     let q = gripper.joint_values(world, &h);
     outcome.closing_width_m = gripper.opening_at(q);
@@ -211,7 +228,7 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
             world,
             tcp_at(grasp_z + spec.lift_height_m * k as f32 / n as f32),
         );
-        world.step();
+        step(world);
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
     }
     let top_z = grasp_z + spec.lift_height_m;
@@ -226,7 +243,7 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
             world,
             Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * tcp_at(top_z),
         );
-        world.step();
+        step(world);
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
     }
     if !finite(world, &h) {
@@ -235,7 +252,7 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
     }
     // Back to the unshaken hold pose before measuring slip.
     move_palm(world, tcp_at(top_z));
-    world.step();
+    step(world);
     let rel_end = world.physics.bodies[h.palm]
         .position()
         .inv_mul(&world.object_pose(obj));

@@ -1,0 +1,158 @@
+//! Reading a recording back: every record from start to end, chunks opened, without needing the
+//! summary section, so that a file cut short (a killed run's `.part`) yields everything up to the
+//! last complete chunk.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::Record;
+
+use super::{RecordError, TrialRecord};
+
+#[derive(Debug, Clone)]
+pub struct ChannelInfo {
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: String,
+    pub schema_encoding: String,
+    pub schema: Vec<u8>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Message {
+    pub channel: u16,
+    pub sequence: u32,
+    pub log_time_ns: u64,
+    pub data: Vec<u8>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Attachment {
+    pub name: String,
+    pub media_type: String,
+    pub data: Vec<u8>,
+}
+
+/// A recording as read.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub path: PathBuf,
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    pub messages: Vec<Message>,
+    /// Metadata records by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub attachments: Vec<Attachment>,
+    /// The footer was reached: the file was finished.
+    pub complete: bool,
+    /// Where reading stopped early, and why.
+    pub truncated: Option<String>,
+}
+
+impl Recording {
+    pub fn open(path: &Path) -> Result<Recording, RecordError> {
+        let bytes = std::fs::read(path).map_err(|e| RecordError::Read {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        Recording::from_bytes(path, &bytes)
+    }
+
+    /// Reads every record it can; a bad record ends the reading (noted in `truncated`), and
+    /// only a file that is not MCAP at all is an error.
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
+        let mut reader = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
+            .map_err(|e| RecordError::Read {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        let mut rec = Recording {
+            path: path.into(),
+            channels: BTreeMap::new(),
+            messages: Vec::new(),
+            metadata: BTreeMap::new(),
+            attachments: Vec::new(),
+            complete: false,
+            truncated: None,
+        };
+        let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+        let mut first = true;
+        loop {
+            let record = match reader.next() {
+                None => break,
+                Some(Ok(r)) => r,
+                Some(Err(e)) => {
+                    if first {
+                        return Err(RecordError::Read {
+                            path: path.into(),
+                            message: format!("not an MCAP file ({e})"),
+                        });
+                    }
+                    rec.truncated = Some(e.to_string());
+                    break;
+                }
+            };
+            first = false;
+            match record {
+                Record::Schema { header, data } => {
+                    schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+                }
+                Record::Channel(c) => {
+                    let (schema_name, schema_encoding, schema) =
+                        schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    rec.channels.insert(
+                        c.id,
+                        ChannelInfo {
+                            topic: c.topic,
+                            message_encoding: c.message_encoding,
+                            schema_name,
+                            schema_encoding,
+                            schema,
+                        },
+                    );
+                }
+                Record::Message { header, data } => rec.messages.push(Message {
+                    channel: header.channel_id,
+                    sequence: header.sequence,
+                    log_time_ns: header.log_time,
+                    data: data.into_owned(),
+                }),
+                Record::Metadata(m) => {
+                    rec.metadata.insert(m.name, m.metadata);
+                }
+                Record::Attachment { header, data, .. } => rec.attachments.push(Attachment {
+                    name: header.name,
+                    media_type: header.media_type,
+                    data: data.into_owned(),
+                }),
+                Record::Footer(_) => rec.complete = true,
+                _ => {}
+            }
+        }
+        if !rec.complete && rec.truncated.is_none() {
+            rec.truncated = Some("the file ends before its footer".into());
+        }
+        Ok(rec)
+    }
+
+    /// The messages on `topic`, in file order.
+    pub fn on<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a Message> + 'a {
+        self.messages.iter().filter(move |m| {
+            self.channels
+                .get(&m.channel)
+                .is_some_and(|c| c.topic == topic)
+        })
+    }
+
+    /// Every `/trial` record.
+    pub fn trials(&self) -> Result<Vec<TrialRecord>, RecordError> {
+        self.on(super::Topic::Trial.name())
+            .map(|m| {
+                serde_json::from_slice(&m.data).map_err(|e| RecordError::Read {
+                    path: self.path.clone(),
+                    message: format!("a /trial message does not decode: {e}"),
+                })
+            })
+            .collect()
+    }
+}

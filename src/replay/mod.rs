@@ -1,0 +1,556 @@
+//! Looking into a recording from the command line: the trials it holds, one trial as pictures
+//! (drawn from what was recorded, never re-simulated), and re-running every trial from what the
+//! file says to check that it still comes out the same, bit for bit.
+
+pub mod paint;
+
+use std::path::{Path, PathBuf};
+
+use foxglove::messages::{CompressedImage, ImageAnnotations, SceneUpdate};
+use foxglove::Decode;
+use image::{Rgb, RgbImage};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::draw;
+use crate::gripper::Gripper;
+use crate::record::read::Recording;
+use crate::record::{PsoMessage, Topic, TrialRecord};
+use crate::scene::world::ObjectPose;
+use crate::scene::{MeshCache, Suite};
+use crate::trial::Outcome;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    #[error("{path}: {message}")]
+    Bad { path: PathBuf, message: String },
+    #[error("cannot write {path}: {message}")]
+    Write { path: PathBuf, message: String },
+}
+
+/// One line of `--list`.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialRow {
+    /// 1-based, as `--trial` takes it.
+    pub trial: usize,
+    pub scene: String,
+    pub detector: String,
+    pub rank: usize,
+    pub success: bool,
+    pub reason: crate::trial::Reason,
+    pub iou: f32,
+    pub angle_err_deg: f32,
+    pub rectangle_pass: bool,
+    pub sim_time_s: f32,
+    pub wall_ms: f32,
+    /// Where the trial ends on the recording's log-time axis.
+    pub log_time_s: f64,
+}
+
+/// The trials of a recording with where they end in log time.
+fn trials_with_times(rec: &Recording) -> Result<Vec<(u64, TrialRecord)>, ReplayError> {
+    let times: Vec<u64> = rec.on(Topic::Trial.name()).map(|m| m.log_time_ns).collect();
+    Ok(times.into_iter().zip(rec.trials()?).collect())
+}
+
+pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
+    Ok(trials_with_times(rec)?
+        .into_iter()
+        .enumerate()
+        .map(|(i, (t, r))| TrialRow {
+            trial: i + 1,
+            scene: r.scene,
+            detector: r.detector,
+            rank: r.rank,
+            success: r.outcome.success,
+            reason: r.outcome.reason,
+            iou: r.rectangle.max_iou,
+            angle_err_deg: r.rectangle.angle_err_deg,
+            rectangle_pass: r.rectangle.pass,
+            sim_time_s: r.outcome.sim_time_s,
+            wall_ms: r.outcome.wall_ms,
+            log_time_s: t as f64 * 1e-9,
+        })
+        .collect())
+}
+
+pub fn list_table(rows: &[TrialRow]) -> String {
+    let mut s = format!(
+        "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5} {:>6} {:<5} {:>7} {:>8} {:>9}\n",
+        "trial",
+        "scene",
+        "detector",
+        "rank",
+        "outcome",
+        "reason",
+        "IoU",
+        "angle",
+        "rect",
+        "sim s",
+        "wall ms",
+        "log s"
+    );
+    for r in rows {
+        s += &format!(
+            "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5.2} {:>6.1} {:<5} {:>7.2} {:>8.1} {:>9.2}\n",
+            r.trial,
+            r.scene,
+            r.detector,
+            r.rank + 1,
+            if r.success { "held" } else { "failed" },
+            serde_json::to_value(r.reason)
+                .ok()
+                .and_then(|v| v.as_str().map(String::from))
+                .unwrap_or_default(),
+            r.iou,
+            r.angle_err_deg,
+            if r.rectangle_pass { "pass" } else { "fail" },
+            r.sim_time_s,
+            r.wall_ms,
+            r.log_time_s
+        );
+    }
+    s
+}
+
+/// The messages that belong to one trial: its scene's image and annotations, the swarm, and the
+/// world from the trial's start to its end.
+struct TrialSpan<'a> {
+    record: TrialRecord,
+    image: Option<&'a crate::record::read::Message>,
+    annotations: Option<&'a crate::record::read::Message>,
+    pso: Vec<PsoMessage>,
+    world: Vec<SceneUpdate>,
+    world_times_ns: Vec<u64>,
+}
+
+fn span(rec: &Recording, n: usize) -> Result<TrialSpan<'_>, ReplayError> {
+    let trials = trials_with_times(rec)?;
+    let bad = |message: String| ReplayError::Bad {
+        path: rec.path.clone(),
+        message,
+    };
+    if n == 0 || n > trials.len() {
+        return Err(bad(format!(
+            "there is no trial {n}: the recording holds {} (see --list)",
+            trials.len()
+        )));
+    }
+    let (end, record) = trials[n - 1].clone();
+    let image = rec
+        .on(Topic::CameraRgb.name())
+        .filter(|m| m.log_time_ns <= end)
+        .last();
+    let scene_start = image.map_or(0, |m| m.log_time_ns);
+    let previous_end = if n >= 2 { trials[n - 2].0 } else { 0 };
+    let start = scene_start.max(previous_end);
+    // The annotations at the trial's end show the executed rectangle's outcome.
+    let annotations = rec
+        .on(Topic::Annotations.name())
+        .filter(|m| m.log_time_ns <= end && m.log_time_ns >= scene_start)
+        .last();
+    let pso = rec
+        .on(Topic::Pso.name())
+        .filter(|m| m.log_time_ns >= scene_start && m.log_time_ns <= end)
+        .filter_map(|m| serde_json::from_slice::<PsoMessage>(&m.data).ok())
+        .filter(|p| p.scene == record.scene)
+        .collect();
+    let mut world = Vec::new();
+    let mut world_times_ns = Vec::new();
+    for m in rec.on(Topic::World.name()) {
+        if m.log_time_ns > start && m.log_time_ns <= end || (m.log_time_ns == start && n == 1) {
+            let u = SceneUpdate::decode(m.data.as_slice())
+                .map_err(|e| bad(format!("a /world message does not decode: {e}")))?;
+            world.push(u);
+            world_times_ns.push(m.log_time_ns);
+        }
+    }
+    Ok(TrialSpan {
+        record,
+        image,
+        annotations,
+        pso,
+        world,
+        world_times_ns,
+    })
+}
+
+/// What `--export` wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct Exported {
+    pub annotated: Option<PathBuf>,
+    pub pso_plot: Option<PathBuf>,
+    pub frames: Vec<PathBuf>,
+    pub gif: Option<PathBuf>,
+}
+
+const VIEW_PX: u32 = 320;
+
+/// Trial `n` (1-based) as pictures in `dir`: `annotated.png`, `pso.png` (when the detector was
+/// the swarm), `frames/frame_NNNN.png` (side and top views) and `trial.gif`.
+pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayError> {
+    let sp = span(rec, n)?;
+    let write_err = |path: &Path, message: String| ReplayError::Write {
+        path: path.into(),
+        message,
+    };
+    std::fs::create_dir_all(dir.join("frames")).map_err(|e| write_err(dir, e.to_string()))?;
+    let mut out = Exported {
+        annotated: None,
+        pso_plot: None,
+        frames: Vec::new(),
+        gif: None,
+    };
+    let bad = |message: String| ReplayError::Bad {
+        path: rec.path.clone(),
+        message,
+    };
+    if let Some(m) = sp.image {
+        let img = CompressedImage::decode(m.data.as_slice())
+            .map_err(|e| bad(format!("/camera/rgb does not decode: {e}")))?;
+        let mut rgb = image::load_from_memory(&img.data)
+            .map_err(|e| bad(format!("/camera/rgb is not an image: {e}")))?
+            .to_rgb8();
+        if let Some(a) = sp.annotations {
+            let a = ImageAnnotations::decode(a.data.as_slice())
+                .map_err(|e| bad(format!("/grasp/annotations does not decode: {e}")))?;
+            draw_annotations(&mut rgb, &a);
+        }
+        let scale = 3;
+        let big = image::imageops::resize(
+            &rgb,
+            rgb.width() * scale,
+            rgb.height() * scale,
+            image::imageops::FilterType::Nearest,
+        );
+        let path = dir.join("annotated.png");
+        crate::render::write_png(&path, &big).map_err(|e| write_err(&path, e.to_string()))?;
+        out.annotated = Some(path);
+    }
+    if !sp.pso.is_empty() {
+        let series = vec![draw::Series {
+            name: "swarm best score".into(),
+            color: draw::BLUE,
+            points: sp
+                .pso
+                .iter()
+                .map(|p| (p.iteration as f32, p.step.gbest_score))
+                .collect(),
+        }];
+        let chart = draw::line_chart(
+            &format!("PSO on {}", sp.record.scene),
+            "iteration (initialisation rounds first)",
+            "best CNN score",
+            &series,
+        );
+        let path = dir.join("pso.png");
+        crate::render::write_png(&path, &chart).map_err(|e| write_err(&path, e.to_string()))?;
+        out.pso_plot = Some(path);
+    }
+    let refs: Vec<&SceneUpdate> = sp.world.iter().collect();
+    let top = paint::window(&refs, paint::View::Top, "table");
+    let side = paint::window(&refs, paint::View::Side, "table");
+    let t0 = sp.world_times_ns.first().copied().unwrap_or(0);
+    let mut gif_frames = Vec::new();
+    for (k, (u, t)) in sp.world.iter().zip(&sp.world_times_ns).enumerate() {
+        let mut frame = RgbImage::from_pixel(2 * VIEW_PX + 10, VIEW_PX + 24, draw::WHITE);
+        image::imageops::replace(
+            &mut frame,
+            &paint::paint(u, paint::View::Side, side, VIEW_PX),
+            0,
+            24,
+        );
+        image::imageops::replace(
+            &mut frame,
+            &paint::paint(u, paint::View::Top, top, VIEW_PX),
+            VIEW_PX as i64 + 10,
+            24,
+        );
+        let label = format!(
+            "{}  grasp {}  t = {:.2} s   side | top",
+            sp.record.scene,
+            sp.record.rank + 1,
+            (*t - t0) as f64 * 1e-9
+        );
+        draw::text(&mut frame, 4, 6, &label, draw::BLACK, 1);
+        let path = dir.join("frames").join(format!("frame_{k:04}.png"));
+        crate::render::write_png(&path, &frame).map_err(|e| write_err(&path, e.to_string()))?;
+        out.frames.push(path);
+        gif_frames.push(frame);
+    }
+    if !gif_frames.is_empty() {
+        let path = dir.join("trial.gif");
+        write_gif(&path, &gif_frames).map_err(|e| write_err(&path, e))?;
+        out.gif = Some(path);
+    }
+    Ok(out)
+}
+
+fn draw_annotations(img: &mut RgbImage, a: &ImageAnnotations) {
+    for p in &a.points {
+        let c = p.outline_color.as_ref().map_or(draw::YELLOW, |c| {
+            Rgb([c.r, c.g, c.b].map(|v| (v * 255.0).clamp(0.0, 255.0) as u8))
+        });
+        let pts: Vec<(f32, f32)> = p.points.iter().map(|q| (q.x as f32, q.y as f32)).collect();
+        for i in 0..pts.len() {
+            let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
+            if [a.0, a.1, b.0, b.1]
+                .iter()
+                .all(|v| v.is_finite() && v.abs() < 1e5)
+            {
+                imageproc::drawing::draw_line_segment_mut(img, a, b, c);
+            }
+        }
+    }
+}
+
+/// An animated GIF at the recording's rate (written to a temporary file, then renamed).
+fn write_gif(path: &Path, frames: &[RgbImage]) -> Result<(), String> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut buf = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut buf, 10);
+        enc.set_repeat(Repeat::Infinite)
+            .map_err(|e| e.to_string())?;
+        let delay = image::Delay::from_numer_denom_ms(1000, crate::record::WORLD_HZ as u32);
+        for f in frames {
+            let rgba = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
+            enc.encode_frame(image::Frame::from_parts(rgba, 0, 0, delay))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    crate::util::write_atomic(path, &buf).map_err(|e| e.to_string())
+}
+
+/// One difference between a recorded trial and its re-run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Mismatch {
+    pub trial: usize,
+    pub scene: String,
+    pub what: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Verification {
+    pub trials: usize,
+    pub mismatches: Vec<Mismatch>,
+    /// Why results may differ for reasons other than a changed simulator: another graspsim
+    /// version, model or gripper than the recording's.
+    pub notes: Vec<String>,
+}
+
+fn same_f32(a: f32, b: f32) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+fn same_poses(a: &[ObjectPose], b: &[ObjectPose]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(p, q)| {
+            p.position_m
+                .iter()
+                .zip(&q.position_m)
+                .all(|(x, y)| same_f32(*x, *y))
+                && p.orientation
+                    .iter()
+                    .zip(&q.orientation)
+                    .all(|(x, y)| same_f32(*x, *y))
+        })
+}
+
+/// The fields that differ, bit for bit (wall time aside).
+fn outcome_differences(recorded: &Outcome, now: &Outcome) -> Vec<String> {
+    let mut d = Vec::new();
+    if recorded.success != now.success || recorded.reason != now.reason {
+        d.push(format!(
+            "outcome: recorded {} ({:?}), now {} ({:?})",
+            if recorded.success { "held" } else { "failed" },
+            recorded.reason,
+            if now.success { "held" } else { "failed" },
+            now.reason
+        ));
+    }
+    if recorded.object != now.object {
+        d.push(format!(
+            "object gripped: recorded {:?}, now {:?}",
+            recorded.object, now.object
+        ));
+    }
+    let figures = [
+        (
+            "closing_width_m",
+            recorded.closing_width_m,
+            now.closing_width_m,
+        ),
+        (
+            "peak_grip_force_n",
+            recorded.peak_grip_force_n,
+            now.peak_grip_force_n,
+        ),
+        ("slip_mm", recorded.slip_mm, now.slip_mm),
+        ("lift_m", recorded.lift_m, now.lift_m),
+        (
+            "grasp_height_m",
+            recorded.grasp_height_m,
+            now.grasp_height_m,
+        ),
+        ("sim_time_s", recorded.sim_time_s, now.sim_time_s),
+    ];
+    for (name, a, b) in figures {
+        if !same_f32(a, b) {
+            d.push(format!("{name}: recorded {a}, now {b}"));
+        }
+    }
+    if !same_poses(&recorded.final_poses, &now.final_poses) {
+        d.push("final object poses differ".into());
+    }
+    d
+}
+
+/// Where verification finds the run's inputs.
+pub struct VerifyInputs {
+    /// Extra folders for the gripper URDF's package:// URIs.
+    pub package_path: Vec<PathBuf>,
+}
+
+/// Re-runs every recorded trial from the suite recorded in the file (its attachment, read as if
+/// from the recorded path), the recorded settled scene and grasp, and compares.
+pub fn verify(
+    rec: &Recording,
+    inputs: &VerifyInputs,
+    progress: &indicatif::ProgressBar,
+) -> Result<Verification, ReplayError> {
+    let bad = |message: String| ReplayError::Bad {
+        path: rec.path.clone(),
+        message,
+    };
+    let meta = rec
+        .metadata
+        .get("graspsim")
+        .ok_or_else(|| bad("no graspsim metadata record: not a graspsim recording".into()))?;
+    let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
+    let mut notes = Vec::new();
+    if get("graspsim_version") != crate::VERSION {
+        notes.push(format!(
+            "recorded by graspsim {}, re-run by {}",
+            get("graspsim_version"),
+            crate::VERSION
+        ));
+    }
+    let suite_text = rec
+        .attachments
+        .iter()
+        .find(|a| a.name == "suite.toml")
+        .map(|a| String::from_utf8_lossy(&a.data).into_owned())
+        .ok_or_else(|| bad("the recording carries no suite.toml attachment".into()))?;
+    let suite_path = PathBuf::from(get("suite_path"));
+    let suite = Suite::from_toml(&suite_text, &suite_path).map_err(|e| bad(e.to_string()))?;
+    if suite.hash != get("suite_sha256") {
+        return Err(bad(
+            "the attached suite does not match the recorded suite hash".into(),
+        ));
+    }
+    if std::fs::read(&suite_path)
+        .map(|b| crate::util::sha256_hex(&b))
+        .ok()
+        .as_deref()
+        != Some(suite.hash.as_str())
+    {
+        notes.push(format!(
+            "{} has changed since the recording; re-running the recorded copy",
+            suite_path.display()
+        ));
+    }
+    let gripper_path = PathBuf::from(get("gripper"));
+    let gripper_bytes = std::fs::read(&gripper_path).map_err(|e| {
+        bad(format!(
+            "cannot read the recorded gripper {}: {e}",
+            gripper_path.display()
+        ))
+    })?;
+    if crate::util::sha256_hex(&gripper_bytes) != get("gripper_sha256") {
+        return Err(bad(format!(
+            "recorded with another gripper: {} has changed since (SHA-256 {} then, {} now); \
+             the trials cannot be compared",
+            gripper_path.display(),
+            get("gripper_sha256"),
+            crate::util::sha256_hex(&gripper_bytes)
+        )));
+    }
+    let model = get("model");
+    if !model.is_empty() {
+        let now = std::fs::read(&model)
+            .map(|b| crate::util::sha256_hex(&b))
+            .unwrap_or_default();
+        if now != get("model_sha256") {
+            notes.push(format!(
+                "recorded with another model ({} was SHA-256 {}, now {}): only the physics is re-checked, from the recorded grasps",
+                model,
+                get("model_sha256"),
+                if now.is_empty() { "missing".to_string() } else { now }
+            ));
+        }
+    }
+    let cache = MeshCache::from_env();
+    let gripper = Gripper::load(&gripper_path, &inputs.package_path, &cache)
+        .map_err(|e| bad(e.to_string()))?;
+    let trials = rec.trials()?;
+    progress.set_length(trials.len() as u64);
+    // Scenes are settled once each; trials of one scene run on copies of it.
+    let mut scenes: Vec<&str> = trials.iter().map(|t| t.scene.as_str()).collect();
+    scenes.dedup();
+    let mismatches: Vec<Vec<Mismatch>> = scenes
+        .par_iter()
+        .map(|name| {
+            let mut out = Vec::new();
+            let these: Vec<(usize, &TrialRecord)> = trials
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.scene == *name)
+                .map(|(i, t)| (i + 1, t))
+                .collect();
+            let mism = |trial: usize, what: String| Mismatch {
+                trial,
+                scene: name.to_string(),
+                what,
+            };
+            let scene = match suite.scene(name) {
+                Ok(s) => s,
+                Err(e) => {
+                    out.push(mism(these[0].0, e.to_string()));
+                    return out;
+                }
+            };
+            let prepared = match crate::label::prepare(&suite, scene, &cache) {
+                Ok(p) => p,
+                Err(e) => {
+                    out.push(mism(these[0].0, e));
+                    return out;
+                }
+            };
+            let settled = prepared.world.object_poses();
+            for (i, t) in these {
+                if !same_poses(&settled, &t.settled_poses) {
+                    out.push(mism(
+                        i,
+                        "the scene settles differently than recorded".into(),
+                    ));
+                }
+                let mut world = prepared.world.clone();
+                let now =
+                    crate::trial::run(&mut world, &gripper, &t.grasp_world, &suite.spec.trial);
+                for d in outcome_differences(&t.outcome, &now) {
+                    out.push(mism(i, d));
+                }
+                progress.inc(1);
+            }
+            out
+        })
+        .collect();
+    Ok(Verification {
+        trials: trials.len(),
+        mismatches: mismatches.into_iter().flatten().collect(),
+        notes,
+    })
+}
