@@ -16,7 +16,8 @@ pub const GREY: Rgb<u8> = Rgb([150, 150, 150]);
 pub const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
 pub const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 
-fn thick_line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], color: Rgb<u8>, width: u32) {
+/// A line `width` pixels thick.
+pub fn thick_line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], color: Rgb<u8>, width: u32) {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len = dx.hypot(dy).max(1e-6);
     let (nx, ny) = (-dy / len, dx / len);

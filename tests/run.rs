@@ -291,6 +291,26 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
         .windows(2)
         .all(|w| w[0].log_time_ns <= w[1].log_time_ns));
 
+    // A reader that is not ours: Python's mcap with mcap-protobuf-support, which .ci/run sets up
+    // and names in GRASPSIM_PYTHON.
+    match std::env::var("GRASPSIM_PYTHON") {
+        Ok(python) => {
+            let out = std::process::Command::new(python)
+                .arg(common::repo(".ci/read_mcap.py"))
+                .arg(&path)
+                .output()
+                .unwrap();
+            let text = String::from_utf8_lossy(&out.stdout);
+            assert!(
+                out.status.success(),
+                "{text}{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            assert!(text.contains("messages decoded by Python mcap"), "{text}");
+        }
+        Err(_) => eprintln!("GRASPSIM_PYTHON not set: the Python reader is left to .ci/run"),
+    }
+
     // /trial says what report.json says, trial by trial, in the same order.
     let trials = rec.trials().unwrap();
     let executed: Vec<_> = report
@@ -310,4 +330,59 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
         }
         assert!(!t.outcome.final_poses.is_empty());
     }
+}
+
+#[test]
+fn ctrl_c_stops_a_run_that_then_reports_and_records_what_it_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .arg("run")
+        .arg(common::repo("scenes/unseen.toml"))
+        .args([
+            "--detector",
+            "antipodal",
+            "--top-k",
+            "3",
+            "--jobs",
+            "1",
+            "--out",
+        ])
+        .arg(&out_dir)
+        .arg("--gripper")
+        .arg(common::repo("robots/parallel_jaw.toml"))
+        .env("GRASPSIM_CACHE", dir.path().join("cache"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Interrupt once the first scene is in the recording.
+    let part = out_dir.join("run.mcap.part");
+    let first = std::fs::metadata(&part).map(|m| m.len()).unwrap_or(0);
+    let t = std::time::Instant::now();
+    while std::fs::metadata(&part).map(|m| m.len()).unwrap_or(0) <= first.max(60_000) {
+        assert!(t.elapsed().as_secs() < 120, "no scene was recorded");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("interrupted") && !err.contains("panicked"),
+        "{err}"
+    );
+    let report: report::Report =
+        serde_json::from_slice(&std::fs::read(out_dir.join("report.json")).unwrap()).unwrap();
+    assert!(report.interrupted);
+    assert!(!report.scenes.is_empty() && report.scenes.len() < 64);
+    let rec = graspsim::record::read::Recording::open(&out_dir.join("run.mcap")).unwrap();
+    assert!(rec.complete);
+    let executed: usize = report.scenes.iter().map(|s| s.executed.len()).sum();
+    assert_eq!(rec.trials().unwrap().len(), executed);
 }

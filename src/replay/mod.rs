@@ -210,21 +210,22 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
     if let Some(m) = sp.image {
         let img = CompressedImage::decode(m.data.as_slice())
             .map_err(|e| bad(format!("/camera/rgb does not decode: {e}")))?;
-        let mut rgb = image::load_from_memory(&img.data)
+        let rgb = image::load_from_memory(&img.data)
             .map_err(|e| bad(format!("/camera/rgb is not an image: {e}")))?
             .to_rgb8();
-        if let Some(a) = sp.annotations {
-            let a = ImageAnnotations::decode(a.data.as_slice())
-                .map_err(|e| bad(format!("/grasp/annotations does not decode: {e}")))?;
-            draw_annotations(&mut rgb, &a);
-        }
+        // Drawn after scaling, so that lines keep their recorded thickness.
         let scale = 3;
-        let big = image::imageops::resize(
+        let mut big = image::imageops::resize(
             &rgb,
             rgb.width() * scale,
             rgb.height() * scale,
             image::imageops::FilterType::Nearest,
         );
+        if let Some(a) = sp.annotations {
+            let a = ImageAnnotations::decode(a.data.as_slice())
+                .map_err(|e| bad(format!("/grasp/annotations does not decode: {e}")))?;
+            draw_annotations(&mut big, &a, scale as f32);
+        }
         let path = dir.join("annotated.png");
         crate::render::write_png(&path, &big).map_err(|e| write_err(&path, e.to_string()))?;
         out.annotated = Some(path);
@@ -288,19 +289,24 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
     Ok(out)
 }
 
-fn draw_annotations(img: &mut RgbImage, a: &ImageAnnotations) {
+fn draw_annotations(img: &mut RgbImage, a: &ImageAnnotations, scale: f32) {
     for p in &a.points {
         let c = p.outline_color.as_ref().map_or(draw::YELLOW, |c| {
             Rgb([c.r, c.g, c.b].map(|v| (v * 255.0).clamp(0.0, 255.0) as u8))
         });
-        let pts: Vec<(f32, f32)> = p.points.iter().map(|q| (q.x as f32, q.y as f32)).collect();
+        let pts: Vec<[f32; 2]> = p
+            .points
+            .iter()
+            .map(|q| [q.x as f32 * scale, q.y as f32 * scale])
+            .collect();
+        let width = p.thickness.clamp(1.0, 8.0) as u32;
         for i in 0..pts.len() {
             let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
-            if [a.0, a.1, b.0, b.1]
+            if [a[0], a[1], b[0], b[1]]
                 .iter()
                 .all(|v| v.is_finite() && v.abs() < 1e5)
             {
-                imageproc::drawing::draw_line_segment_mut(img, a, b, c);
+                draw::thick_line(img, a, b, c, width);
             }
         }
     }

@@ -12,6 +12,7 @@ pub fn repo(p: &str) -> PathBuf {
 }
 
 /// The bundled parallel-jaw gripper.
+#[allow(dead_code)]
 pub fn gripper() -> Gripper {
     Gripper::load(
         &repo("robots/parallel_jaw.toml"),
