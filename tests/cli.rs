@@ -258,12 +258,24 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
             "111.5,111.5,0,20,70",
             "--gripper",
             g,
+            "--record",
+            "t.mcap",
         ],
         d,
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["outcome"]["reason"], "held", "{v}");
     assert_eq!(v["outcome"]["success"], true);
+    // The recorded trial is the printed one, and replays bit for bit.
+    let rec = graspsim::record::read::Recording::open(&d.join("t.mcap")).unwrap();
+    let trials = rec.trials().unwrap();
+    assert_eq!(trials.len(), 1);
+    let printed: Vec<graspsim::scene::world::ObjectPose> =
+        serde_json::from_value(v["outcome"]["final_poses"].clone()).unwrap();
+    assert_eq!(trials[0].outcome.final_poses, printed);
+    assert!(rec.on("/world").count() > 30);
+    let out = succeeds(&["replay", "t.mcap", "--verify"], d);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("all reproduce"));
     let try_fails = |flag: &str, value: &str, gripper: &str, needles: &[&str]| {
         fails_with(
             &[

@@ -336,7 +336,7 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
 fn ctrl_c_stops_a_run_that_then_reports_and_records_what_it_finished() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("out");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
         .arg("run")
         .arg(common::repo("scenes/unseen.toml"))
         .args([

@@ -231,7 +231,11 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
         out.annotated = Some(path);
     }
     if !sp.pso.is_empty() {
-        let series = vec![draw::Series {
+        let mean = |p: &PsoMessage| {
+            let scores: Vec<f32> = p.step.particles.iter().filter_map(|g| g.score).collect();
+            (!scores.is_empty()).then(|| scores.iter().sum::<f32>() / scores.len() as f32)
+        };
+        let mut series = vec![draw::Series {
             name: "swarm best score".into(),
             color: draw::BLUE,
             points: sp
@@ -240,6 +244,18 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
                 .map(|p| (p.iteration as f32, p.step.gbest_score))
                 .collect(),
         }];
+        let means: Vec<(f32, f32)> = sp
+            .pso
+            .iter()
+            .filter_map(|p| mean(p).map(|m| (p.iteration as f32, m)))
+            .collect();
+        if !means.is_empty() {
+            series.push(draw::Series {
+                name: "mean particle score".into(),
+                color: draw::RED,
+                points: means,
+            });
+        }
         let chart = draw::line_chart(
             &format!("PSO on {}", sp.record.scene),
             "iteration (initialisation rounds first)",
