@@ -5,6 +5,7 @@
 //! [`cornell`] reads and writes labelled datasets in the Cornell format, [`gripper`] and [`trial`]
 //! carry a grasp out in physics, and [`label`] makes ground truth from such trials.
 
+pub mod bench;
 pub mod cornell;
 pub mod detect;
 pub mod draw;

@@ -1,6 +1,6 @@
 //! The `graspsim` command line: parses flags and hands each command to the library.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
@@ -102,6 +102,34 @@ enum Command {
     Run(RunArgs),
     /// Look into a recording: list its trials, export one as pictures, or re-run them all.
     Replay(ReplayArgs),
+    /// Combine the reports of a sharded run into one, equal to the unsharded run's.
+    Merge(MergeArgs),
+    /// What every stage costs here, with 1 and 2 workers, against the goals (run from the
+    /// repository root: it uses scenes/default.toml and the bundled model).
+    Bench {
+        /// Fewer scenes and repetitions (about 20 s instead of a minute or two).
+        #[arg(long)]
+        quick: bool,
+        /// JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// Every shard's report.json (OUT/shard-*/report.json).
+    #[arg(required = true)]
+    reports: Vec<PathBuf>,
+    /// Where to write the merged report.json.
+    #[arg(long, default_value = "logs/run")]
+    out: PathBuf,
+    /// As for `run`: exit with status 4 if physical success dropped by more than --max-drop
+    /// points from this report.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+    #[arg(long, default_value_t = 2.0)]
+    max_drop: f32,
 }
 
 #[derive(clap::Args)]
@@ -155,6 +183,11 @@ struct RunArgs {
     /// Do not write the MCAP recording.
     #[arg(long)]
     no_record: bool,
+    /// Run shard I of N (0-based: 0/4 … 3/4) into OUT/shard-00I-of-00N/; `graspsim merge`
+    /// combines the shards' reports. Default: from SLURM_ARRAY_TASK_ID/_COUNT or
+    /// JOB_COMPLETION_INDEX + GRASPSIM_SHARD_COUNT when set.
+    #[arg(long)]
+    shard: Option<String>,
     /// Worker threads (default: all cores). The report does not depend on it (but timings).
     #[arg(long)]
     jobs: Option<usize>,
@@ -193,6 +226,11 @@ struct LabelArgs {
     /// Also write the suite's cached ground truth (its `ground_truth` file) from the result.
     #[arg(long)]
     update_ground_truth: bool,
+    /// Label shard I of N (0-based) of the scenes into the same --out; afterwards an unsharded
+    /// `label … --update-ground-truth` finds them done and writes the ground truth. Default:
+    /// from SLURM_ARRAY_TASK_ID/_COUNT or JOB_COMPLETION_INDEX + GRASPSIM_SHARD_COUNT when set.
+    #[arg(long)]
+    shard: Option<String>,
     /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
     #[arg(long)]
     gripper: Option<PathBuf>,
@@ -451,6 +489,17 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Detect(a) => detect(a)?,
         Command::Run(a) => return run(a),
         Command::Replay(a) => return replay(a),
+        Command::Merge(a) => return merge(a),
+        Command::Bench { quick, json } => {
+            let inputs = graspsim::bench::BenchInputs::bundled(Path::new("."))
+                .context("bench runs from the repository root (it needs scenes/default.toml, robots/ and models/)")?;
+            let r = graspsim::bench::bench(&inputs, quick, &|m| eprintln!("bench: {m}"))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", r.table());
+            }
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -466,11 +515,30 @@ fn label(a: LabelArgs) -> Result<ExitCode> {
         update_ground_truth,
         gripper,
         package_path,
+        shard,
     } = a;
     if candidates == 0 {
         anyhow::bail!("--candidates must be at least 1");
     }
+    let shard =
+        graspsim::scene::suite::Shard::choose(shard.as_deref()).map_err(anyhow::Error::msg)?;
+    if shard.is_some() && update_ground_truth {
+        anyhow::bail!(
+            "--update-ground-truth needs every scene: label the shards without it, then run the same \
+             label command unsharded with it (it finds the shards' scenes done)"
+        );
+    }
     let suite = Suite::load(&suite)?;
+    let suite = match shard {
+        Some(s) => {
+            eprintln!(
+                "shard {s}: {} of the suite's scenes",
+                suite.shard(s).scenes.len()
+            );
+            suite.shard(s)
+        }
+        None => suite,
+    };
     let cache = MeshCache::from_env();
     let gripper = Gripper::load(
         &gripper.unwrap_or_else(|| suite.gripper_path()),
@@ -495,7 +563,7 @@ fn label(a: LabelArgs) -> Result<ExitCode> {
     println!(
         "wrote {} (Cornell format; {} has the statistics)",
         out.display(),
-        label::STATS
+        label::stats_file(&suite)
     );
     if !labelled.stats.skipped.is_empty() {
         eprintln!(
@@ -812,18 +880,21 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     if a.top_k == 0 {
         anyhow::bail!("--top-k must be at least 1");
     }
-    let baseline: Option<Report> = match &a.baseline {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read the baseline {}", p.display()))?;
-            Some(
-                serde_json::from_str(&text)
-                    .with_context(|| format!("{}: not a graspsim report.json", p.display()))?,
-            )
-        }
-        None => None,
-    };
+    let baseline = read_report(a.baseline.as_deref(), "baseline")?;
+    let shard =
+        graspsim::scene::suite::Shard::choose(a.shard.as_deref()).map_err(anyhow::Error::msg)?;
     let suite = Suite::load(&a.suite)?;
+    let (suite, out_dir) = match shard {
+        Some(s) => (suite.shard(s), a.out.join(s.tag())),
+        None => (suite, a.out.clone()),
+    };
+    if let Some(s) = shard {
+        eprintln!(
+            "shard {s}: {} scene(s) into {}",
+            suite.scenes.len(),
+            out_dir.display()
+        );
+    }
     let cache = MeshCache::from_env();
     let gripper = Gripper::load(
         &a.gripper.clone().unwrap_or_else(|| suite.gripper_path()),
@@ -841,8 +912,8 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     } else {
         (None, None)
     };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("cannot create {}", out_dir.display()))?;
     let cfg = RunConfig {
         detector: a.detector.clone(),
         top_k: a.top_k,
@@ -853,7 +924,7 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         .build()
         .context("cannot start worker threads")?;
     let command_line = std::env::args().collect::<Vec<_>>().join(" ");
-    let mcap_path = run::recording_path(&a.out);
+    let mcap_path = run::recording_path(&out_dir);
     let recorder = if a.no_record {
         None
     } else {
@@ -934,9 +1005,11 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         scenes,
         interrupted: output.interrupted,
         recording,
+        shard,
+        recordings: Vec::new(),
     };
     print!("{}", rep.table());
-    let (json_path, sheet_path) = run::output_paths(&a.out);
+    let (json_path, sheet_path) = run::output_paths(&out_dir);
     graspsim::util::write_atomic(&json_path, serde_json::to_string_pretty(&rep)?.as_bytes())
         .with_context(|| format!("cannot write {}", json_path.display()))?;
     graspsim::render::write_png(&sheet_path, &report::contact_sheet(&rep.scenes, &images))?;
@@ -947,22 +1020,8 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     if rep.interrupted {
         return Ok(ExitCode::from(130));
     }
-    if let Some(base) = baseline {
-        let r = report::compare(&base, &rep, a.max_drop);
-        println!(
-            "against the baseline: physical success {:+.1} points",
-            -r.drop_points
-        );
-        for s in &r.newly_failing {
-            println!("  newly failing: {s}");
-        }
-        if r.regressed {
-            eprintln!(
-                "error: physical success dropped {:.1} points, more than --max-drop {:.1}",
-                r.drop_points, a.max_drop
-            );
-            return Ok(ExitCode::from(4));
-        }
+    if let Some(code) = regression_check(baseline.as_ref(), &rep, a.max_drop) {
+        return Ok(code);
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -1054,4 +1113,72 @@ fn replay(a: ReplayArgs) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn read_report(
+    path: Option<&std::path::Path>,
+    what: &str,
+) -> Result<Option<graspsim::run::Report>> {
+    let Some(p) = path else { return Ok(None) };
+    let text = std::fs::read_to_string(p)
+        .with_context(|| format!("cannot read the {what} {}", p.display()))?;
+    Ok(Some(serde_json::from_str(&text).with_context(|| {
+        format!("{}: not a graspsim report.json", p.display())
+    })?))
+}
+
+/// Prints the comparison with the baseline; `Some(4)` when success dropped too far.
+fn regression_check(
+    baseline: Option<&graspsim::run::Report>,
+    rep: &graspsim::run::Report,
+    max_drop: f32,
+) -> Option<ExitCode> {
+    let base = baseline?;
+    let r = graspsim::run::report::compare(base, rep, max_drop);
+    println!(
+        "against the baseline: physical success {:+.1} points",
+        -r.drop_points
+    );
+    for s in &r.newly_failing {
+        println!("  newly failing: {s}");
+    }
+    if r.regressed {
+        eprintln!(
+            "error: physical success dropped {:.1} points, more than --max-drop {:.1}",
+            r.drop_points, max_drop
+        );
+        return Some(ExitCode::from(4));
+    }
+    None
+}
+
+fn merge(a: MergeArgs) -> Result<ExitCode> {
+    let baseline = read_report(a.baseline.as_deref(), "baseline")?;
+    let mut shards = Vec::new();
+    for p in &a.reports {
+        shards.push(read_report(Some(p), "report")?.expect("a path was given"));
+    }
+    let rep = graspsim::run::report::merge(shards).map_err(anyhow::Error::msg)?;
+    print!("{}", rep.table());
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let path = a.out.join("report.json");
+    graspsim::util::write_atomic(&path, serde_json::to_string_pretty(&rep)?.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    println!(
+        "wrote {} from {} shard reports",
+        path.display(),
+        a.reports.len()
+    );
+    for r in &rep.recordings {
+        println!("  recording: {r}");
+    }
+    if let Some(code) = regression_check(baseline.as_ref(), &rep, a.max_drop) {
+        return Ok(code);
+    }
+    Ok(if rep.interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
 }

@@ -198,3 +198,22 @@ fn a_scene_that_falls_off_the_table_is_skipped_and_leaves_no_files() {
         .to_string_lossy()
         .starts_with(&edge)));
 }
+
+#[test]
+fn shards_labelled_into_one_folder_equal_one_unsharded_labelling() {
+    use graspsim::scene::suite::Shard;
+    let tmp = tempfile::tempdir().unwrap();
+    let s = suite(tmp.path(), SMALL);
+    let settings = LabelSettings::new(6, 3);
+    let whole = label_with(2, &s, &tmp.path().join("whole"), &settings);
+    let parts = tmp.path().join("parts");
+    let a = label_with(1, &s.shard(Shard::new(0, 2).unwrap()), &parts, &settings);
+    let b = label_with(1, &s.shard(Shard::new(1, 2).unwrap()), &parts, &settings);
+    assert_eq!((a.records.len(), b.records.len()), (1, 1));
+    assert!(parts.join("label-stats.shard-000-of-002.json").is_file());
+    assert!(parts.join("label-stats.shard-001-of-002.json").is_file());
+    // The unsharded command afterwards finds every scene done and has the same records.
+    let resumed = label_with(2, &s, &parts, &settings);
+    let t = |l: &Labelled| l.records.iter().map(timeless).collect::<Vec<_>>();
+    assert_eq!(t(&resumed), t(&whole));
+}

@@ -127,6 +127,8 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         scenes,
         interrupted: false,
         recording: None,
+        shard: None,
+        recordings: Vec::new(),
     };
     let mut better = one.clone();
     better[1].success = true;
@@ -385,4 +387,152 @@ fn ctrl_c_stops_a_run_that_then_reports_and_records_what_it_finished() {
     assert!(rec.complete);
     let executed: usize = report.scenes.iter().map(|s| s.executed.len()).sum();
     assert_eq!(rec.trials().unwrap().len(), executed);
+}
+
+const FIVE: &str = r#"name = "five"
+seed = 3
+ground_truth = "gt.json"
+[[scenes]]
+name = "box"
+repeat = 3
+[[scenes.generate]]
+family = "boxes"
+[[scenes]]
+name = "cyl"
+repeat = 2
+[[scenes.generate]]
+family = "cylinders"
+"#;
+
+/// Timings and command lines aside, a report as a JSON value.
+fn without_timings(mut r: report::Report) -> serde_json::Value {
+    for s in &mut r.scenes {
+        s.detect_ms = 0.0;
+        s.trial_ms = 0.0;
+        for e in &mut s.executed {
+            e.outcome.wall_ms = 0.0;
+        }
+    }
+    for row in &mut r.rows {
+        row.mean_detect_ms = 0.0;
+        row.mean_trial_ms = 0.0;
+    }
+    let mut v = serde_json::to_value(&r).unwrap();
+    for k in ["command_line", "recording", "recordings", "shard"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    v
+}
+
+#[test]
+fn four_shards_merged_equal_the_unsharded_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("s.toml"), FIVE).unwrap();
+    let suite = Suite::load(&d.join("s.toml")).unwrap();
+    let g = gripper();
+    let settings = LabelSettings::new(8, 1);
+    let labelled = label::label_suite(
+        &suite,
+        &g,
+        &MeshCache::default(),
+        &d.join("labels"),
+        &settings,
+        &indicatif::ProgressBar::hidden(),
+    )
+    .unwrap();
+    GroundTruth::from_records(&suite, &settings, &labelled.records)
+        .save(&d.join("gt.json"))
+        .unwrap();
+    let grip = common::repo("robots/parallel_jaw.toml");
+    let graspsim = |args: &[&str], env: &[(&str, &str)]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+            .args(args)
+            .arg("--gripper")
+            .arg(&grip)
+            .envs(env.iter().copied())
+            .current_dir(d)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let run = ["run", "s.toml", "--detector", "antipodal", "--top-k", "2"];
+    graspsim(&[&run[..], &["--out", "whole"]].concat(), &[]);
+    // Shards from the flag, from Slurm's array variables and from an Indexed Job's.
+    graspsim(
+        &[&run[..], &["--out", "parts", "--shard", "0/4"]].concat(),
+        &[],
+    );
+    graspsim(
+        &[&run[..], &["--out", "parts", "--shard", "1/4"]].concat(),
+        &[],
+    );
+    graspsim(
+        &[&run[..], &["--out", "parts"]].concat(),
+        &[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ],
+    );
+    graspsim(
+        &[&run[..], &["--out", "parts"]].concat(),
+        &[("JOB_COMPLETION_INDEX", "3"), ("GRASPSIM_SHARD_COUNT", "4")],
+    );
+    let read = |p: &str| -> report::Report {
+        serde_json::from_slice(&std::fs::read(d.join(p)).unwrap()).unwrap()
+    };
+    let parts: Vec<report::Report> = (0..4)
+        .map(|i| read(&format!("parts/shard-{i:03}-of-004/report.json")))
+        .collect();
+    // Round-robin: 5 scenes deal 2, 1, 1, 1.
+    let sizes: Vec<usize> = parts.iter().map(|r| r.scenes.len()).collect();
+    assert_eq!(sizes, vec![2, 1, 1, 1]);
+    for (i, p) in parts.iter().enumerate() {
+        assert!(d
+            .join(format!("parts/shard-{i:03}-of-004/run.mcap"))
+            .is_file());
+        assert_eq!(p.shard.unwrap().index, i);
+    }
+    let merged = report::merge(parts.clone()).unwrap();
+    assert_eq!(merged.recordings.len(), 4);
+    let whole = read("whole/report.json");
+    assert_eq!(without_timings(merged), without_timings(whole.clone()));
+    // The merge command writes the same; a missing or doubled shard is refused.
+    let paths: Vec<String> = (0..4)
+        .map(|i| format!("parts/shard-{i:03}-of-004/report.json"))
+        .collect();
+    let mut args = vec!["merge".to_string()];
+    args.extend(paths.iter().cloned());
+    args.extend(["--out".into(), "merged".into()]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(&args)
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        without_timings(read("merged/report.json")),
+        without_timings(whole.clone())
+    );
+    let e = report::merge(parts[..3].to_vec()).unwrap_err();
+    assert!(e.contains("shard 3/4 is missing"), "{e}");
+    let e = report::merge(vec![
+        parts[0].clone(),
+        parts[0].clone(),
+        parts[2].clone(),
+        parts[3].clone(),
+    ])
+    .unwrap_err();
+    assert!(e.contains("given twice"), "{e}");
+    let e = report::merge(vec![whole]).unwrap_err();
+    assert!(e.contains("not a shard"), "{e}");
 }

@@ -32,6 +32,14 @@ pub const MANIFEST: &str = "label.json";
 /// Statistics over the whole folder, rewritten at the end of every `label` run.
 pub const STATS: &str = "label-stats.json";
 
+/// `label-stats.json`, or `label-stats.shard-001-of-004.json` for a shard of the suite.
+pub fn stats_file(suite: &Suite) -> String {
+    match suite.shard {
+        None => STATS.into(),
+        Some(s) => format!("label-stats.{}.json", s.tag()),
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum LabelError {
     #[error(transparent)]
@@ -509,7 +517,7 @@ pub fn label_suite(
     }
     let records: Vec<SceneRecord> = done.into_values().collect();
     let stats = LabelStats::from_records(suite, &records, resumed, skipped, run_trials, run_s);
-    let stats_path = out.join(STATS);
+    let stats_path = out.join(stats_file(suite));
     let json = serde_json::to_string_pretty(&stats).expect("stats serialise");
     crate::util::write_atomic(&stats_path, json.as_bytes()).map_err(write_err(&stats_path))?;
     Ok(Labelled { stats, records })

@@ -68,8 +68,7 @@ pub enum RunError {
     Scene { scene: String, message: String },
 }
 
-fn family_of(suite: &Suite, index: usize) -> String {
-    let s = &suite.scenes[index];
+fn family_of(s: &crate::scene::Scene) -> String {
     let Some(o) = s.objects.first() else {
         return "empty".into();
     };
@@ -141,7 +140,7 @@ pub fn run_suite(
                 };
                 let detect_seed = crate::scene::suite::mix_seed(cfg.seed, scene.index as u64);
                 let detection = det.detect(&input, cfg.top_k.max(1), detect_seed)?;
-                let family = family_of(suite, scene.index);
+                let family = family_of(scene);
                 let t = std::time::Instant::now();
                 let mut tapes = Vec::new();
                 let executed: Vec<Executed> = detection
@@ -326,7 +325,7 @@ pub fn record_one(
         suite_sha256: suite.hash.clone(),
         scene: scene.name.clone(),
         scene_index: scene.index,
-        family: family_of(suite, scene.index),
+        family: family_of(scene),
         detector: "given".into(),
         rank: 0,
         grasp: rect,
@@ -412,6 +411,10 @@ impl RecordingInfo<'_> {
         put("gripper_sha256", crate::util::sha256_hex(&gripper_bytes));
         put("top_k", self.cfg.top_k.to_string());
         put("seed", self.cfg.seed.to_string());
+        put(
+            "shard",
+            self.suite.shard.map(|s| s.to_string()).unwrap_or_default(),
+        );
         let toml = "application/toml".to_string();
         Ok((
             m,

@@ -47,6 +47,12 @@ pub struct Report {
     /// The run's MCAP recording.
     #[serde(default)]
     pub recording: Option<String>,
+    /// The part of the suite this run covered, if it was one shard.
+    #[serde(default)]
+    pub shard: Option<crate::scene::suite::Shard>,
+    /// For a merged report: the shards' recordings.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub recordings: Vec<String>,
 }
 
 fn row(family: &str, scenes: &[&SceneResult]) -> Row {
@@ -189,6 +195,69 @@ pub struct Regression {
     /// Scenes that held in the baseline and fail now.
     pub newly_failing: Vec<String>,
     pub regressed: bool,
+}
+
+/// One report from the reports of every shard of a run: the scenes in suite order and the rows
+/// recomputed, so that it equals the unsharded run's report (but timings and command lines).
+/// The shards must be runs of the same suite, detector, model, K and seed, one of each index.
+pub fn merge(mut shards: Vec<Report>) -> Result<Report, String> {
+    let first = shards.first().ok_or("no reports to merge")?.clone();
+    let count = first
+        .shard
+        .ok_or("the first report is not a shard's (it has no \"shard\")")?
+        .count;
+    for r in &shards {
+        let what = match r.shard {
+            None => Some("is not a shard's report".to_string()),
+            Some(s) if s.count != count => Some(format!("is shard {s}, not one of {count}")),
+            _ if r.suite_hash != first.suite_hash => {
+                Some("ran another suite (or version of it)".into())
+            }
+            _ if r.detector != first.detector => Some(format!("ran detector {}", r.detector)),
+            _ if r.model_sha256 != first.model_sha256 => Some("ran another model".into()),
+            _ if r.top_k != first.top_k || r.seed != first.seed => {
+                Some("ran with another --top-k or --seed".into())
+            }
+            _ => None,
+        };
+        if let Some(w) = what {
+            return Err(format!(
+                "cannot merge: the report of {} {w}",
+                r.shard
+                    .map_or("a run".to_string(), |s| format!("shard {s}"))
+            ));
+        }
+    }
+    shards.sort_by_key(|r| r.shard.map(|s| s.index));
+    for (i, r) in shards.iter().enumerate() {
+        let s = r.shard.expect("checked");
+        if s.index != i {
+            let missing = if s.index > i { i } else { s.index };
+            return Err(if s.index > i {
+                format!("cannot merge: shard {missing}/{count} is missing")
+            } else {
+                format!("cannot merge: shard {s} is given twice")
+            });
+        }
+    }
+    if shards.len() != count {
+        return Err(format!(
+            "cannot merge: shard {}/{count} is missing",
+            shards.len()
+        ));
+    }
+    let mut scenes: Vec<SceneResult> = shards.iter().flat_map(|r| r.scenes.clone()).collect();
+    scenes.sort_by_key(|s| s.index);
+    Ok(Report {
+        command_line: format!("graspsim merge ({count} shards)"),
+        rows: rows(&scenes),
+        scenes,
+        interrupted: shards.iter().any(|r| r.interrupted),
+        recording: None,
+        shard: None,
+        recordings: shards.iter().filter_map(|r| r.recording.clone()).collect(),
+        ..first
+    })
 }
 
 pub fn compare(baseline: &Report, now: &Report, max_drop_points: f32) -> Regression {

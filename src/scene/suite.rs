@@ -27,6 +27,107 @@ pub struct Suite {
     pub scenes: Vec<Scene>,
     /// SHA-256 of the suite file's bytes.
     pub hash: String,
+    /// Set when `scenes` is one shard of the suite's scenes.
+    pub shard: Option<Shard>,
+}
+
+/// One of `count` parts of a suite: the scenes at positions `index`, `index + count`, … (dealt
+/// round-robin, so every part gets its share of each family).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+pub struct Shard {
+    /// 0-based.
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub fn new(index: usize, count: usize) -> Result<Shard, String> {
+        if count == 0 {
+            return Err("a suite splits into at least 1 shard".into());
+        }
+        if index >= count {
+            return Err(format!(
+                "shard {index} of {count} does not exist: shards are numbered 0 to {}",
+                count - 1
+            ));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// `I/N`, 0-based: `0/4` … `3/4`.
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard takes I/N with 0 <= I < N (like 0/4), got {s:?}");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let i = i.trim().parse().map_err(|_| bad())?;
+        let n = n.trim().parse().map_err(|_| bad())?;
+        Shard::new(i, n)
+    }
+
+    /// The shard a cluster's job array assigns through the environment: Slurm's
+    /// `SLURM_ARRAY_TASK_ID` (less `SLURM_ARRAY_TASK_MIN`) of `SLURM_ARRAY_TASK_COUNT`, or a
+    /// Kubernetes Indexed Job's `JOB_COMPLETION_INDEX` of `GRASPSIM_SHARD_COUNT` (Kubernetes
+    /// does not tell a pod the completion count: set it in the pod's environment).
+    pub fn from_env_vars(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, String> {
+        let num = |k: &str| -> Result<Option<usize>, String> {
+            match var(k) {
+                None => Ok(None),
+                Some(v) => v
+                    .trim()
+                    .parse()
+                    .map(Some)
+                    .map_err(|_| format!("{k}={v:?} is not a whole number")),
+            }
+        };
+        if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            let count = num("SLURM_ARRAY_TASK_COUNT")?
+                .ok_or("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not")?;
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let index = id.checked_sub(min).ok_or_else(|| {
+                format!("SLURM_ARRAY_TASK_ID {id} is below SLURM_ARRAY_TASK_MIN {min}")
+            })?;
+            return Shard::new(index, count)
+                .map(Some)
+                .map_err(|e| format!("from Slurm's environment: {e} (use a contiguous --array)"));
+        }
+        if let Some(index) = num("JOB_COMPLETION_INDEX")? {
+            let count = num("GRASPSIM_SHARD_COUNT")?.ok_or(
+                "JOB_COMPLETION_INDEX is set but GRASPSIM_SHARD_COUNT is not: set it to the Job's completions",
+            )?;
+            return Shard::new(index, count)
+                .map(Some)
+                .map_err(|e| format!("from the Indexed Job's environment: {e}"));
+        }
+        Ok(None)
+    }
+
+    pub fn from_env() -> Result<Option<Shard>, String> {
+        Shard::from_env_vars(|k| std::env::var(k).ok())
+    }
+
+    /// `--shard` if given, else the environment's, else none.
+    pub fn choose(flag: Option<&str>) -> Result<Option<Shard>, String> {
+        match flag {
+            Some(s) => Shard::parse(s).map(Some),
+            None => Shard::from_env(),
+        }
+    }
+
+    pub fn holds(&self, position: usize) -> bool {
+        position % self.count == self.index
+    }
+
+    /// `shard-001-of-004`: names of a shard's outputs.
+    pub fn tag(&self) -> String {
+        format!("shard-{:03}-of-{:03}", self.index, self.count)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
 }
 
 /// SplitMix64: derives independent seeds from (suite seed, scene, generator).
@@ -156,7 +257,22 @@ impl Suite {
             hash: crate::util::sha256_hex(text.as_bytes()),
             spec,
             scenes,
+            shard: None,
         })
+    }
+
+    /// This suite's share of `shard`; scenes keep their index (and so their seeds).
+    pub fn shard(&self, shard: Shard) -> Suite {
+        let mut s = self.clone();
+        s.scenes = self
+            .scenes
+            .iter()
+            .enumerate()
+            .filter(|(p, _)| shard.holds(*p))
+            .map(|(_, sc)| sc.clone())
+            .collect();
+        s.shard = Some(shard);
+        s
     }
 
     /// A scene by name, or by index when `sel` is a number that names no scene.
@@ -308,4 +424,57 @@ pub fn describe(suite: &Suite) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod shard_tests {
+    use super::Shard;
+    use std::collections::HashMap;
+
+    fn env(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+        let m: HashMap<String, String> = pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        move |k| m.get(k).cloned()
+    }
+
+    #[test]
+    fn shards_parse_and_deal_scenes_round_robin() {
+        let s = Shard::parse("1/3").unwrap();
+        assert_eq!((s.index, s.count), (1, 3));
+        let held: Vec<usize> = (0..8).filter(|p| s.holds(*p)).collect();
+        assert_eq!(held, vec![1, 4, 7]);
+        assert_eq!(s.tag(), "shard-001-of-003");
+        for bad in ["3/3", "1", "a/2", "0/0", "-1/2"] {
+            assert!(Shard::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn cluster_environments_name_the_shard() {
+        let slurm = env(&[
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_MIN", "4"),
+            ("SLURM_ARRAY_TASK_COUNT", "8"),
+        ]);
+        assert_eq!(
+            Shard::from_env_vars(slurm).unwrap(),
+            Some(Shard { index: 1, count: 8 })
+        );
+        let k8s = env(&[("JOB_COMPLETION_INDEX", "2"), ("GRASPSIM_SHARD_COUNT", "3")]);
+        assert_eq!(
+            Shard::from_env_vars(k8s).unwrap(),
+            Some(Shard { index: 2, count: 3 })
+        );
+        assert_eq!(Shard::from_env_vars(env(&[])).unwrap(), None);
+        let e = Shard::from_env_vars(env(&[("JOB_COMPLETION_INDEX", "2")])).unwrap_err();
+        assert!(e.contains("GRASPSIM_SHARD_COUNT"), "{e}");
+        let e = Shard::from_env_vars(env(&[
+            ("SLURM_ARRAY_TASK_ID", "9"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ]))
+        .unwrap_err();
+        assert!(e.contains("does not exist"), "{e}");
+    }
 }

@@ -1,0 +1,376 @@
+//! `graspsim bench`: what every stage costs on this machine, with one worker and with two, against
+//! the project's goals. Measured on the default suite's first scenes with the bundled model and
+//! gripper; one table (or JSON).
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::detect::{self, DetectInput, DetectorSettings};
+use crate::gripper::Gripper;
+use crate::label::{self, LabelSettings, Prepared};
+use crate::model::{Model, PATCH};
+use crate::run::{self, RunConfig};
+use crate::scene::{MeshCache, Suite};
+use crate::trial::GraspPose;
+
+/// One measurement with 1 and with 2 workers.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    pub stage: String,
+    pub measure: String,
+    pub unit: String,
+    pub jobs_1: f64,
+    pub jobs_2: f64,
+    /// The goal and whether the 2-worker figure meets it.
+    pub goal: Option<String>,
+    pub meets_goal: Option<bool>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub graspsim_version: String,
+    pub quick: bool,
+    pub scenes: usize,
+    pub cpus: usize,
+    pub rows: Vec<BenchRow>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error("{0}")]
+    Setup(String),
+}
+
+fn pool(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .expect("worker threads start")
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+/// What the benchmarks run on.
+pub struct BenchInputs {
+    pub suite: Suite,
+    pub gripper: Gripper,
+    pub model: Arc<Model>,
+    pub cache: MeshCache,
+}
+
+impl BenchInputs {
+    /// The bundled default suite, gripper and model, from the repository root.
+    pub fn bundled(root: &Path) -> Result<BenchInputs, BenchError> {
+        let e = |m: String| BenchError::Setup(m);
+        let suite = Suite::load(&root.join("scenes/default.toml")).map_err(|x| e(x.to_string()))?;
+        let cache = MeshCache::from_env();
+        let gripper =
+            Gripper::load(&suite.gripper_path(), &[], &cache).map_err(|x| e(x.to_string()))?;
+        let model = Model::load(&root.join("models/graspingnet.safetensors"))
+            .map_err(|x| e(x.to_string()))?;
+        Ok(BenchInputs {
+            suite,
+            gripper,
+            model: Arc::new(model),
+            cache,
+        })
+    }
+}
+
+/// Runs every benchmark; `quick` uses fewer scenes and repetitions.
+pub fn bench(
+    inputs: &BenchInputs,
+    quick: bool,
+    say: &dyn Fn(&str),
+) -> Result<BenchReport, BenchError> {
+    let n_scenes = if quick { 4 } else { 16 };
+    let suite = &inputs.suite;
+    let gripper = &inputs.gripper;
+    let model = &inputs.model;
+    let scenes: Vec<_> = suite.scenes.iter().take(n_scenes).collect();
+    say("settling and rendering the scenes");
+    let prepared: Vec<Prepared> = scenes
+        .par_iter()
+        .map(|s| label::prepare(suite, s, &inputs.cache))
+        .collect::<Result<_, _>>()
+        .map_err(BenchError::Setup)?;
+    let camera = prepared[0].camera;
+    let settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
+    let mut rows = Vec::new();
+    let mut row = |stage: &str,
+                   measure: &str,
+                   unit: &str,
+                   f: &(dyn Fn(usize) -> f64 + Sync),
+                   goal: Option<(&str, &dyn Fn(f64) -> bool)>| {
+        say(&format!("{stage}: {measure}"));
+        let (a, b) = (pool(1).install(|| f(1)), pool(2).install(|| f(2)));
+        rows.push(BenchRow {
+            stage: stage.into(),
+            measure: measure.into(),
+            unit: unit.into(),
+            jobs_1: a,
+            jobs_2: b,
+            goal: goal.map(|g| g.0.to_string()),
+            meets_goal: goal.map(|g| (g.1)(b)),
+        });
+    };
+
+    // Render: one frame at a time, its rows split over the pool.
+    let reps = if quick { 5 } else { 20 };
+    let render_ms = |_: usize| {
+        let t = Instant::now();
+        for _ in 0..reps {
+            for p in &prepared {
+                std::hint::black_box(crate::render::render(
+                    &p.world,
+                    &camera,
+                    &suite.spec.render,
+                    1,
+                ));
+            }
+        }
+        t.elapsed().as_secs_f64() * 1000.0 / (reps * prepared.len()) as f64
+    };
+    row(
+        "render",
+        "224×224 RGB-D frame",
+        "ms",
+        &render_ms,
+        Some(("≤ 5 ms on 2 cores", &|v| v <= 5.0)),
+    );
+
+    // The CNN on batches of 256 random patches.
+    let per = model.channels.count() * PATCH * PATCH;
+    let batch = 256;
+    let patches: Vec<f32> = {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        (0..batch * per)
+            .map(|_| rng.random_range(-0.5..0.5))
+            .collect()
+    };
+    let cnn = |reference: bool, batches: usize| {
+        let t = Instant::now();
+        for _ in 0..batches {
+            let p = if reference {
+                model.probabilities_reference(&patches, batch)
+            } else {
+                model.probabilities(&patches, batch)
+            };
+            std::hint::black_box(p.expect("the model runs"));
+        }
+        (batches * batch) as f64 / t.elapsed().as_secs_f64()
+    };
+    let nb = if quick { 8 } else { 40 };
+    row(
+        "cnn",
+        "patches/s, reference (candle)",
+        "1/s",
+        &|_| cnn(true, nb / 4 + 1),
+        None,
+    );
+    row(
+        "cnn",
+        "patches/s, fast path",
+        "1/s",
+        &|_| cnn(false, nb),
+        Some(("≥ 8000/s on 2 cores", &|v| v >= 8000.0)),
+    );
+
+    // Detection per image: each worker its own detector, images shared out.
+    let detect_times = |name: &str| {
+        let t = Instant::now();
+        let mut ms: Vec<f64> = prepared
+            .par_iter()
+            .map_init(
+                || detect::by_name(name, Some(model.clone()), &settings).expect("known detector"),
+                |det, p| {
+                    let input = DetectInput {
+                        id: "bench".into(),
+                        rgb: &p.frame.rgb,
+                        depth: Some((&p.frame.depth_m, camera.height_m)),
+                        camera: Some(camera),
+                        rgb_path: None,
+                        depth_path: None,
+                    };
+                    let s = Instant::now();
+                    det.detect(&input, 1, 0).expect("detection runs");
+                    s.elapsed().as_secs_f64() * 1000.0
+                },
+            )
+            .collect();
+        let wall = t.elapsed().as_secs_f64();
+        let n = ms.len() as f64;
+        (
+            percentile(&mut ms, 0.5),
+            percentile(&mut ms, 0.95),
+            n / wall,
+        )
+    };
+    for name in ["pso-cnn", "grid-cnn"] {
+        let goal: Option<(&str, &dyn Fn(f64) -> bool)> =
+            (name == "pso-cnn").then_some(("≤ 50 ms median on 2 cores", &|v| v <= 50.0));
+        row(
+            "detect",
+            &format!("{name} median per image"),
+            "ms",
+            &|_| detect_times(name).0,
+            goal,
+        );
+        row(
+            "detect",
+            &format!("{name} p95 per image"),
+            "ms",
+            &|_| detect_times(name).1,
+            None,
+        );
+    }
+
+    // Physics: the top antipodal grasp of each scene, executed on copies of the settled world.
+    let grasps: Vec<GraspPose> = prepared
+        .iter()
+        .map(|p| {
+            let mut det = detect::by_name("antipodal", None, &settings).expect("known detector");
+            let input = DetectInput {
+                id: "bench".into(),
+                rgb: &p.frame.rgb,
+                depth: Some((&p.frame.depth_m, camera.height_m)),
+                camera: Some(camera),
+                rgb_path: None,
+                depth_path: None,
+            };
+            let g = det.detect(&input, 1, 0).expect("detection runs").grasps;
+            GraspPose::from_rectangle(
+                &g.first()
+                    .copied()
+                    .unwrap_or(crate::grasp::Grasp::new(112.0, 112.0, 0.0, 20.0, 60.0)),
+                &camera,
+            )
+        })
+        .collect();
+    let trial_reps = if quick { 1 } else { 3 };
+    let trials = |_: usize| {
+        let t = Instant::now();
+        let n: usize = (0..trial_reps)
+            .map(|_| {
+                prepared
+                    .par_iter()
+                    .zip(&grasps)
+                    .map(|(p, g)| {
+                        let mut w = p.world.clone();
+                        std::hint::black_box(crate::trial::run(
+                            &mut w,
+                            gripper,
+                            g,
+                            &suite.spec.trial,
+                        ));
+                        1
+                    })
+                    .sum::<usize>()
+            })
+            .sum();
+        n as f64 / t.elapsed().as_secs_f64()
+    };
+    row(
+        "physics",
+        "trials/s (default protocol)",
+        "1/s",
+        &trials,
+        Some(("≥ 40/s per core (80 on 2)", &|v| v >= 80.0)),
+    );
+
+    // Labelling: candidates executed per second on the first scenes.
+    let label_scenes = if quick { 1 } else { 2 };
+    let candidates = 32;
+    let label_rate = |_: usize| {
+        let settings = LabelSettings::new(candidates, suite.spec.seed);
+        let bar = indicatif::ProgressBar::hidden();
+        let t = Instant::now();
+        for (s, p) in scenes.iter().zip(&prepared).take(label_scenes) {
+            std::hint::black_box(label::label_scene(suite, s, p, gripper, &settings, &bar));
+        }
+        (label_scenes * candidates) as f64 / t.elapsed().as_secs_f64()
+    };
+    row("label", "candidates/s", "1/s", &label_rate, None);
+
+    // The main job end to end (settle, render, detect, trial, judge), without the recording.
+    let mut sub = suite.clone();
+    sub.scenes.truncate(n_scenes);
+    let cfg = RunConfig {
+        detector: "pso-cnn".into(),
+        top_k: 1,
+        seed: 0,
+    };
+    let run_rate = |_: usize| {
+        let bar = indicatif::ProgressBar::hidden();
+        let t = Instant::now();
+        let out = run::run_suite(
+            &sub,
+            gripper,
+            Some(model.clone()),
+            &cfg,
+            &inputs.cache,
+            &bar,
+            None,
+        )
+        .expect("the default suite runs");
+        out.results.len() as f64 / t.elapsed().as_secs_f64()
+    };
+    row("run", "scenes/s (pso-cnn, top-1)", "1/s", &run_rate, None);
+
+    Ok(BenchReport {
+        graspsim_version: crate::VERSION.into(),
+        quick,
+        scenes: n_scenes,
+        cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        rows,
+    })
+}
+
+impl BenchReport {
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "graspsim bench{} on {} CPU(s), {} scenes of the default suite\n",
+            if self.quick { " --quick" } else { "" },
+            self.cpus,
+            self.scenes
+        );
+        s += &format!(
+            "{:<8} {:<34} {:>11} {:>11}  {}\n",
+            "stage", "measure", "--jobs 1", "--jobs 2", "goal"
+        );
+        for r in &self.rows {
+            let fmt = |v: f64| {
+                if r.unit == "ms" {
+                    format!("{v:.2} ms")
+                } else {
+                    format!("{v:.1}/s")
+                }
+            };
+            let goal = match (&r.goal, r.meets_goal) {
+                (Some(g), Some(true)) => format!("{g}: met"),
+                (Some(g), _) => format!("{g}: NOT met"),
+                _ => String::new(),
+            };
+            s += &format!(
+                "{:<8} {:<34} {:>11} {:>11}  {}\n",
+                r.stage,
+                r.measure,
+                fmt(r.jobs_1),
+                fmt(r.jobs_2),
+                goal
+            );
+        }
+        s
+    }
+}
