@@ -17,6 +17,9 @@ use crate::run::{self, RunConfig};
 use crate::scene::{MeshCache, Suite};
 use crate::trial::GraspPose;
 
+/// A goal: its wording, and whether (1-worker figure, 2-worker figure) meets it.
+type Goal<'a> = Option<(&'a str, &'a dyn Fn(f64, f64) -> bool)>;
+
 /// One measurement with 1 and with 2 workers.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchRow {
@@ -107,30 +110,27 @@ pub fn bench(
     let camera = prepared[0].camera;
     let settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
     let mut rows = Vec::new();
-    let mut row = |stage: &str,
-                   measure: &str,
-                   unit: &str,
-                   f: &(dyn Fn(usize) -> f64 + Sync),
-                   goal: Option<(&str, &dyn Fn(f64, f64) -> bool)>| {
-        say(&format!("{stage}: {measure}"));
-        // Each figure after a first untimed round (caches, allocator, lazily built state).
-        let measure_with = |n: usize| {
-            pool(n).install(|| {
-                f(n);
-                f(n)
-            })
+    let mut row =
+        |stage: &str, measure: &str, unit: &str, f: &(dyn Fn(usize) -> f64 + Sync), goal: Goal| {
+            say(&format!("{stage}: {measure}"));
+            // Each figure after a first untimed round (caches, allocator, lazily built state).
+            let measure_with = |n: usize| {
+                pool(n).install(|| {
+                    f(n);
+                    f(n)
+                })
+            };
+            let (a, b) = (measure_with(1), measure_with(2));
+            rows.push(BenchRow {
+                stage: stage.into(),
+                measure: measure.into(),
+                unit: unit.into(),
+                jobs_1: a,
+                jobs_2: b,
+                goal: goal.map(|g| g.0.to_string()),
+                meets_goal: goal.map(|g| (g.1)(a, b)),
+            });
         };
-        let (a, b) = (measure_with(1), measure_with(2));
-        rows.push(BenchRow {
-            stage: stage.into(),
-            measure: measure.into(),
-            unit: unit.into(),
-            jobs_1: a,
-            jobs_2: b,
-            goal: goal.map(|g| g.0.to_string()),
-            meets_goal: goal.map(|g| (g.1)(a, b)),
-        });
-    };
 
     // Render: one frame at a time, its rows split over the pool.
     let reps = if quick { 5 } else { 20 };
@@ -225,7 +225,7 @@ pub fn bench(
         )
     };
     for name in ["pso-cnn", "grid-cnn"] {
-        let goal: Option<(&str, &dyn Fn(f64, f64) -> bool)> =
+        let goal: Goal =
             (name == "pso-cnn").then_some(("≤ 50 ms median on 2 cores", &|_, v| v <= 50.0));
         row(
             "detect",
