@@ -255,3 +255,67 @@ fn a_tall_thin_cylinder_is_held_below_its_top_without_the_palm_touching_it() {
     let tip = o.grasp_height_m - g.fingertip_below_tcp_m();
     assert!(tip > 0.12 - g.reach_m() && tip < 0.1, "fingertips at {tip}");
 }
+
+#[test]
+fn faults_are_detected_and_never_success() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let g = gripper();
+    let mut settled = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    assert!(settled.settle(&s.spec.physics).at_rest);
+    let above = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(0.0, 0.0, 0.3));
+    let h = g.spawn(&mut settled, above);
+    // One step registers the new bodies with rapier's islands before the world is copied.
+    settled.step();
+    settled.steps = 0;
+    assert_eq!(trial::fault(&settled, &h), None);
+    let body = settled.objects[0].body;
+    let with = |f: &dyn Fn(&mut World)| {
+        let mut w = settled.clone();
+        f(&mut w);
+        trial::fault(&w, &h)
+    };
+    let moved_to = |x: f32, y: f32, z: f32| {
+        move |w: &mut World| {
+            w.physics.bodies[body].set_translation(rapier3d::math::Vector::new(x, y, z), true)
+        }
+    };
+    assert_eq!(with(&moved_to(0.0, 0.0, -0.05)), Some(Reason::Tunnelled));
+    assert_eq!(with(&moved_to(5.0, 0.0, 0.1)), Some(Reason::LeftWorkspace));
+    assert_eq!(with(&moved_to(f32::NAN, 0.0, 0.1)), Some(Reason::Unstable));
+    let fast = |w: &mut World| {
+        w.physics.bodies[body].set_linvel(rapier3d::math::Vector::new(50.0, 0.0, 0.0), true)
+    };
+    assert_eq!(with(&fast), Some(Reason::Unstable));
+    // Half sunk into the table: the narrow phase reports the overlap as a deep contact.
+    let sunk = |w: &mut World| {
+        moved_to(0.0, 0.0, 0.005)(w);
+        w.physics.bodies[body].set_linvel(rapier3d::math::Vector::ZERO, true);
+        w.step();
+        w.steps = 0;
+        w.physics.bodies[body].set_linvel(rapier3d::math::Vector::ZERO, true);
+        w.physics.bodies[body].set_angvel(rapier3d::math::Vector::ZERO, true);
+    };
+    assert_eq!(with(&sunk), Some(Reason::Penetration));
+    for r in [
+        Reason::Unstable,
+        Reason::Tunnelled,
+        Reason::LeftWorkspace,
+        Reason::Penetration,
+    ] {
+        assert!(r.is_fault());
+    }
+    assert!(!Reason::Held.is_fault() && !Reason::Slipped.is_fault());
+}
+
+#[test]
+fn a_grasp_that_presses_an_object_into_the_table_is_a_fault() {
+    // On this polyhedron of the default suite the jaws close on sloped faces and press it
+    // 1–1.5 cm into the table; before the fault checks the trial counted as held.
+    let suite = Suite::load(&common::repo("scenes/default.toml")).unwrap();
+    let scene = suite.scene("polyhedra-008").unwrap();
+    let prepared = graspsim::label::prepare(&suite, scene, &MeshCache::default()).unwrap();
+    let rect = graspsim::grasp::Grasp::new(111.16973, 126.52501, 1.1406097, 20.0, 59.030697);
+    let o = graspsim::label::execute(&prepared, &gripper(), &rect, &suite);
+    assert!(o.reason.is_fault() && !o.success, "{o:?}");
+}

@@ -21,6 +21,58 @@ struct Running {
     scratch: tempfile::TempDir,
 }
 
+/// The longest answer line read from an external detector; a longer one is an error, not an
+/// ever-growing buffer.
+pub const MAX_ANSWER_BYTES: u64 = 16 << 20;
+
+/// One line without its newline; `None` at the end of the stream.
+fn read_line_limited(r: &mut impl BufRead, limit: u64) -> std::io::Result<Option<String>> {
+    let mut buf = Vec::new();
+    let n = std::io::Read::take(&mut *r, limit + 1).read_until(b'\n', &mut buf)?;
+    if n == 0 {
+        return Ok(None);
+    }
+    if buf.last() == Some(&b'\n') {
+        buf.pop();
+    } else if n as u64 > limit {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("an answer line longer than {} MiB", limit >> 20),
+        ));
+    }
+    String::from_utf8(buf).map(Some).map_err(|_| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "an answer that is not UTF-8",
+        )
+    })
+}
+
+/// Parses one answer line into at most `k` valid rectangles.
+pub fn parse_answer(line: &str, k: usize) -> Result<Vec<Grasp>, String> {
+    let parsed: Answer = serde_json::from_str(line).map_err(|e| {
+        let shown: String = line.chars().take(120).collect();
+        format!("answered something that is not {{\"grasps\": [...]}} ({e}): {shown:?}")
+    })?;
+    let mut grasps: Vec<Grasp> = parsed
+        .grasps
+        .into_iter()
+        .map(|g| {
+            let mut n = Grasp::new(g.x, g.y, g.theta_deg, g.h, g.w);
+            n.score = g.score;
+            n
+        })
+        .collect();
+    if let Some(bad) = grasps
+        .iter()
+        .find(|g| !g.is_finite() || g.w <= 0.0 || g.h <= 0.0)
+    {
+        return Err(format!("answered an invalid rectangle {bad:?}"));
+    }
+    grasps.truncate(k.max(1));
+    Ok(grasps)
+}
+
 pub struct External {
     command: String,
     timeout: Duration,
@@ -71,8 +123,16 @@ impl External {
         let (tx, rx) = mpsc::channel();
         // A reader thread, so that waiting for an answer can time out.
         std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines() {
-                if tx.send(line).is_err() {
+            let mut reader = BufReader::new(stdout);
+            loop {
+                let line = read_line_limited(&mut reader, MAX_ANSWER_BYTES);
+                let end = matches!(line, Ok(None) | Err(_));
+                let sent = match line {
+                    Ok(Some(l)) => tx.send(Ok(l)),
+                    Ok(None) => break,
+                    Err(e) => tx.send(Err(e)),
+                };
+                if sent.is_err() || end {
                     break;
                 }
             }
@@ -169,28 +229,7 @@ impl Detector for External {
                 return Err(self.err(format!("closed its output without answering{note}")));
             }
         };
-        let parsed: Answer = serde_json::from_str(&line).map_err(|e| {
-            let shown: String = line.chars().take(120).collect();
-            self.err(format!(
-                "answered something that is not {{\"grasps\": [...]}} ({e}): {shown:?}"
-            ))
-        })?;
-        let mut grasps: Vec<Grasp> = parsed
-            .grasps
-            .into_iter()
-            .map(|g| {
-                let mut n = Grasp::new(g.x, g.y, g.theta_deg, g.h, g.w);
-                n.score = g.score;
-                n
-            })
-            .collect();
-        if let Some(bad) = grasps
-            .iter()
-            .find(|g| !g.is_finite() || g.w <= 0.0 || g.h <= 0.0)
-        {
-            return Err(self.err(format!("answered an invalid rectangle {bad:?}")));
-        }
-        grasps.truncate(k.max(1));
+        let grasps = parse_answer(&line, k).map_err(|m| self.err(m))?;
         Ok(Detection::since(started, grasps, 0, Vec::new()))
     }
 }

@@ -5,8 +5,9 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-use mcap::read::{ChunkFlattener, Options};
+use mcap::read::parse_record;
 use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::{RecordError, TrialRecord};
 
@@ -61,11 +62,7 @@ impl Recording {
     /// Reads every record it can; a bad record ends the reading (noted in `truncated`), and
     /// only a file that is not MCAP at all is an error.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
-        let mut reader = ChunkFlattener::new_with_options(bytes, Options::IgnoreEndMagic.into())
-            .map_err(|e| RecordError::Read {
-                path: path.into(),
-                message: e.to_string(),
-            })?;
+        let mut reader = Records::new(bytes);
         let mut rec = Recording {
             path: path.into(),
             channels: BTreeMap::new(),
@@ -154,5 +151,51 @@ impl Recording {
                 })
             })
             .collect()
+    }
+}
+
+/// The largest record (or chunk content) read: a corrupt length field must not become a
+/// terabyte allocation. Records graspsim writes are a few MB.
+pub const MAX_RECORD_BYTES: usize = 1 << 30;
+
+/// Every record from start to end, chunks opened, lengths bounded.
+struct Records<'a> {
+    buf: &'a [u8],
+    reader: LinearReader,
+}
+
+impl<'a> Records<'a> {
+    fn new(buf: &'a [u8]) -> Records<'a> {
+        let limit = MAX_RECORD_BYTES.min(buf.len().saturating_mul(200).max(64 << 20));
+        Records {
+            buf,
+            reader: LinearReader::new_with_options(
+                LinearReaderOptions::default()
+                    .with_skip_end_magic(true)
+                    .with_record_length_limit(limit),
+            ),
+        }
+    }
+}
+
+impl Iterator for Records<'_> {
+    type Item = mcap::McapResult<Record<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let len = need.min(self.buf.len());
+                    self.reader.insert(len).copy_from_slice(&self.buf[..len]);
+                    self.reader.notify_read(len);
+                    self.buf = &self.buf[len..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    return Some(parse_record(opcode, data).map(|r| r.into_owned()))
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
     }
 }

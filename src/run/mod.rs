@@ -56,6 +56,10 @@ pub struct SceneResult {
     /// A settled pose differs from the one the ground truth was labelled on (the scene is then
     /// not the labelled scene; rapier is deterministic, so this flags a changed simulator).
     pub drifted: bool,
+    /// Why the simulation cannot be trusted for this scene (it did not come to rest before the
+    /// trial, or an executed trial faulted); such a scene never counts as a success.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<String>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -171,7 +175,24 @@ pub fn run_suite(
                     Some(g) => rectangle_score(g, &gt.positives),
                     None => rectangle_score(&Grasp::new(0.0, 0.0, 0.0, 1.0, 1.0), &[]),
                 };
-                let success = executed.iter().any(|e| e.outcome.success);
+                let fault = if !prepared.settle.at_rest {
+                    Some(format!(
+                        "the scene did not come to rest before the trial (still moving: {})",
+                        prepared.settle.moving.join(", ")
+                    ))
+                } else {
+                    executed
+                        .iter()
+                        .find(|e| e.outcome.reason.is_fault())
+                        .map(|e| {
+                            format!(
+                                "grasp {} ended in a simulation fault: {:?}",
+                                e.rank + 1,
+                                e.outcome.reason
+                            )
+                        })
+                };
+                let success = fault.is_none() && executed.iter().any(|e| e.outcome.success);
                 if let Some(sink) = record {
                     let trials = tapes
                         .into_iter()
@@ -245,6 +266,7 @@ pub fn run_suite(
                     detect_ms: detection.millis,
                     trial_ms,
                     drifted,
+                    fault,
                 };
                 Ok(Some((result, prepared.frame.rgb)))
             },

@@ -23,6 +23,9 @@ pub struct Row {
     pub physics_only: usize,
     /// Scenes whose labelling found no grasp that holds.
     pub without_ground_truth: usize,
+    /// Scenes whose simulation faulted (did not settle, blew up, tunnelled, …): never successes.
+    #[serde(default)]
+    pub faults: usize,
     pub mean_detect_ms: f32,
     pub mean_trial_ms: f32,
 }
@@ -78,6 +81,7 @@ fn row(family: &str, scenes: &[&SceneResult]) -> Row {
         rectangle_only: count(&|s| !s.success && s.rectangle.pass),
         physics_only: count(&|s| s.success && !s.rectangle.pass),
         without_ground_truth: count(&|s| s.ground_truth_positives == 0),
+        faults: count(&|s| s.fault.is_some()),
         mean_detect_ms: mean(&|s| s.detect_ms),
         mean_trial_ms: mean(&|s| s.trial_ms),
     }
@@ -102,7 +106,7 @@ impl Report {
             self.detector, self.suite, self.top_k
         );
         s += &format!(
-            "{:<14} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9} {:>9} {:>6} {:>9} {:>9}\n",
+            "{:<14} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9} {:>9}\n",
             "family",
             "scenes",
             "success%",
@@ -112,12 +116,13 @@ impl Report {
             "rect-only",
             "phys-only",
             "no-gt",
+            "faults",
             "detect ms",
             "trial ms"
         );
         for r in &self.rows {
             s += &format!(
-                "{:<14} {:>6} {:>9.1} {:>9.1} {:>6} {:>6} {:>9} {:>9} {:>6} {:>9.1} {:>9.1}\n",
+                "{:<14} {:>6} {:>9.1} {:>9.1} {:>6} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9.1} {:>9.1}\n",
                 r.family,
                 r.scenes,
                 r.physical_success_pct,
@@ -127,8 +132,16 @@ impl Report {
                 r.rectangle_only,
                 r.physics_only,
                 r.without_ground_truth,
+                r.faults,
                 r.mean_detect_ms,
                 r.mean_trial_ms
+            );
+        }
+        for x in self.scenes.iter().filter(|x| x.fault.is_some()) {
+            s += &format!(
+                "simulation fault in {}: {}\n",
+                x.scene,
+                x.fault.as_deref().unwrap_or_default()
             );
         }
         let drifted: Vec<&str> = self

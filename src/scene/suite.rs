@@ -8,6 +8,9 @@ use super::object::ObjectDef;
 use super::spec::{ObjectSpec, SuiteSpec};
 use super::SceneError;
 
+/// The most scenes one suite may expand to (a shard of a cluster run holds a part of them).
+pub const MAX_SCENES: usize = 1_000_000;
+
 /// One scene, expanded: explicit objects followed by generated ones.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -188,6 +191,12 @@ impl Suite {
                     return Err(invalid(
                         format!("scene table {ti} ({:?})", s.name),
                         "repeat must be at least 1".into(),
+                    ))
+                }
+                Some(n) if n > MAX_SCENES || expanded.len() + n > MAX_SCENES => {
+                    return Err(invalid(
+                        format!("scene table {ti} ({:?})", s.name),
+                        format!("a suite holds at most {MAX_SCENES} scenes (repeat = {n}): split it into several suites"),
                     ))
                 }
                 Some(n) => expanded.extend((0..n).map(|k| (format!("{}-{k:03}", s.name), s))),

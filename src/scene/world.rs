@@ -125,6 +125,12 @@ fn polyhedron_visual(parts: &[(Pose, SharedShape)]) -> Option<SharedShape> {
     SharedShape::trimesh(vertices, indices).ok()
 }
 
+/// Object sizes and masses graspsim simulates faithfully.
+pub const MIN_OBJECT_EXTENT_M: f32 = 0.002;
+pub const MAX_OBJECT_EXTENT_M: f32 = 1.0;
+pub const MIN_OBJECT_MASS_KG: f32 = 1e-5;
+pub const MAX_OBJECT_MASS_KG: f32 = 500.0;
+
 pub struct World {
     pub physics: PhysicsWorld,
     pub table: RigidBodyHandle,
@@ -216,11 +222,39 @@ impl World {
         for (i, def) in scene.objects.iter().enumerate() {
             let geom = def.geometry(cache)?;
             let rot = def.rotation();
+            let invalid = |message: String| SceneError::Invalid {
+                path: suite.path.clone(),
+                context: format!("scene {:?}, object {:?}", scene.name, def.name),
+                message,
+            };
+            if geom.collision.is_empty() {
+                return Err(invalid("it has no collision shape".into()));
+            }
             let shape = if geom.collision.len() == 1 && geom.collision[0].0 == Pose::IDENTITY {
                 geom.collision[0].1.clone()
             } else {
                 SharedShape::compound(geom.collision.clone())
             };
+            // Contact tolerances are millimetres and the table a metre or so: objects outside
+            // these sizes would be simulated wrongly rather than fail.
+            let aabb = shape.compute_local_aabb();
+            let extent = aabb.maxs - aabb.mins;
+            let (small, large) = (extent.min_element(), extent.max_element());
+            if !(small.is_finite() && large.is_finite()) || small < MIN_OBJECT_EXTENT_M {
+                return Err(invalid(format!(
+                    "it is {:.4} × {:.4} × {:.4} m: every side must be at least {} mm (flat or \
+                     degenerate shapes cannot be simulated)",
+                    extent.x,
+                    extent.y,
+                    extent.z,
+                    MIN_OBJECT_EXTENT_M * 1000.0
+                )));
+            }
+            if large > MAX_OBJECT_EXTENT_M {
+                return Err(invalid(format!(
+                    "it is {large:.3} m across: objects may be at most {MAX_OBJECT_EXTENT_M} m"
+                )));
+            }
             let z = match def.z_m {
                 Some(z) => z,
                 None => {
@@ -271,6 +305,12 @@ impl World {
                 );
             }
             let mass = w.physics.bodies[body].mass();
+            if !(mass.is_finite() && (MIN_OBJECT_MASS_KG..=MAX_OBJECT_MASS_KG).contains(&mass)) {
+                return Err(invalid(format!(
+                    "its mass is {mass} kg: it must lie in {MIN_OBJECT_MASS_KG}–{MAX_OBJECT_MASS_KG} kg \
+                     (a shape with no volume has none; set mass_kg)"
+                )));
+            }
             w.objects.push(SceneObject {
                 name: def.name.clone(),
                 family: def.family.clone(),

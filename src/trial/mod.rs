@@ -48,8 +48,81 @@ pub enum Reason {
     Empty,
     /// Gripped, but the object was not carried up.
     Slipped,
-    /// Non-finite state: the simulation blew up.
+    /// Non-finite state or a body moving impossibly fast: the simulation blew up.
     Unstable,
+    /// An object sank through the table.
+    Tunnelled,
+    /// An object left the workspace (flung off the table's region).
+    LeftWorkspace,
+    /// Bodies overlapped deeper than the solver can be trusted with.
+    Penetration,
+}
+
+impl Reason {
+    /// A fault of the simulation, not an outcome of the grasp.
+    pub fn is_fault(self) -> bool {
+        matches!(
+            self,
+            Reason::Unstable | Reason::Tunnelled | Reason::LeftWorkspace | Reason::Penetration
+        )
+    }
+}
+
+/// Limits beyond which a trial is a simulation fault rather than a result.
+pub const MAX_SPEED_MPS: f32 = 10.0;
+pub const MAX_ANGULAR_SPEED_RADPS: f32 = 200.0;
+/// Below the table top, centre of mass.
+pub const TUNNEL_DEPTH_M: f32 = 0.01;
+/// Beyond the table's edges, or above it.
+pub const WORKSPACE_MARGIN_M: f32 = 0.5;
+pub const MAX_PENETRATION_M: f32 = 0.01;
+/// Physics steps between the (dearer) penetration checks.
+const PENETRATION_EVERY: u64 = 8;
+
+/// The first fault in the world's state, if any.
+pub fn fault(world: &World, h: &GripperHandles) -> Option<Reason> {
+    let half = [
+        world.table_spec.size_m[0] / 2.0 + WORKSPACE_MARGIN_M,
+        world.table_spec.size_m[1] / 2.0 + WORKSPACE_MARGIN_M,
+    ];
+    let bodies = &world.physics.bodies;
+    for b in world
+        .objects
+        .iter()
+        .map(|o| o.body)
+        .chain(h.fingers)
+        .chain([h.palm])
+    {
+        let rb = &bodies[b];
+        if !(rb.position().is_finite() && rb.linvel().is_finite() && rb.angvel().is_finite()) {
+            return Some(Reason::Unstable);
+        }
+        if rb.linvel().length() > MAX_SPEED_MPS || rb.angvel().length() > MAX_ANGULAR_SPEED_RADPS {
+            return Some(Reason::Unstable);
+        }
+    }
+    for o in &world.objects {
+        let c = bodies[o.body].center_of_mass();
+        if c.z < -TUNNEL_DEPTH_M {
+            return Some(Reason::Tunnelled);
+        }
+        if c.x.abs() > half[0] || c.y.abs() > half[1] || c.z > 2.0 * WORKSPACE_MARGIN_M + 1.0 {
+            return Some(Reason::LeftWorkspace);
+        }
+    }
+    if world.steps % PENETRATION_EVERY == 0 {
+        let deepest = world
+            .physics
+            .contact_pairs()
+            .flat_map(|p| p.manifolds().iter())
+            .flat_map(|m| m.points.iter())
+            .map(|p| -p.dist)
+            .fold(0.0f32, f32::max);
+        if deepest > MAX_PENETRATION_M {
+            return Some(Reason::Penetration);
+        }
+    }
+    None
 }
 
 /// What happened, with the measured figures.
@@ -142,6 +215,7 @@ pub fn run_observed(
     let mut step = |world: &mut World| {
         world.step();
         observe(world, &h);
+        fault(world, &h)
     };
     let full = gripper.max_opening_m;
     let closed = gripper.opening_at([gripper.closed_q(0), gripper.closed_q(1)]);
@@ -159,7 +233,10 @@ pub fn run_observed(
     // Let the fingers reach the pre-grasp opening above the scene.
     for _ in 0..steps(0.3, dt) {
         move_palm(world, tcp_at(pre_z));
-        step(world);
+        if let Some(r) = step(world) {
+            outcome.reason = r;
+            return finish(world, outcome);
+        }
     }
 
     // Descent.
@@ -169,7 +246,10 @@ pub fn run_observed(
             world,
             tcp_at(pre_z - spec.pregrasp_height_m * k as f32 / n as f32),
         );
-        step(world);
+        if let Some(r) = step(world) {
+            outcome.reason = r;
+            return finish(world, outcome);
+        }
         if !finite(world, &h) {
             outcome.reason = Reason::Unstable;
             return finish(world, outcome);
@@ -200,12 +280,18 @@ pub fn run_observed(
             closure_open + (1.0 - closure_open) * k as f32 / n as f32,
         );
         move_palm(world, tcp_at(grasp_z));
-        step(world);
+        if let Some(r) = step(world) {
+            outcome.reason = r;
+            return finish(world, outcome);
+        }
     }
     gripper.set_closure(world, &h, 1.0);
     for _ in 0..steps(spec.grip_settle_s, dt) {
         move_palm(world, tcp_at(grasp_z));
-        step(world);
+        if let Some(r) = step(world) {
+            outcome.reason = r;
+            return finish(world, outcome);
+        }
     }
     let q = gripper.joint_values(world, &h);
     outcome.closing_width_m = gripper.opening_at(q);
@@ -228,7 +314,10 @@ pub fn run_observed(
             world,
             tcp_at(grasp_z + spec.lift_height_m * k as f32 / n as f32),
         );
-        step(world);
+        if let Some(r) = step(world) {
+            outcome.reason = r;
+            return finish(world, outcome);
+        }
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
     }
     let top_z = grasp_z + spec.lift_height_m;
@@ -243,7 +332,10 @@ pub fn run_observed(
             world,
             Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * tcp_at(top_z),
         );
-        step(world);
+        if let Some(r) = step(world) {
+            outcome.reason = r;
+            return finish(world, outcome);
+        }
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
     }
     if !finite(world, &h) {
@@ -252,7 +344,10 @@ pub fn run_observed(
     }
     // Back to the unshaken hold pose before measuring slip.
     move_palm(world, tcp_at(top_z));
-    step(world);
+    if let Some(r) = step(world) {
+        outcome.reason = r;
+        return finish(world, outcome);
+    }
     let rel_end = world.physics.bodies[h.palm]
         .position()
         .inv_mul(&world.object_pose(obj));
