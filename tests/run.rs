@@ -536,3 +536,44 @@ fn four_shards_merged_equal_the_unsharded_run() {
     let e = report::merge(vec![whole]).unwrap_err();
     assert!(e.contains("not a shard"), "{e}");
 }
+
+#[test]
+fn a_run_killed_outright_leaves_a_recording_of_its_finished_scenes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .arg("run")
+        .arg(common::repo("scenes/unseen.toml"))
+        .args(["--detector", "antipodal", "--top-k", "2", "--jobs", "1", "--out"])
+        .arg(&out_dir)
+        .arg("--gripper")
+        .arg(common::repo("robots/parallel_jaw.toml"))
+        .env("GRASPSIM_CACHE", dir.path().join("cache"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let part = out_dir.join("run.mcap.part");
+    let t = std::time::Instant::now();
+    // Two scenes' worth of recording, then SIGKILL: no handler runs, nothing is closed.
+    while std::fs::metadata(&part).map(|m| m.len()).unwrap_or(0) < 150_000 {
+        assert!(t.elapsed().as_secs() < 120, "nothing was recorded");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let rec = graspsim::record::read::Recording::open(&part).unwrap();
+    assert!(!rec.complete && rec.truncated.is_some());
+    let trials = rec.trials().unwrap();
+    assert!(!trials.is_empty());
+    // Scenes in suite order from the first, each one's trials ranked from the best.
+    let mut scenes: Vec<&str> = trials.iter().map(|t| t.scene.as_str()).collect();
+    scenes.dedup();
+    let suite = Suite::load(&common::repo("scenes/unseen.toml")).unwrap();
+    for (i, name) in scenes.iter().enumerate() {
+        assert_eq!(*name, suite.scenes[i].name);
+        let ranks: Vec<usize> = trials.iter().filter(|t| t.scene == *name).map(|t| t.rank).collect();
+        assert_eq!(ranks, (0..ranks.len()).collect::<Vec<_>>());
+    }
+    assert!(!out_dir.join("run.mcap").exists() && !out_dir.join("report.json").exists());
+}
