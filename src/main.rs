@@ -627,17 +627,37 @@ fn train(
     let progress = graspsim::util::progress_bar(0, "batches");
     let stem = out.with_extension("");
     let csv_path = stem.with_extension("curves.csv");
-    let mut history = Vec::new();
+    // Every epoch's state is kept beside the output; a stopped training resumes from it.
+    let checkpoint = stem.with_extension("checkpoint");
+    let mut first = true;
     let trained = pool.install(|| {
-        train::train(data_dir, cfg, &progress, &mut |e, best| {
-            let mark = if best { "  best" } else { "" };
-            graspsim::util::say(&progress, format!("{}{mark}", e.line()));
-            history.push(e.clone());
-            // Curves so far, so that a long run can be watched.
-            graspsim::util::write_atomic(&csv_path, train::curves_csv(&history).as_bytes()).map_err(
-                |e| train::TrainError::Data(format!("cannot write {}: {e}", csv_path.display())),
-            )
-        })
+        train::train(
+            data_dir,
+            cfg,
+            Some(&checkpoint),
+            &progress,
+            &mut |history, best| {
+                let e = history.last().expect("an epoch just finished");
+                if first && history.len() > 1 {
+                    graspsim::util::say(
+                        &progress,
+                        format!(
+                            "resumed after epoch {} from {}.json",
+                            history.len() - 1,
+                            checkpoint.display()
+                        ),
+                    );
+                }
+                first = false;
+                let mark = if best { "  best" } else { "" };
+                graspsim::util::say(&progress, format!("{}{mark}", e.line()));
+                // Curves so far, so that a long run can be watched.
+                graspsim::util::write_atomic(&csv_path, train::curves_csv(history).as_bytes())
+                    .map_err(|e| {
+                        train::TrainError::Data(format!("cannot write {}: {e}", csv_path.display()))
+                    })
+            },
+        )
     })?;
     progress.finish_and_clear();
     let best = &trained.history[trained.best_epoch - 1];
@@ -669,6 +689,7 @@ fn train(
         training: info,
     };
     trained.model.save(out, &card)?;
+    train::remove_checkpoint(&checkpoint);
     let png = stem.with_extension("curves.png");
     graspsim::render::write_png(&png, &train::curves_png(&trained.history, cfg.arch.name()))?;
     println!(

@@ -544,7 +544,15 @@ fn a_run_killed_outright_leaves_a_recording_of_its_finished_scenes() {
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
         .arg("run")
         .arg(common::repo("scenes/unseen.toml"))
-        .args(["--detector", "antipodal", "--top-k", "2", "--jobs", "1", "--out"])
+        .args([
+            "--detector",
+            "antipodal",
+            "--top-k",
+            "2",
+            "--jobs",
+            "1",
+            "--out",
+        ])
         .arg(&out_dir)
         .arg("--gripper")
         .arg(common::repo("robots/parallel_jaw.toml"))
@@ -572,7 +580,11 @@ fn a_run_killed_outright_leaves_a_recording_of_its_finished_scenes() {
     let suite = Suite::load(&common::repo("scenes/unseen.toml")).unwrap();
     for (i, name) in scenes.iter().enumerate() {
         assert_eq!(*name, suite.scenes[i].name);
-        let ranks: Vec<usize> = trials.iter().filter(|t| t.scene == *name).map(|t| t.rank).collect();
+        let ranks: Vec<usize> = trials
+            .iter()
+            .filter(|t| t.scene == *name)
+            .map(|t| t.rank)
+            .collect();
         assert_eq!(ranks, (0..ranks.len()).collect::<Vec<_>>());
     }
     assert!(!out_dir.join("run.mcap").exists() && !out_dir.join("report.json").exists());

@@ -74,7 +74,7 @@ fn the_final_net_learns_a_toy_task_and_training_repeats_exactly() {
         ..Default::default()
     };
     let bar = indicatif::ProgressBar::hidden();
-    let run = || train(dir.path(), &cfg, &bar, &mut |_, _| Ok(())).unwrap();
+    let run = || train(dir.path(), &cfg, None, &bar, &mut |_, _| Ok(())).unwrap();
     let a = run();
     let first = &a.history[0];
     let last = a.history.last().unwrap();
@@ -92,6 +92,58 @@ fn the_final_net_learns_a_toy_task_and_training_repeats_exactly() {
             .collect::<Vec<_>>()
     };
     assert_eq!(strip(&a.history), strip(&b.history));
+
+    // Stopped after epoch 3 of 6 and resumed from the checkpoint: the same training, bit for bit.
+    let prefix = dir.path().join("toy.checkpoint");
+    let stop = train(dir.path(), &cfg, Some(&prefix), &bar, &mut |h, _| {
+        if h.len() == 3 {
+            Err(graspsim::train::TrainError::Data("stopped".into()))
+        } else {
+            Ok(())
+        }
+    });
+    assert!(stop.is_err());
+    assert!(dir.path().join("toy.checkpoint.json").is_file());
+    assert!(dir
+        .path()
+        .join("toy.checkpoint.epoch-0003.safetensors")
+        .is_file());
+    assert!(!dir
+        .path()
+        .join("toy.checkpoint.epoch-0002.safetensors")
+        .exists());
+    let mut seen = Vec::new();
+    let resumed = train(dir.path(), &cfg, Some(&prefix), &bar, &mut |h, _| {
+        seen.push(h.len());
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(seen, vec![4, 5, 6]);
+    assert_eq!(strip(&a.history), strip(&resumed.history));
+    assert_eq!(a.best_epoch, resumed.best_epoch);
+    let probe: Vec<f32> = (0..4 * 3 * 24 * 24)
+        .map(|i| ((i * 37 % 101) as f32 / 101.0) - 0.5)
+        .collect();
+    assert_eq!(
+        a.model.probabilities(&probe, 4).unwrap(),
+        resumed.model.probabilities(&probe, 4).unwrap()
+    );
+    // A checkpoint of other settings is refused, not silently resumed.
+    let other = TrainConfig {
+        learning_rate: 0.01,
+        ..cfg.clone()
+    };
+    let e = train(dir.path(), &other, Some(&prefix), &bar, &mut |_, _| Ok(()))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("another training"), "{e}");
+    graspsim::train::remove_checkpoint(&prefix);
+    assert!(!dir.path().join("toy.checkpoint.json").exists());
+    assert!(!dir
+        .path()
+        .join("toy.checkpoint.epoch-0006.safetensors")
+        .exists());
 
     // The saved model scores a patch as the trained one does.
     let path = dir.path().join("toy.safetensors");

@@ -49,6 +49,15 @@ impl Dropout {
         }
     }
 
+    /// Where its generator stands (to resume training exactly).
+    pub fn word_pos(&self) -> u128 {
+        self.rng.lock().expect("dropout rng").get_word_pos()
+    }
+
+    pub fn set_word_pos(&self, pos: u128) {
+        self.rng.lock().expect("dropout rng").set_word_pos(pos)
+    }
+
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         if !train || self.p == 0.0 {
             return Ok(x.clone());
@@ -141,6 +150,14 @@ pub const GRASPINGNET_LAYERS: [(usize, usize); 8] = [
 pub const GRASPINGNET_EXPAND: usize = 256;
 
 impl Net {
+    /// The dropout layers, input side first.
+    pub fn dropouts(&self) -> Vec<&Dropout> {
+        match self {
+            Net::AlexnetS { drop, .. } | Net::GraspingnetV1 { drop, .. } => vec![drop],
+            Net::Graspingnet { drop1, drop2, .. } => vec![drop1, drop2],
+        }
+    }
+
     pub fn new(arch: Arch, channels: usize, vb: VarBuilder, seed: u64) -> Result<Net> {
         let p = crate::model::PATCH;
         Ok(match arch {

@@ -160,6 +160,65 @@ impl Optimizer for MomentumSgd {
     }
 }
 
+impl MomentumSgd {
+    pub fn velocities(&self) -> Vec<Tensor> {
+        self.vars.iter().map(|(_, v)| v.clone()).collect()
+    }
+
+    pub fn set_velocities(&mut self, v: Vec<Tensor>) -> Result<(), TrainError> {
+        if v.len() != self.vars.len() {
+            return Err(TrainError::Data(format!(
+                "the checkpoint holds {} velocities for {} variables",
+                v.len(),
+                self.vars.len()
+            )));
+        }
+        for ((_, slot), t) in self.vars.iter_mut().zip(v) {
+            *slot = t;
+        }
+        Ok(())
+    }
+}
+
+/// Where training stood after an epoch: enough to go on exactly as if never stopped. The
+/// tensors (weights, running statistics, velocities, the best weights so far) go to
+/// `PREFIX.safetensors`, the rest to `PREFIX.json`, written after them.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Checkpoint {
+    /// What was being trained: data folder, configuration, split sizes.
+    fingerprint: String,
+    epochs_done: usize,
+    rng_word_pos: u128,
+    dropout_word_pos: Vec<u128>,
+    pos_order: Vec<u32>,
+    neg_order: Vec<u32>,
+    best: Option<(f32, usize)>,
+    history: Vec<EpochStats>,
+}
+
+/// `PREFIX.json`, and the tensors of epoch `epoch`: `PREFIX.epoch-0007.safetensors`. The JSON
+/// is written last and names its epoch, so a run killed while saving leaves the previous
+/// epoch's pair intact.
+fn checkpoint_paths(prefix: &Path, epoch: usize) -> (std::path::PathBuf, std::path::PathBuf) {
+    let mut t = prefix.as_os_str().to_owned();
+    t.push(format!(".epoch-{epoch:04}.safetensors"));
+    let mut j = prefix.as_os_str().to_owned();
+    j.push(".json");
+    (t.into(), j.into())
+}
+
+/// Removes a finished training's checkpoint.
+pub fn remove_checkpoint(prefix: &Path) {
+    let (_, j) = checkpoint_paths(prefix, 0);
+    if let Some(c) = std::fs::read_to_string(&j)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Checkpoint>(&t).ok())
+    {
+        let _ = std::fs::remove_file(checkpoint_paths(prefix, c.epochs_done).0);
+    }
+    let _ = std::fs::remove_file(j);
+}
+
 /// A labelled rectangle of one image.
 #[derive(Debug, Clone, Copy)]
 struct Item {
@@ -292,12 +351,18 @@ fn evaluate(model: &Model, set: &PatchSet) -> Result<(f32, f32, f32, f32), Train
     ))
 }
 
-/// Trains on `data_dir`; `on_epoch` sees each epoch's figures as they come.
+/// Trains on `data_dir`; `on_epoch` sees the figures of every epoch so far (the last is the one
+/// just finished; a resumed training's include the epochs before the interruption).
+///
+/// With `checkpoint`, the state after every epoch is saved under that prefix, and a checkpoint
+/// of the same training found there is resumed: the result is bit for bit the uninterrupted
+/// one. A checkpoint of another training is an error.
 pub fn train(
     data_dir: &Path,
     cfg: &TrainConfig,
+    checkpoint: Option<&Path>,
     progress: &ProgressBar,
-    on_epoch: &mut dyn FnMut(&EpochStats, bool) -> Result<(), TrainError>,
+    on_epoch: &mut dyn FnMut(&[EpochStats], bool) -> Result<(), TrainError>,
 ) -> Result<Trained, TrainError> {
     let ds = Dataset::open(data_dir)?;
     let (val_idx, train_idx) = ds.split(&Split {
@@ -337,26 +402,54 @@ pub fn train(
         (cfg.learning_rate, cfg.momentum, cfg.weight_decay),
     )?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let (mut pos, mut neg): (Vec<Item>, Vec<Item>) =
-        train_set.items.iter().partition(|i| i.positive);
+    let (pos, neg): (Vec<Item>, Vec<Item>) = train_set.items.iter().partition(|i| i.positive);
+    // Orders as indices, so that a checkpoint can hold them (a shuffle depends on the length
+    // only: the same draws as shuffling the items themselves).
+    let mut pos_order: Vec<u32> = (0..pos.len() as u32).collect();
+    let mut neg_order: Vec<u32> = (0..neg.len() as u32).collect();
     let per_class = pos.len().min(neg.len()).min(cfg.max_per_class);
     let batches_per_epoch = (2 * per_class).div_ceil(cfg.batch_size);
     progress.set_length((cfg.epochs * batches_per_epoch) as u64);
     let mut history = Vec::new();
     let mut best: Option<(f32, usize, Snapshot)> = None;
-    for epoch in 1..=cfg.epochs {
+    let fingerprint = crate::util::sha256_hex(
+        format!(
+            "{}|{:?}|{:?}|{:?}",
+            data_dir.display(),
+            serde_json::to_string(cfg).expect("config serialises"),
+            (train_set.images, train_set.positives, train_set.negatives),
+            (val_set.images, val_set.positives, val_set.negatives)
+        )
+        .as_bytes(),
+    );
+    let mut first_epoch = 1;
+    if let Some(prefix) = checkpoint {
+        if let Some(c) = load_checkpoint(prefix, &fingerprint, &model, &mut opt)? {
+            rng.set_word_pos(c.rng_word_pos);
+            for (d, w) in model.net.dropouts().iter().zip(&c.dropout_word_pos) {
+                d.set_word_pos(*w);
+            }
+            pos_order = c.pos_order;
+            neg_order = c.neg_order;
+            best = c.best.map(|(a, e)| (a, e, c.best_weights.clone()));
+            history = c.state.history;
+            first_epoch = c.state.epochs_done + 1;
+            progress.set_position(((first_epoch - 1) * batches_per_epoch) as u64);
+        }
+    }
+    for epoch in first_epoch..=cfg.epochs {
         let started = Instant::now();
         let lr = cfg.learning_rate
             * cfg
                 .decay_factor
                 .powi(((epoch - 1) / cfg.decay_every.max(1)) as i32);
         opt.set_learning_rate(lr);
-        pos.shuffle(&mut rng);
-        neg.shuffle(&mut rng);
-        let mut items: Vec<Item> = pos[..per_class]
+        pos_order.shuffle(&mut rng);
+        neg_order.shuffle(&mut rng);
+        let mut items: Vec<Item> = pos_order[..per_class]
             .iter()
-            .chain(&neg[..per_class])
-            .copied()
+            .map(|&i| pos[i as usize])
+            .chain(neg_order[..per_class].iter().map(|&i| neg[i as usize]))
             .collect();
         items.shuffle(&mut rng);
         let (mut loss_sum, mut correct, mut seen) = (0.0f64, 0usize, 0usize);
@@ -398,8 +491,21 @@ pub fn train(
             let snapshot = snapshot(&model);
             best = Some((val_acc, epoch, snapshot));
         }
-        on_epoch(&stats, improved)?;
-        history.push(stats);
+        history.push(stats.clone());
+        if let Some(prefix) = checkpoint {
+            let state = Checkpoint {
+                fingerprint: fingerprint.clone(),
+                epochs_done: epoch,
+                rng_word_pos: rng.get_word_pos(),
+                dropout_word_pos: model.net.dropouts().iter().map(|d| d.word_pos()).collect(),
+                pos_order: pos_order.clone(),
+                neg_order: neg_order.clone(),
+                best: best.as_ref().map(|(a, e, _)| (*a, *e)),
+                history: history.clone(),
+            };
+            save_checkpoint(prefix, &state, &model, &opt, best.as_ref().map(|b| &b.2))?;
+        }
+        on_epoch(&history, improved)?;
     }
     let (_, best_epoch, weights) = best.expect("at least one epoch");
     restore(&model, &weights)?;
@@ -415,6 +521,113 @@ pub fn train(
 
 /// Every variable's values, by name.
 type Snapshot = Vec<(String, Tensor)>;
+
+struct Loaded {
+    state: Checkpoint,
+    rng_word_pos: u128,
+    dropout_word_pos: Vec<u128>,
+    pos_order: Vec<u32>,
+    neg_order: Vec<u32>,
+    best: Option<(f32, usize)>,
+    best_weights: Snapshot,
+}
+
+fn save_checkpoint(
+    prefix: &Path,
+    state: &Checkpoint,
+    model: &Model,
+    opt: &MomentumSgd,
+    best: Option<&Snapshot>,
+) -> Result<(), TrainError> {
+    let (tensors, json) = checkpoint_paths(prefix, state.epochs_done);
+    let mut all: std::collections::HashMap<String, Tensor> = snapshot(model)
+        .into_iter()
+        .map(|(k, t)| (format!("var.{k}"), t))
+        .collect();
+    for (i, v) in opt.velocities().into_iter().enumerate() {
+        all.insert(format!("velocity.{i:05}"), v);
+    }
+    for (k, t) in best.into_iter().flatten() {
+        all.insert(format!("best.{k}"), t.clone());
+    }
+    all.insert(
+        "epochs_done".into(),
+        Tensor::new(&[state.epochs_done as u32], &Device::Cpu)?,
+    );
+    let mut tmp = tensors.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = std::path::PathBuf::from(tmp);
+    let write_err =
+        |p: &Path, e: String| TrainError::Data(format!("cannot write {}: {e}", p.display()));
+    candle_core::safetensors::save(&all, &tmp).map_err(|e| write_err(&tmp, e.to_string()))?;
+    std::fs::rename(&tmp, &tensors).map_err(|e| write_err(&tensors, e.to_string()))?;
+    let text = serde_json::to_string(state).expect("checkpoint serialises");
+    crate::util::write_atomic(&json, text.as_bytes())
+        .map_err(|e| write_err(&json, e.to_string()))?;
+    if state.epochs_done > 1 {
+        let _ = std::fs::remove_file(checkpoint_paths(prefix, state.epochs_done - 1).0);
+    }
+    Ok(())
+}
+
+fn load_checkpoint(
+    prefix: &Path,
+    fingerprint: &str,
+    model: &Model,
+    opt: &mut MomentumSgd,
+) -> Result<Option<Loaded>, TrainError> {
+    let (_, json) = checkpoint_paths(prefix, 0);
+    let Ok(text) = std::fs::read_to_string(&json) else {
+        return Ok(None);
+    };
+    let bad = |m: String| {
+        TrainError::Data(format!(
+            "{}: {m}; delete it (and its .epoch-*.safetensors) to start afresh",
+            json.display(),
+        ))
+    };
+    let state: Checkpoint =
+        serde_json::from_str(&text).map_err(|e| bad(format!("not a training checkpoint ({e})")))?;
+    let tensors = checkpoint_paths(prefix, state.epochs_done).0;
+    if state.fingerprint != fingerprint {
+        return Err(bad(
+            "a checkpoint of another training (other data or settings)".into(),
+        ));
+    }
+    let all = candle_core::safetensors::load(&tensors, &Device::Cpu)
+        .map_err(|e| bad(format!("its tensors do not load ({e})")))?;
+    let done = all
+        .get("epochs_done")
+        .and_then(|t| t.to_vec1::<u32>().ok())
+        .and_then(|v| v.first().copied());
+    if done != Some(state.epochs_done as u32) {
+        return Err(bad("its tensors belong to another epoch".into()));
+    }
+    let mut vars: Snapshot = Vec::new();
+    let mut best_weights: Snapshot = Vec::new();
+    let mut velocities: Vec<(String, Tensor)> = Vec::new();
+    for (k, t) in all {
+        if let Some(n) = k.strip_prefix("var.") {
+            vars.push((n.to_string(), t));
+        } else if let Some(n) = k.strip_prefix("best.") {
+            best_weights.push((n.to_string(), t));
+        } else if k.starts_with("velocity.") {
+            velocities.push((k, t));
+        }
+    }
+    velocities.sort_by(|a, b| a.0.cmp(&b.0));
+    restore(model, &vars)?;
+    opt.set_velocities(velocities.into_iter().map(|(_, t)| t).collect())?;
+    Ok(Some(Loaded {
+        rng_word_pos: state.rng_word_pos,
+        dropout_word_pos: state.dropout_word_pos.clone(),
+        pos_order: state.pos_order.clone(),
+        neg_order: state.neg_order.clone(),
+        best: state.best,
+        best_weights,
+        state,
+    }))
+}
 
 fn snapshot(model: &Model) -> Snapshot {
     let data = model.varmap.data().lock().expect("varmap");
