@@ -185,6 +185,14 @@ fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
                 .map(String::from)
                 .to_vec();
         }
+        if c.name.starts_with("a gripper URDF") {
+            std::fs::create_dir_all(d.join("grip")).unwrap();
+            std::fs::copy(common::repo("robots/parallel_jaw.toml"), d.join("grip/parallel_jaw.toml")).unwrap();
+            let urdf = std::fs::read_to_string(common::repo("robots/parallel_jaw.urdf")).unwrap();
+            let broken = urdf.replace("<child link=\"left_finger\"/>", "<child link=\"lost_finger\"/>");
+            assert_ne!(broken, urdf);
+            std::fs::write(d.join("grip/parallel_jaw.urdf"), broken).unwrap();
+        }
         if c.name.starts_with("a cluster environment") {
             cmd.env("JOB_COMPLETION_INDEX", "1");
         }

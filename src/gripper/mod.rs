@@ -228,8 +228,18 @@ impl Gripper {
         let collect_body = |root: &str| -> Result<Vec<(Pose, SharedShape)>, GripperError> {
             let mut shapes = Vec::new();
             let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
+            // A malformed URDF may loop; every link is taken once.
+            let mut seen: HashSet<String> = HashSet::new();
             while let Some((name, pose)) = stack.pop() {
-                let link = links[name.as_str()];
+                if !seen.insert(name.clone()) {
+                    continue;
+                }
+                let link = links.get(name.as_str()).ok_or_else(|| {
+                    config_err(
+                        config_path,
+                        format!("{}: a joint names link {name:?}, which it does not define", urdf_path.display()),
+                    )
+                })?;
                 for c in &link.collision {
                     let (parts, _) = geometry_shapes(&c.geometry, urdf_path, packages, cache)?;
                     let p = pose * urdf_pose(&c.origin);
@@ -343,7 +353,7 @@ impl Gripper {
                 limits: [lo, hi],
                 closing_sign,
                 shapes,
-                mass_kg: if mass > 0.0 { mass } else { 0.05 },
+                mass_kg: if mass.is_finite() && mass > 0.0 { mass } else { 0.05 },
             });
         }
         if palm_shapes.is_empty() {
