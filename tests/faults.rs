@@ -187,9 +187,16 @@ fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
         }
         if c.name.starts_with("a gripper URDF") {
             std::fs::create_dir_all(d.join("grip")).unwrap();
-            std::fs::copy(common::repo("robots/parallel_jaw.toml"), d.join("grip/parallel_jaw.toml")).unwrap();
+            std::fs::copy(
+                common::repo("robots/parallel_jaw.toml"),
+                d.join("grip/parallel_jaw.toml"),
+            )
+            .unwrap();
             let urdf = std::fs::read_to_string(common::repo("robots/parallel_jaw.urdf")).unwrap();
-            let broken = urdf.replace("<child link=\"left_finger\"/>", "<child link=\"lost_finger\"/>");
+            let broken = urdf.replace(
+                "<child link=\"left_finger\"/>",
+                "<child link=\"lost_finger\"/>",
+            );
             assert_ne!(broken, urdf);
             std::fs::write(d.join("grip/parallel_jaw.urdf"), broken).unwrap();
         }
@@ -217,7 +224,7 @@ fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
 }
 
 #[test]
-fn a_heavy_object_slips_and_a_small_one_is_handled() {
+fn odd_but_valid_objects_get_outcomes_with_reasons() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let g = common::repo("robots/parallel_jaw.toml");
@@ -258,6 +265,35 @@ fn a_heavy_object_slips_and_a_small_one_is_handled() {
             "cube",
             "--world",
             "0,0,0,0.03",
+            "--gripper",
+            g.to_str().unwrap(),
+        ],
+        d,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["outcome"]["reason"].is_string(), "{v}");
+    // A non-manifold mesh (an open box with a stray face): decomposed, settled, grasped.
+    let open = "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nv 0 0 0.05\nv 0.05 0 0.05\nv 0.05 0.05 0.05\nv 0 0.05 0.05\n\
+                f 1 2 3\nf 1 3 4\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 5 6 7\nf 6 7 8\nf 6 8 1\n";
+    std::fs::write(d.join("open.obj"), open).unwrap();
+    std::fs::write(
+        d.join("open.toml"),
+        "name = \"t\"\n[[scenes]]\nname = \"m\"\n[[scenes.objects]]\nshape = \"mesh\"\npath = \"open.obj\"\nmass_kg = 0.1\n",
+    )
+    .unwrap();
+    let out = graspsim(
+        &[
+            "try",
+            "open.toml",
+            "--scene",
+            "m",
+            "--world",
+            "0,0,0,0.07",
             "--gripper",
             g.to_str().unwrap(),
         ],

@@ -237,7 +237,10 @@ impl Gripper {
                 let link = links.get(name.as_str()).ok_or_else(|| {
                     config_err(
                         config_path,
-                        format!("{}: a joint names link {name:?}, which it does not define", urdf_path.display()),
+                        format!(
+                            "{}: a joint names link {name:?}, which it does not define",
+                            urdf_path.display()
+                        ),
                     )
                 })?;
                 for c in &link.collision {
@@ -353,7 +356,11 @@ impl Gripper {
                 limits: [lo, hi],
                 closing_sign,
                 shapes,
-                mass_kg: if mass.is_finite() && mass > 0.0 { mass } else { 0.05 },
+                mass_kg: if mass.is_finite() && mass > 0.0 {
+                    mass
+                } else {
+                    0.05
+                },
             });
         }
         if palm_shapes.is_empty() {
