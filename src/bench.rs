@@ -90,6 +90,18 @@ impl BenchInputs {
     }
 }
 
+/// What a detector sees of a prepared scene.
+fn detect_input(p: &Prepared) -> DetectInput<'_> {
+    DetectInput {
+        id: "bench".into(),
+        rgb: &p.frame.rgb,
+        depth: Some((&p.frame.depth_m, p.camera.height_m)),
+        camera: Some(p.camera),
+        rgb_path: None,
+        depth_path: None,
+    }
+}
+
 /// Runs every benchmark; `quick` uses fewer scenes and repetitions.
 pub fn bench(
     inputs: &BenchInputs,
@@ -202,14 +214,7 @@ pub fn bench(
             .map_init(
                 || detect::by_name(name, Some(model.clone()), &settings).expect("known detector"),
                 |det, p| {
-                    let input = DetectInput {
-                        id: "bench".into(),
-                        rgb: &p.frame.rgb,
-                        depth: Some((&p.frame.depth_m, camera.height_m)),
-                        camera: Some(camera),
-                        rgb_path: None,
-                        depth_path: None,
-                    };
+                    let input = detect_input(p);
                     let s = Instant::now();
                     det.detect(&input, 1, 0).expect("detection runs");
                     s.elapsed().as_secs_f64() * 1000.0
@@ -248,14 +253,7 @@ pub fn bench(
         .iter()
         .map(|p| {
             let mut det = detect::by_name("antipodal", None, &settings).expect("known detector");
-            let input = DetectInput {
-                id: "bench".into(),
-                rgb: &p.frame.rgb,
-                depth: Some((&p.frame.depth_m, camera.height_m)),
-                camera: Some(camera),
-                rgb_path: None,
-                depth_path: None,
-            };
+            let input = detect_input(p);
             let g = det.detect(&input, 1, 0).expect("detection runs").grasps;
             GraspPose::from_rectangle(
                 &g.first()

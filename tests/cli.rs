@@ -1,20 +1,15 @@
 //! The `graspsim` binary end to end: good runs write what they promise, bad input gets a clear
 //! message and a non-zero exit code, never a panic.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+use common::graspsim;
 
 use graspsim::cornell::{write_sample, SampleData};
 use graspsim::grasp::Grasp;
-
-fn graspsim(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(dir)
-        .env("GRASPSIM_CACHE", dir.join("cache"))
-        .output()
-        .unwrap()
-}
 
 /// Runs and expects success, showing stderr otherwise.
 fn succeeds(args: &[&str], dir: &Path) -> Output {

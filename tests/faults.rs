@@ -4,17 +4,9 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn graspsim(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(dir)
-        .env("GRASPSIM_CACHE", dir.join("cache"))
-        .output()
-        .unwrap()
-}
+use common::graspsim;
 
 const BOX: &str = "name = \"t\"\n[[scenes]]\nname = \"cube\"\n[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.05, 0.05]\n";
 
@@ -223,25 +215,27 @@ fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
     }
 }
 
-#[test]
-fn odd_but_valid_objects_get_outcomes_with_reasons() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
+/// `try` at the world origin with the given opening: the printed outcome.
+fn try_outcome(
+    dir: &std::path::Path,
+    suite: &str,
+    scene: &str,
+    opening: &str,
+) -> serde_json::Value {
     let g = common::repo("robots/parallel_jaw.toml");
-    // 20 kg is within what graspsim simulates, far beyond the 2 × 40 N grip.
-    std::fs::write(d.join("heavy.toml"), format!("{BOX}mass_kg = 20\n")).unwrap();
+    let world = format!("0,0,0,{opening}");
     let out = graspsim(
         &[
             "try",
-            "heavy.toml",
+            suite,
             "--scene",
-            "cube",
+            scene,
             "--world",
-            "0,0,0,0.07",
+            &world,
             "--gripper",
             g.to_str().unwrap(),
         ],
-        d,
+        dir,
     );
     assert!(
         out.status.success(),
@@ -249,34 +243,28 @@ fn odd_but_valid_objects_get_outcomes_with_reasons() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["outcome"]["success"], false, "{v}");
-    assert_eq!(v["outcome"]["reason"], "slipped", "{v}");
+    v["outcome"].clone()
+}
+
+#[test]
+fn odd_but_valid_objects_get_outcomes_with_reasons() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // 20 kg is within what graspsim simulates, far beyond the 2 × 40 N grip.
+    std::fs::write(d.join("heavy.toml"), format!("{BOX}mass_kg = 20\n")).unwrap();
+    let o = try_outcome(d, "heavy.toml", "cube", "0.07");
+    assert_eq!(
+        (&o["success"], &o["reason"]),
+        (&serde_json::json!(false), &serde_json::json!("slipped")),
+        "{o}"
+    );
     // A 5 mm bead: a sensible outcome with a reason, whatever it is.
     std::fs::write(
         d.join("bead.toml"),
         BOX.replace("[0.05, 0.05, 0.05]", "[0.005, 0.005, 0.005]"),
     )
     .unwrap();
-    let out = graspsim(
-        &[
-            "try",
-            "bead.toml",
-            "--scene",
-            "cube",
-            "--world",
-            "0,0,0,0.03",
-            "--gripper",
-            g.to_str().unwrap(),
-        ],
-        d,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(v["outcome"]["reason"].is_string(), "{v}");
+    assert!(try_outcome(d, "bead.toml", "cube", "0.03")["reason"].is_string());
     // A non-manifold mesh (an open box with a stray face): decomposed, settled, grasped.
     let open = "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nv 0 0 0.05\nv 0.05 0 0.05\nv 0.05 0.05 0.05\nv 0 0.05 0.05\n\
                 f 1 2 3\nf 1 3 4\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 5 6 7\nf 6 7 8\nf 6 8 1\n";
@@ -286,24 +274,5 @@ fn odd_but_valid_objects_get_outcomes_with_reasons() {
         "name = \"t\"\n[[scenes]]\nname = \"m\"\n[[scenes.objects]]\nshape = \"mesh\"\npath = \"open.obj\"\nmass_kg = 0.1\n",
     )
     .unwrap();
-    let out = graspsim(
-        &[
-            "try",
-            "open.toml",
-            "--scene",
-            "m",
-            "--world",
-            "0,0,0,0.07",
-            "--gripper",
-            g.to_str().unwrap(),
-        ],
-        d,
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(v["outcome"]["reason"].is_string(), "{v}");
+    assert!(try_outcome(d, "open.toml", "m", "0.07")["reason"].is_string());
 }

@@ -5,9 +5,10 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-use graspsim::label::{self, truth::GroundTruth, LabelSettings};
+use common::graspsim;
+
 use graspsim::record::read::Recording;
 use graspsim::scene::{MeshCache, Suite};
 
@@ -23,15 +24,6 @@ size_m = [0.05, 0.04, 0.05]
 yaw_deg = 30
 mass_kg = 0.1
 "#;
-
-fn graspsim(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(args)
-        .current_dir(dir)
-        .env("GRASPSIM_CACHE", dir.join("cache"))
-        .output()
-        .unwrap()
-}
 
 fn ok(out: &Output) -> String {
     assert!(
@@ -67,19 +59,7 @@ fn recorded() -> (tempfile::TempDir, PathBuf) {
         &MeshCache::default(),
     )
     .unwrap();
-    let settings = LabelSettings::new(12, 1);
-    let labelled = label::label_suite(
-        &suite,
-        &g,
-        &MeshCache::default(),
-        &d.join("labels"),
-        &settings,
-        &indicatif::ProgressBar::hidden(),
-    )
-    .unwrap();
-    GroundTruth::from_records(&suite, &settings, &labelled.records)
-        .save(&d.join("gt.json"))
-        .unwrap();
+    common::label_ground_truth(&suite, &g, d, 12);
     ok(&graspsim(
         &[
             "run",

@@ -5,7 +5,6 @@ mod common;
 use common::gripper;
 
 use graspsim::gripper::Gripper;
-use graspsim::label::{self, truth::GroundTruth, LabelSettings};
 use graspsim::run::{self, report, RunConfig, SceneResult};
 use graspsim::scene::{MeshCache, Suite};
 
@@ -78,19 +77,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
     .to_string();
     assert!(e.contains("graspsim label"), "{e}");
 
-    let settings = LabelSettings::new(12, 1);
-    let labelled = label::label_suite(
-        &suite,
-        &g,
-        &MeshCache::default(),
-        &dir.path().join("labels"),
-        &settings,
-        &indicatif::ProgressBar::hidden(),
-    )
-    .unwrap();
-    GroundTruth::from_records(&suite, &settings, &labelled.records)
-        .save(&dir.path().join("gt.json"))
-        .unwrap();
+    common::label_ground_truth(&suite, &g, dir.path(), 12);
 
     let one = run_with(1, &suite, &g);
     let two = run_with(2, &suite, &g);
@@ -143,19 +130,7 @@ fn labelled_suite(dir: &std::path::Path, g: &Gripper) -> Suite {
     let path = dir.join("s.toml");
     std::fs::write(&path, SUITE).unwrap();
     let suite = Suite::load(&path).unwrap();
-    let settings = LabelSettings::new(12, 1);
-    let labelled = label::label_suite(
-        &suite,
-        g,
-        &MeshCache::default(),
-        &dir.join("labels"),
-        &settings,
-        &indicatif::ProgressBar::hidden(),
-    )
-    .unwrap();
-    GroundTruth::from_records(&suite, &settings, &labelled.records)
-        .save(&dir.join("gt.json"))
-        .unwrap();
+    common::label_ground_truth(&suite, g, dir, 12);
     suite
 }
 
@@ -338,26 +313,7 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
 fn ctrl_c_stops_a_run_that_then_reports_and_records_what_it_finished() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("out");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .arg("run")
-        .arg(common::repo("scenes/unseen.toml"))
-        .args([
-            "--detector",
-            "antipodal",
-            "--top-k",
-            "3",
-            "--jobs",
-            "1",
-            "--out",
-        ])
-        .arg(&out_dir)
-        .arg("--gripper")
-        .arg(common::repo("robots/parallel_jaw.toml"))
-        .env("GRASPSIM_CACHE", dir.path().join("cache"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_unseen_run(&dir, &out_dir, "3", std::process::Stdio::piped());
     // Interrupt once the first scene is in the recording.
     let part = out_dir.join("run.mcap.part");
     let first = std::fs::metadata(&part).map(|m| m.len()).unwrap_or(0);
@@ -431,19 +387,7 @@ fn four_shards_merged_equal_the_unsharded_run() {
     std::fs::write(d.join("s.toml"), FIVE).unwrap();
     let suite = Suite::load(&d.join("s.toml")).unwrap();
     let g = gripper();
-    let settings = LabelSettings::new(8, 1);
-    let labelled = label::label_suite(
-        &suite,
-        &g,
-        &MeshCache::default(),
-        &d.join("labels"),
-        &settings,
-        &indicatif::ProgressBar::hidden(),
-    )
-    .unwrap();
-    GroundTruth::from_records(&suite, &settings, &labelled.records)
-        .save(&d.join("gt.json"))
-        .unwrap();
+    common::label_ground_truth(&suite, &g, d, 8);
     let grip = common::repo("robots/parallel_jaw.toml");
     let graspsim = |args: &[&str], env: &[(&str, &str)]| {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
@@ -506,14 +450,10 @@ fn four_shards_merged_equal_the_unsharded_run() {
     let paths: Vec<String> = (0..4)
         .map(|i| format!("parts/shard-{i:03}-of-004/report.json"))
         .collect();
-    let mut args = vec!["merge".to_string()];
-    args.extend(paths.iter().cloned());
-    args.extend(["--out".into(), "merged".into()]);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(&args)
-        .current_dir(d)
-        .output()
-        .unwrap();
+    let mut args = vec!["merge"];
+    args.extend(paths.iter().map(String::as_str));
+    args.extend(["--out", "merged"]);
+    let out = common::graspsim(&args, d);
     assert!(
         out.status.success(),
         "{}",
@@ -541,26 +481,7 @@ fn four_shards_merged_equal_the_unsharded_run() {
 fn a_run_killed_outright_leaves_a_recording_of_its_finished_scenes() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("out");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .arg("run")
-        .arg(common::repo("scenes/unseen.toml"))
-        .args([
-            "--detector",
-            "antipodal",
-            "--top-k",
-            "2",
-            "--jobs",
-            "1",
-            "--out",
-        ])
-        .arg(&out_dir)
-        .arg("--gripper")
-        .arg(common::repo("robots/parallel_jaw.toml"))
-        .env("GRASPSIM_CACHE", dir.path().join("cache"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_unseen_run(&dir, &out_dir, "2", std::process::Stdio::null());
     let part = out_dir.join("run.mcap.part");
     let t = std::time::Instant::now();
     // Two scenes' worth of recording, then SIGKILL: no handler runs, nothing is closed.
@@ -588,4 +509,33 @@ fn a_run_killed_outright_leaves_a_recording_of_its_finished_scenes() {
         assert_eq!(ranks, (0..ranks.len()).collect::<Vec<_>>());
     }
     assert!(!out_dir.join("run.mcap").exists() && !out_dir.join("report.json").exists());
+}
+
+/// `run` on the unseen suite with antipodal, one worker, in the background.
+fn spawn_unseen_run(
+    dir: &tempfile::TempDir,
+    out_dir: &std::path::Path,
+    top_k: &str,
+    stderr: std::process::Stdio,
+) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .arg("run")
+        .arg(common::repo("scenes/unseen.toml"))
+        .args([
+            "--detector",
+            "antipodal",
+            "--top-k",
+            top_k,
+            "--jobs",
+            "1",
+            "--out",
+        ])
+        .arg(out_dir)
+        .arg("--gripper")
+        .arg(common::repo("robots/parallel_jaw.toml"))
+        .env("GRASPSIM_CACHE", dir.path().join("cache"))
+        .stdout(std::process::Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
 }

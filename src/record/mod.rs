@@ -14,8 +14,8 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use foxglove::messages::{
-    Color, CompressedImage, ImageAnnotations, Log, Point2, PointsAnnotation, RawImage,
-    TextAnnotation, Timestamp,
+    CompressedImage, ImageAnnotations, Log, Point2, PointsAnnotation, RawImage, TextAnnotation,
+    Timestamp,
 };
 use foxglove::Encode;
 use serde::{Deserialize, Serialize};
@@ -481,15 +481,6 @@ const EXECUTING_COLOR: [f32; 4] = [1.0, 0.0, 1.0, 1.0];
 const HELD_COLOR: [f32; 4] = [0.1, 0.9, 0.2, 1.0];
 const FAILED_COLOR: [f32; 4] = [1.0, 0.15, 0.1, 1.0];
 
-fn color(c: [f32; 4]) -> Color {
-    Color {
-        r: c[0] as f64,
-        g: c[1] as f64,
-        b: c[2] as f64,
-        a: c[3] as f64,
-    }
-}
-
 fn rectangle(g: &Grasp, c: [f32; 4], thickness: f64, stamp: Timestamp) -> PointsAnnotation {
     PointsAnnotation {
         timestamp: Some(stamp),
@@ -503,7 +494,7 @@ fn rectangle(g: &Grasp, c: [f32; 4], thickness: f64, stamp: Timestamp) -> Points
                 y: p[1] as f64,
             })
             .collect(),
-        outline_color: Some(color(c)),
+        outline_color: Some(world::fg_color(c)),
         outline_colors: Vec::new(),
         fill_color: None,
         thickness,
@@ -541,8 +532,8 @@ fn annotations(
             }),
             text: format!("{}", rank + 1),
             font_size: 10.0,
-            text_color: Some(color(c)),
-            background_color: Some(color([0.0, 0.0, 0.0, 0.5])),
+            text_color: Some(world::fg_color(c)),
+            background_color: Some(world::fg_color([0.0, 0.0, 0.0, 0.5])),
             metadata: Vec::new(),
         });
     }

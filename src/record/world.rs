@@ -202,7 +202,7 @@ fn fg_pose(p: &Pose) -> FgPose {
     }
 }
 
-fn fg_color(c: [f32; 4]) -> Color {
+pub(crate) fn fg_color(c: [f32; 4]) -> Color {
     Color {
         r: c[0] as f64,
         g: c[1] as f64,

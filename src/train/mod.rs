@@ -312,6 +312,9 @@ impl PatchSet {
     }
 }
 
+/// Called after every epoch with the figures so far and whether this epoch is the best yet.
+pub type OnEpoch<'a> = dyn FnMut(&[EpochStats], bool) -> Result<(), TrainError> + 'a;
+
 /// What training produced.
 pub struct Trained {
     /// The best-validation weights.
@@ -362,7 +365,7 @@ pub fn train(
     cfg: &TrainConfig,
     checkpoint: Option<&Path>,
     progress: &ProgressBar,
-    on_epoch: &mut dyn FnMut(&[EpochStats], bool) -> Result<(), TrainError>,
+    on_epoch: &mut OnEpoch,
 ) -> Result<Trained, TrainError> {
     let ds = Dataset::open(data_dir)?;
     let (val_idx, train_idx) = ds.split(&Split {

@@ -21,3 +21,39 @@ pub fn gripper() -> Gripper {
     )
     .unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// Runs the `graspsim` binary in `dir` (its mesh cache there too).
+#[allow(dead_code)]
+pub fn graspsim(args: &[&str], dir: &Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(args)
+        .current_dir(dir)
+        .env("GRASPSIM_CACHE", dir.join("cache"))
+        .output()
+        .unwrap()
+}
+
+/// Labels `suite` with `candidates` per scene into `dir/labels` and writes its ground truth to
+/// `dir/gt.json` (where the test suites' `ground_truth` points).
+#[allow(dead_code)]
+pub fn label_ground_truth(
+    suite: &graspsim::scene::Suite,
+    g: &Gripper,
+    dir: &Path,
+    candidates: usize,
+) {
+    use graspsim::label::{self, truth::GroundTruth, LabelSettings};
+    let settings = LabelSettings::new(candidates, 1);
+    let labelled = label::label_suite(
+        suite,
+        g,
+        &MeshCache::default(),
+        &dir.join("labels"),
+        &settings,
+        &indicatif::ProgressBar::hidden(),
+    )
+    .unwrap();
+    GroundTruth::from_records(suite, &settings, &labelled.records)
+        .save(&dir.join("gt.json"))
+        .unwrap();
+}
