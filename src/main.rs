@@ -98,7 +98,7 @@ enum Command {
     /// Detect grasps on an RGB image, or on every image of a folder (a Cornell-format dataset:
     /// the JSON is then the predictions file `eval` reads).
     Detect(DetectArgs),
-    /// The main job: run a suite end to end (detect, execute, judge, report).
+    /// The main job: run a suite end to end (detect, execute, judge, record to MCAP, report).
     Run(RunArgs),
     /// Look into a recording: list its trials, export one as pictures, or re-run them all.
     Replay(ReplayArgs),
