@@ -16,6 +16,8 @@ pub enum View {
 struct Tri {
     p: [[f64; 3]; 3],
     color: [f64; 3],
+    /// The gripper's: drawn see-through from above, so that what it holds shows.
+    robot: bool,
 }
 
 type M3 = [[f64; 3]; 3];
@@ -132,25 +134,28 @@ fn triangles(update: &SceneUpdate) -> Vec<Tri> {
     let mut out = Vec::new();
     let mut add = |pose: &Option<FgPose>,
                    local: Vec<[[f64; 3]; 3]>,
-                   color: &Option<foxglove::messages::Color>| {
+                   color: &Option<foxglove::messages::Color>,
+                   robot: bool| {
         let m = rotation(&pose.unwrap_or_default());
         let c = color.as_ref().map_or([0.6; 3], |c| [c.r, c.g, c.b]);
         for tri in local {
             out.push(Tri {
                 p: tri.map(|v| apply(&m, v)),
                 color: c,
+                robot,
             });
         }
     };
     for e in &update.entities {
+        let robot = e.id.starts_with("gripper/");
         for c in &e.cubes {
-            add(&c.pose, cube(vec3(&c.size)), &c.color);
+            add(&c.pose, cube(vec3(&c.size)), &c.color, robot);
         }
         for c in &e.cylinders {
-            add(&c.pose, cylinder(vec3(&c.size)), &c.color);
+            add(&c.pose, cylinder(vec3(&c.size)), &c.color, robot);
         }
         for s in &e.spheres {
-            add(&s.pose, sphere(vec3(&s.size)), &s.color);
+            add(&s.pose, sphere(vec3(&s.size)), &s.color, robot);
         }
         for t in &e.triangles {
             let pts: Vec<[f64; 3]> = t.points.iter().map(|p| [p.x, p.y, p.z]).collect();
@@ -164,7 +169,7 @@ fn triangles(update: &SceneUpdate) -> Vec<Tri> {
                 .filter(|c| c.iter().all(|&i| i < pts.len()))
                 .map(|c| [pts[c[0]], pts[c[1]], pts[c[2]]])
                 .collect();
-            add(&t.pose, local, &t.color);
+            add(&t.pose, local, &t.color, robot);
         }
     }
     out
@@ -238,7 +243,7 @@ pub fn paint(update: &SceneUpdate, view: View, win: Window, size: u32) -> RgbIma
         [l[0] / n, l[1] / n, l[2] / n]
     };
     // (depth, screen corners, shaded colour)
-    type Flat = (f64, [(f64, f64); 3], Rgb<u8>);
+    type Flat = (f64, [(f64, f64); 3], Rgb<u8>, f32);
     let mut tris: Vec<Flat> = triangles(update)
         .into_iter()
         .filter_map(|t| {
@@ -267,18 +272,23 @@ pub fn paint(update: &SceneUpdate, view: View, win: Window, size: u32) -> RgbIma
             let k = 0.45 + 0.55 * lambert;
             let color = Rgb(t.color.map(|c| (c * k * 255.0).clamp(0.0, 255.0) as u8));
             let depth = (q[0].2 + q[1].2 + q[2].2) / 3.0;
-            Some((depth, q.map(|c| (c.0, c.1)), color))
+            let opacity = if t.robot && view == View::Top {
+                0.35
+            } else {
+                1.0
+            };
+            Some((depth, q.map(|c| (c.0, c.1)), color, opacity))
         })
         .collect();
     tris.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (_, q, color) in tris {
-        fill(&mut img, q, color);
+    for (_, q, color, opacity) in tris {
+        fill(&mut img, q, color, opacity);
     }
     img
 }
 
-/// Fills a triangle (pixel centres inside it).
-fn fill(img: &mut RgbImage, q: [(f64, f64); 3], color: Rgb<u8>) {
+/// Fills a triangle (pixel centres inside it), blended over what is there by `opacity`.
+fn fill(img: &mut RgbImage, q: [(f64, f64); 3], color: Rgb<u8>, opacity: f32) {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let minx = q
         .iter()
@@ -325,7 +335,18 @@ fn fill(img: &mut RgbImage, q: [(f64, f64); 3], color: Rgb<u8>) {
                 a <= 0.0 && b <= 0.0 && c <= 0.0
             };
             if inside {
-                img.put_pixel(x as u32, y as u32, color);
+                let under = img.get_pixel(x as u32, y as u32).0;
+                let mix =
+                    |a: u8, b: u8| (a as f32 * opacity + b as f32 * (1.0 - opacity)).round() as u8;
+                img.put_pixel(
+                    x as u32,
+                    y as u32,
+                    Rgb([
+                        mix(color[0], under[0]),
+                        mix(color[1], under[1]),
+                        mix(color[2], under[2]),
+                    ]),
+                );
             }
         }
     }
