@@ -419,8 +419,6 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let cache = MeshCache::from_env();
             let gripper_path = gripper.unwrap_or_else(|| suite.gripper_path());
             let gripper = Gripper::load(&gripper_path, &package_path, &cache)?;
-            let mut w = World::build(&suite, scene, &cache)?;
-            let settle = w.settle(&suite.spec.physics);
             let camera = Camera::from(&suite.spec.camera);
             if grasp.as_ref().is_some_and(|g| g.len() != 5)
                 || world.as_ref().is_some_and(|w| w.len() != 4)
@@ -451,8 +449,13 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     "the grasp needs finite numbers and a positive opening, got {pose:?}"
                 );
             }
-            let outcome = match &record {
-                None => graspsim::trial::run(&mut w, &gripper, &pose, &suite.spec.trial),
+            let (outcome, settle) = match &record {
+                None => {
+                    let mut w = World::build(&suite, scene, &cache)?;
+                    let settle = w.settle(&suite.spec.physics);
+                    let outcome = graspsim::trial::run(&mut w, &gripper, &pose, &suite.spec.trial);
+                    (outcome, settle)
+                }
                 Some(path) => {
                     let prepared = graspsim::label::prepare(&suite, scene, &cache)
                         .map_err(|m| anyhow::anyhow!("scene {}: {m}", scene.name))?;
@@ -478,7 +481,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     r.write_scene(&rec)?;
                     r.finish()?;
                     eprintln!("recorded {}", path.display());
-                    outcome
+                    (outcome, prepared.settle)
                 }
             };
             let json = serde_json::json!({ "scene": scene.name, "grasp": pose, "settle": settle, "outcome": outcome });

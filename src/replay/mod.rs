@@ -160,7 +160,7 @@ fn span(rec: &Recording, n: usize) -> Result<TrialSpan<'_>, ReplayError> {
     let mut world = Vec::new();
     let mut world_times_ns = Vec::new();
     for m in rec.on(Topic::World.name()) {
-        if m.log_time_ns > start && m.log_time_ns <= end || (m.log_time_ns == start && n == 1) {
+        if m.log_time_ns > start && m.log_time_ns <= end {
             let u = SceneUpdate::decode(m.data.as_slice())
                 .map_err(|e| bad(format!("a /world message does not decode: {e}")))?;
             world.push(u);

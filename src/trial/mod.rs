@@ -250,10 +250,6 @@ pub fn run_observed(
             outcome.reason = r;
             return finish(world, outcome);
         }
-        if !finite(world, &h) {
-            outcome.reason = Reason::Unstable;
-            return finish(world, outcome);
-        }
         let force = robot_contact_forces(world, &h)
             .iter()
             .map(|(_, f)| *f)
@@ -297,11 +293,8 @@ pub fn run_observed(
     outcome.closing_width_m = gripper.opening_at(q);
     let gripped = gripped_object(world, &h);
     let Some(obj) = gripped else {
-        outcome.reason = if finite(world, &h) {
-            Reason::Empty
-        } else {
-            Reason::Unstable
-        };
+        // Non-finite states never get here: every step's fault check ends the trial.
+        outcome.reason = Reason::Empty;
         return finish(world, outcome);
     };
     outcome.object = Some(world.objects[obj].name.clone());
@@ -338,10 +331,6 @@ pub fn run_observed(
         }
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
     }
-    if !finite(world, &h) {
-        outcome.reason = Reason::Unstable;
-        return finish(world, outcome);
-    }
     // Back to the unshaken hold pose before measuring slip.
     move_palm(world, tcp_at(top_z));
     if let Some(r) = step(world) {
@@ -368,16 +357,6 @@ pub fn run_observed(
 
 fn steps(seconds: f32, dt: f32) -> usize {
     (seconds / dt).round().max(1.0) as usize
-}
-
-fn finite(world: &World, h: &GripperHandles) -> bool {
-    world
-        .objects
-        .iter()
-        .all(|o| world.physics.bodies[o.body].position().is_finite())
-        && h.fingers
-            .iter()
-            .all(|f| world.physics.bodies[*f].position().is_finite())
 }
 
 /// Height of the highest object surface in the region the open jaws sweep: `opening` along the
