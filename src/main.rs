@@ -72,13 +72,13 @@ enum Command {
         #[arg(
             long,
             value_delimiter = ',',
-            allow_negative_numbers = true,
+            allow_hyphen_values = true,
             conflicts_with = "world",
             required_unless_present = "world"
         )]
         grasp: Option<Vec<f32>>,
         /// A world grasp: x,y,yaw_deg,opening_m.
-        #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         world: Option<Vec<f32>>,
         /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
         #[arg(long)]
@@ -90,6 +90,9 @@ enum Command {
         #[arg(long)]
         record: Option<PathBuf>,
     },
+    /// Run many world-frame grasps on single objects: one JSON line per object in (its spec,
+    /// pose and grasps), one per grasp out (outcome, reason, figures, settled pose, wall ms).
+    Trials(TrialsArgs),
     /// Label a suite by physics: execute many candidate grasps per scene, keep the ones that held
     /// as positives; writes a Cornell-format folder (resumable).
     Label(LabelArgs),
@@ -435,6 +438,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     y_m: v[1],
                     yaw_deg: v[2],
                     opening_m: v[3],
+                    fingertip_z_m: None,
                 },
                 (None, None) => {
                     anyhow::bail!("give --grasp u,v,theta_deg,h,w or --world x,y,yaw_deg,opening_m")
@@ -487,6 +491,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let json = serde_json::json!({ "scene": scene.name, "grasp": pose, "settle": settle, "outcome": outcome });
             println!("{}", serde_json::to_string_pretty(&json)?);
         }
+        Command::Trials(a) => trials(a)?,
         Command::Label(a) => return label(a),
         Command::Train(a) => train_command(a)?,
         Command::Detect(a) => detect(a)?,
@@ -505,6 +510,74 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[derive(clap::Args)]
+struct TrialsArgs {
+    /// Input: one JSON object per line, `{"id", "object": {…suite object…} | "family" + "seed",
+    /// "pose": {"position_m", "orientation"}?, "settle": "in_place"|"drop", "grasps": [{"x_m",
+    /// "y_m", "yaw_deg", "opening_m", "fingertip_z_m"?, "kind"?}]}`; paths relative to the file.
+    input: PathBuf,
+    /// Output JSON lines, one per grasp (default: standard output). Written whole or not at all.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Take the table, physics and trial protocol from this suite (default: the defaults).
+    #[arg(long)]
+    suite: Option<PathBuf>,
+    /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
+    #[arg(long)]
+    gripper: Option<PathBuf>,
+    /// Extra folders for the URDF's package:// URIs.
+    #[arg(long)]
+    package_path: Vec<PathBuf>,
+    /// Worker threads (default: one per core). Results do not depend on it.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Also write each object's collision geometry (body frame) as DIR/ID.json, so that another
+    /// simulator can build the same object.
+    #[arg(long)]
+    geometry: Option<PathBuf>,
+}
+
+fn trials(a: TrialsArgs) -> Result<()> {
+    use graspsim::trial::batch;
+    let b = batch::Batch::load(&a.input)?;
+    let (settings, gripper_path) = match &a.suite {
+        Some(p) => {
+            let s = Suite::load(p)?;
+            let g = s.gripper_path();
+            (s.spec, g)
+        }
+        None => (
+            graspsim::scene::SuiteSpec::default(),
+            PathBuf::from("robots/parallel_jaw.toml"),
+        ),
+    };
+    let cache = MeshCache::from_env();
+    let gripper = Gripper::load(
+        &a.gripper.unwrap_or(gripper_path),
+        &a.package_path,
+        &cache,
+    )?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.jobs.unwrap_or(0))
+        .build()?;
+    let bar = graspsim::util::progress_bar(b.lines.len() as u64, "objects");
+    let results = batch::run_batch(&b, &settings, &gripper, &cache, &pool, a.geometry.as_deref(), &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let mut text = String::new();
+    for r in &results {
+        text.push_str(&serde_json::to_string(r)?);
+        text.push('\n');
+    }
+    let held = results.iter().filter(|r| r.success).count();
+    eprintln!("{} grasps on {} objects: {held} held", results.len(), b.lines.len());
+    match &a.out {
+        Some(p) => graspsim::util::write_atomic(p, text.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?,
+        None => print!("{text}"),
+    }
+    Ok(())
 }
 
 fn label(a: LabelArgs) -> Result<ExitCode> {

@@ -385,6 +385,7 @@ fn recording() -> &'static Vec<u8> {
                 y_m: 0.0,
                 yaw_deg: 10.0,
                 opening_m: 0.05,
+                fingertip_z_m: None,
             },
             outcome,
             rectangle: graspsim::grasp::rectangle_score(&rect, &[rect]),

@@ -33,6 +33,7 @@ fn attempt(suite: &Suite, g: &Gripper, x: f32, y: f32, yaw: f32, opening: f32) -
             y_m: y,
             yaw_deg: yaw,
             opening_m: opening,
+            fingertip_z_m: None,
         },
         &suite.spec.trial,
     )
@@ -235,6 +236,7 @@ fn a_world_rebuilt_at_settled_poses_without_stepping_still_grasps() {
         y_m: 0.0,
         yaw_deg: 0.0,
         opening_m: 0.07,
+        fingertip_z_m: None,
     };
     let o = trial::run(&mut w, &gripper(), &grasp, &s.spec.trial);
     assert!(o.success && o.lift_m > 0.15, "{o:?}");

@@ -14,7 +14,7 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::urdf_rs;
 use serde::{Deserialize, Serialize};
 
-use crate::scene::mesh::MeshCache;
+use crate::scene::mesh::{MeshCache, MeshCollision};
 use crate::scene::object::rpy_rotation;
 use crate::scene::urdf_object::{geometry_shapes, read_robot};
 use crate::scene::world::{user_data, ColliderRole, World};
@@ -244,7 +244,13 @@ impl Gripper {
                     )
                 })?;
                 for c in &link.collision {
-                    let (parts, _) = geometry_shapes(&c.geometry, urdf_path, packages, cache)?;
+                    let (parts, _) = geometry_shapes(
+                        &c.geometry,
+                        urdf_path,
+                        packages,
+                        MeshCollision::Vhacd,
+                        cache,
+                    )?;
                     let p = pose * urdf_pose(&c.origin);
                     shapes.extend(parts.into_iter().map(|s| (p, s)));
                 }

@@ -23,6 +23,22 @@ pub enum MeshCollision {
     Vhacd,
     /// One convex hull: fast, exact for convex meshes.
     Hull,
+    /// One convex hull per object (`o`/`g` group) of the file: what PyBullet builds from a mesh,
+    /// and how object URDFs made of convex parts are meant to collide.
+    Parts,
+}
+
+impl MeshCollision {
+    pub fn parse(s: &str) -> Result<MeshCollision, String> {
+        match s {
+            "vhacd" => Ok(MeshCollision::Vhacd),
+            "hull" => Ok(MeshCollision::Hull),
+            "parts" => Ok(MeshCollision::Parts),
+            other => Err(format!(
+                "unknown `collision` {other:?}: use \"vhacd\", \"hull\" or \"parts\""
+            )),
+        }
+    }
 }
 
 /// A triangle mesh in metres, in the object frame.
@@ -30,6 +46,8 @@ pub enum MeshCollision {
 pub struct TriMeshData {
     pub vertices: Vec<Vector>,
     pub indices: Vec<[u32; 3]>,
+    /// Where each of the file's objects starts in `indices` (one entry for STL).
+    pub part_starts: Vec<usize>,
 }
 
 fn mesh_err(path: &Path, message: impl Into<String>) -> SceneError {
@@ -74,8 +92,10 @@ fn load_obj(path: &Path) -> Result<TriMeshData, SceneError> {
     let mut data = TriMeshData {
         vertices: Vec::new(),
         indices: Vec::new(),
+        part_starts: Vec::new(),
     };
     for model in models {
+        data.part_starts.push(data.indices.len());
         let base = data.vertices.len() as u32;
         let m = &model.mesh;
         data.vertices.extend(
@@ -106,6 +126,7 @@ fn load_stl(path: &Path) -> Result<TriMeshData, SceneError> {
             .iter()
             .map(|f| f.vertices.map(|i| i as u32))
             .collect(),
+        part_starts: vec![0],
     })
 }
 
@@ -139,6 +160,29 @@ impl TriMeshData {
     fn convex_hull(&self, path: &Path) -> Result<SharedShape, SceneError> {
         solid_hull(&self.vertices)
             .ok_or_else(|| mesh_err(path, "the mesh has no volume (flat or degenerate)"))
+    }
+
+    /// One hull per object of the file; objects without volume are skipped (none left is an error).
+    fn part_hulls(&self, path: &Path) -> Result<Vec<SharedShape>, SceneError> {
+        let mut ends: Vec<usize> = self.part_starts.iter().skip(1).copied().collect();
+        ends.push(self.indices.len());
+        let hulls: Vec<SharedShape> = self
+            .part_starts
+            .iter()
+            .zip(ends)
+            .filter_map(|(&a, b)| {
+                let pts: Vec<Vector> = self.indices[a..b]
+                    .iter()
+                    .flatten()
+                    .map(|&i| self.vertices[i as usize])
+                    .collect();
+                solid_hull(&pts)
+            })
+            .collect();
+        if hulls.is_empty() {
+            return Err(mesh_err(path, "no part of the mesh has a volume (flat or degenerate)"));
+        }
+        Ok(hulls)
     }
 }
 
@@ -183,8 +227,10 @@ impl MeshCache {
         mode: MeshCollision,
         mesh: &TriMeshData,
     ) -> Result<Vec<SharedShape>, SceneError> {
-        if mode == MeshCollision::Hull {
-            return Ok(vec![mesh.convex_hull(path)?]);
+        match mode {
+            MeshCollision::Hull => return Ok(vec![mesh.convex_hull(path)?]),
+            MeshCollision::Parts => return mesh.part_hulls(path),
+            MeshCollision::Vhacd => {}
         }
         let bytes = fs::read(path).map_err(|e| mesh_err(path, format!("cannot read: {e}")))?;
         let params = vhacd_params();

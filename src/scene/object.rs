@@ -54,6 +54,8 @@ pub enum Shape {
     },
     Urdf {
         path: PathBuf,
+        /// How the URDF's mesh collision elements collide.
+        collision: MeshCollision,
     },
 }
 
@@ -180,20 +182,16 @@ impl ObjectDef {
                 if !path.is_file() {
                     return Err(format!("{s} file not found: {}", path.display()));
                 }
+                let collision = MeshCollision::parse(spec.collision.as_deref().unwrap_or("vhacd"))?;
                 if s == "urdf" {
-                    Shape::Urdf { path }
+                    Shape::Urdf { path, collision }
                 } else {
                     let scale = positive(spec.scale.unwrap_or(1.0), "scale")?;
-                    let collision = match spec.collision.as_deref().unwrap_or("vhacd") {
-                        "vhacd" => MeshCollision::Vhacd,
-                        "hull" => MeshCollision::Hull,
-                        other => {
-                            return Err(format!(
-                                "unknown `collision` {other:?}: use \"vhacd\" or \"hull\""
-                            ))
-                        }
-                    };
-                    Shape::Mesh { path, scale, collision }
+                    Shape::Mesh {
+                        path,
+                        scale,
+                        collision,
+                    }
                 }
             }
             other => {
@@ -307,7 +305,7 @@ impl ObjectDef {
                     mass_kg: None,
                 }
             }
-            Shape::Urdf { path } => urdf_object::load(path, cache)?,
+            Shape::Urdf { path, collision } => urdf_object::load(path, *collision, cache)?,
         })
     }
 }

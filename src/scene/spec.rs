@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 /// A whole suite file as parsed.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SuiteSpec {
     pub name: String,

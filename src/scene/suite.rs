@@ -419,7 +419,7 @@ pub fn describe(suite: &Suite) -> String {
                 Shape::Hull { points_m } => format!("hull of {} points", points_m.len()),
                 Shape::Compound { parts } => format!("compound of {} boxes", parts.len()),
                 Shape::Mesh { path, .. } => format!("mesh {}", path.display()),
-                Shape::Urdf { path } => format!("urdf {}", path.display()),
+                Shape::Urdf { path, .. } => format!("urdf {}", path.display()),
             };
             s.push_str(&format!(
                 "        {:<22} {:<12} {}  at ({:+.3}, {:+.3}) yaw {:.0}°\n",

@@ -63,8 +63,9 @@ pub fn geometry_shapes(
     g: &urdf_rs::Geometry,
     urdf_path: &Path,
     package_paths: &[PathBuf],
+    collision: MeshCollision,
     cache: &MeshCache,
-) -> Result<(Vec<SharedShape>, Option<SharedShape>), SceneError> {
+) -> Result<(Vec<SharedShape>, Option<mesh::TriMeshData>), SceneError> {
     let pos = |v: f64, what: &str| {
         if v.is_finite() && v > 0.0 {
             Ok(v as f32)
@@ -115,14 +116,19 @@ pub fn geometry_shapes(
                 pos(s[2], "mesh scale")?,
             );
             let m = mesh::load_mesh(&file, scale)?;
-            let hulls = cache.collision_hulls(&file, scale, MeshCollision::Vhacd, &m)?;
-            (hulls, Some(m.visual_shape(&file)?))
+            let hulls = cache.collision_hulls(&file, scale, collision, &m)?;
+            (hulls, Some(m))
         }
     })
 }
 
-/// Loads an object URDF: its first link with collision geometry.
-pub fn load(path: &Path, cache: &MeshCache) -> Result<ObjectGeometry, SceneError> {
+/// Loads an object URDF: its first link with collision geometry. Every `<collision>` element is a
+/// part at its `<origin>`; mesh elements collide as `collision` says.
+pub fn load(
+    path: &Path,
+    collision_mode: MeshCollision,
+    cache: &MeshCache,
+) -> Result<ObjectGeometry, SceneError> {
     let robot = read_robot(path)?;
     let link = robot
         .links
@@ -130,13 +136,31 @@ pub fn load(path: &Path, cache: &MeshCache) -> Result<ObjectGeometry, SceneError
         .find(|l| !l.collision.is_empty())
         .ok_or_else(|| urdf_err(path, "no <link> has a <collision> element"))?;
     let mut collision = Vec::new();
-    let mut visuals = Vec::new();
+    // The camera sees mesh elements as one triangle mesh in the object frame (parry allows no
+    // triangle mesh inside a compound).
+    let mut visual = mesh::TriMeshData {
+        vertices: Vec::new(),
+        indices: Vec::new(),
+        part_starts: Vec::new(),
+    };
+    let all_meshes = link
+        .collision
+        .iter()
+        .all(|c| matches!(c.geometry, urdf_rs::Geometry::Mesh { .. }));
     for c in &link.collision {
         let pose = pose_of(&c.origin);
-        let (shapes, visual) = geometry_shapes(&c.geometry, path, &[], cache)?;
+        let (shapes, mesh_data) =
+            geometry_shapes(&c.geometry, path, &[], collision_mode, cache)?;
         collision.extend(shapes.into_iter().map(|s| (pose, s)));
-        if let Some(v) = visual {
-            visuals.push((pose, v));
+        if let Some(m) = mesh_data {
+            let base = visual.vertices.len() as u32;
+            visual.part_starts.push(visual.indices.len());
+            visual
+                .vertices
+                .extend(m.vertices.iter().map(|v| pose.transform_point(*v)));
+            visual
+                .indices
+                .extend(m.indices.iter().map(|t| t.map(|k| k + base)));
         }
     }
     let color = link.visual.iter().find_map(|v| {
@@ -154,10 +178,14 @@ pub fn load(path: &Path, cache: &MeshCache) -> Result<ObjectGeometry, SceneError
     });
     let mass = link.inertial.mass.value;
     let mass_kg = (mass.is_finite() && mass > 0.0).then_some(mass as f32);
-    let visual = match visuals.len() {
-        0 => None,
-        1 if visuals[0].0 == Pose::IDENTITY => Some(visuals.remove(0).1),
-        _ => Some(SharedShape::compound(visuals)),
+    let visual = if visual.indices.is_empty() {
+        None
+    } else if !all_meshes {
+        // Primitives beside meshes: the camera sees the collision shapes (the meshes' hulls), all
+        // of the object rather than its mesh half.
+        None
+    } else {
+        Some(visual.visual_shape(path)?)
     };
     Ok(ObjectGeometry {
         collision,

@@ -1,6 +1,8 @@
 //! Stage 4, the physical grasp trial: pre-grasp, descent with an approach-collision check, closing
 //! under the force limit, lift, hold. The object is moved only by contact; success is measured.
 
+pub mod batch;
+
 use std::time::Instant;
 
 use rapier3d::math::{Pose, Rotation, Vector};
@@ -21,6 +23,10 @@ pub struct GraspPose {
     pub y_m: f32,
     pub yaw_deg: f32,
     pub opening_m: f32,
+    /// Fingertip height above the table at the grasp; `None`: from the height rule (the trial's
+    /// jaw and palm probe). Given when another simulator must run exactly the same grasp.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingertip_z_m: Option<f32>,
 }
 
 impl GraspPose {
@@ -33,6 +39,7 @@ impl GraspPose {
             y_m: y,
             yaw_deg: g.theta_deg,
             opening_m: camera.px_to_m(g.w),
+            fingertip_z_m: None,
         }
     }
 }
@@ -200,11 +207,18 @@ pub fn run_observed(
         o
     };
     let tip_below_tcp = gripper.fingertip_below_tcp_m();
-    // Never so deep that the palm meets the top.
-    let tip_z = (top - spec.fingertip_depth_m)
-        .min(top * spec.fingertip_height_fraction)
-        .max(top - 0.8 * gripper.reach_m())
-        .max(spec.table_clearance_m);
+    // Never so deep that the palm meets what lies under it: the top under the jaws, or anything
+    // higher under the rest of the palm's footprint (measured: a 12 cm palm came down on a part
+    // of the object 36 mm from the jaws when only the jaws' band was probed).
+    let under_palm = palm_region_height(world, grasp, gripper, palm_rot)
+        .unwrap_or(0.0)
+        .max(top);
+    let tip_z = grasp.fingertip_z_m.unwrap_or_else(|| {
+        (top - spec.fingertip_depth_m)
+            .min(top * spec.fingertip_height_fraction)
+            .max(under_palm - 0.8 * gripper.reach_m())
+            .max(spec.table_clearance_m)
+    });
     let grasp_z = tip_z + tip_below_tcp;
     outcome.grasp_height_m = grasp_z;
     let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
@@ -375,6 +389,40 @@ fn jaw_region_height(world: &World, grasp: &GraspPose, opening: f32) -> Option<f
             let (x, y) = (grasp.x_m + a * c - b * s, grasp.y_m + a * s + b * c);
             if let Some(z) = height_under(&qp, x, y) {
                 top = Some(top.map_or(z, |t: f32| t.max(z)));
+            }
+        }
+    }
+    top
+}
+
+/// Height of the highest object surface under the palm's footprint (its collision shapes seen
+/// from above, turned to the grasp's yaw), sampled on a grid of at most 32 × 32 points.
+fn palm_region_height(
+    world: &World,
+    grasp: &GraspPose,
+    gripper: &Gripper,
+    palm_rot: Rotation,
+) -> Option<f32> {
+    let keep = solid_object;
+    let qp = world.query_pipeline(&keep);
+    let tcp = Vector::new(grasp.x_m, grasp.y_m, 0.0);
+    let mut top: Option<f32> = None;
+    for (p, shape) in &gripper.palm_shapes {
+        let aabb = shape.compute_aabb(&(Pose::from_translation(-gripper.tcp) * *p));
+        let (lo, hi) = (aabb.mins, aabb.maxs);
+        let n = |len: f32| ((len / 0.0025).ceil() as usize).clamp(1, 32);
+        let (nx, ny) = (n(hi.x - lo.x), n(hi.y - lo.y));
+        for i in 0..=nx {
+            for j in 0..=ny {
+                let local = Vector::new(
+                    lo.x + (hi.x - lo.x) * i as f32 / nx as f32,
+                    lo.y + (hi.y - lo.y) * j as f32 / ny as f32,
+                    0.0,
+                );
+                let w = tcp + palm_rot * local;
+                if let Some(z) = height_under(&qp, w.x, w.y) {
+                    top = Some(top.map_or(z, |t: f32| t.max(z)));
+                }
             }
         }
     }

@@ -1,0 +1,456 @@
+//! Batch trials: many world-frame grasps on single objects, one JSON line in per object and one
+//! out per grasp. This is how a grasp data set with per-grasp outcomes (ACRONYM-style) is checked,
+//! and how the same grasps are run side by side in another simulator (`tools/crosscheck/`).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rapier3d::math::Pose;
+use serde::{Deserialize, Serialize};
+
+use super::{GraspPose, Outcome};
+use crate::gripper::Gripper;
+use crate::scene::family;
+use crate::scene::object::ObjectDef;
+use crate::scene::spec::{ObjectSpec, SuiteSpec};
+use crate::scene::suite::{Scene, Suite};
+use crate::scene::world::{ObjectPose, SettleReport};
+use crate::scene::{MeshCache, SceneError, World};
+
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    #[error("{}:{line}: {message}", path.display())]
+    Line {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+}
+
+/// How the object reaches the pose it is grasped in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SettleMode {
+    /// Placed at `pose` (a resting pose another simulator computed) and settled from there.
+    #[default]
+    InPlace,
+    /// Released just above the table at `pose`'s position and orientation, settled.
+    Drop,
+}
+
+/// One world grasp of a batch line.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BatchGrasp {
+    pub x_m: f32,
+    pub y_m: f32,
+    pub yaw_deg: f32,
+    pub opening_m: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingertip_z_m: Option<f32>,
+    /// A free label carried to the output (e.g. `centred`, `rotated-45`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+}
+
+impl BatchGrasp {
+    fn pose(&self) -> GraspPose {
+        GraspPose {
+            x_m: self.x_m,
+            y_m: self.y_m,
+            yaw_deg: self.yaw_deg,
+            opening_m: self.opening_m,
+            fingertip_z_m: self.fingertip_z_m,
+        }
+    }
+}
+
+/// One input line: an object, its pose, the grasps to try on it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BatchLine {
+    pub id: String,
+    /// Any suite object (`box`, …, `mesh`, `urdf`); paths relative to the input file.
+    #[serde(default)]
+    pub object: Option<ObjectSpec>,
+    /// Or a procedural family's object from its seed.
+    #[serde(default)]
+    pub family: Option<String>,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// The object's frame in the world; without it, resting on the table at the origin.
+    #[serde(default)]
+    pub pose: Option<ObjectPose>,
+    #[serde(default)]
+    pub settle: SettleMode,
+    /// Overrides of the object's mass and friction (a data set's per-object values).
+    #[serde(default)]
+    pub mass_kg: Option<f32>,
+    #[serde(default)]
+    pub friction: Option<f32>,
+    #[serde(default)]
+    pub grasps: Vec<BatchGrasp>,
+}
+
+/// How settling went for a line.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SettleResult {
+    pub report: SettleReport,
+    /// How far settling moved the object from the given pose (in place only).
+    pub moved_mm: f32,
+    pub turned_deg: f32,
+    pub pose: ObjectPose,
+}
+
+/// One output line: a grasp and what happened.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BatchResult {
+    pub id: String,
+    pub grasp_index: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+    /// The grasp as run, with the fingertip height the trial used.
+    pub grasp: BatchGrasp,
+    pub success: bool,
+    pub outcome: Outcome,
+    pub settle: SettleResult,
+}
+
+/// A parsed batch file: its lines, and the folder their paths resolve against.
+pub struct Batch {
+    pub path: PathBuf,
+    pub lines: Vec<BatchLine>,
+}
+
+impl Batch {
+    pub fn load(path: &Path) -> Result<Batch, BatchError> {
+        let text = std::fs::read_to_string(path).map_err(|e| BatchError::Line {
+            path: path.into(),
+            line: 0,
+            message: format!("cannot read: {e}"),
+        })?;
+        Batch::parse(&text, path)
+    }
+
+    pub fn parse(text: &str, path: &Path) -> Result<Batch, BatchError> {
+        let mut lines = Vec::new();
+        let err = |line: usize, message: String| BatchError::Line {
+            path: path.into(),
+            line,
+            message,
+        };
+        for (i, l) in text.lines().enumerate() {
+            if l.trim().is_empty() {
+                continue;
+            }
+            let b: BatchLine = serde_json::from_str(l).map_err(|e| err(i + 1, e.to_string()))?;
+            if b.object.is_some() == b.family.is_some() {
+                return Err(err(i + 1, "give either `object` or `family` (with `seed`)".into()));
+            }
+            for (k, g) in b.grasps.iter().enumerate() {
+                let nums = [g.x_m, g.y_m, g.yaw_deg, g.opening_m];
+                if nums.iter().any(|v| !v.is_finite())
+                    || g.opening_m <= 0.0
+                    || g.fingertip_z_m.is_some_and(|z| !z.is_finite())
+                {
+                    return Err(err(
+                        i + 1,
+                        format!("grasp {k}: needs finite numbers and a positive opening"),
+                    ));
+                }
+            }
+            if let Some(p) = &b.pose {
+                if p.position_m.iter().chain(&p.orientation).any(|v| !v.is_finite())
+                    || p.orientation.iter().map(|v| v * v).sum::<f32>() < 1e-6
+                {
+                    return Err(err(i + 1, "`pose` needs finite numbers and a unit quaternion".into()));
+                }
+            }
+            lines.push(b);
+        }
+        Ok(Batch {
+            path: path.into(),
+            lines,
+        })
+    }
+
+    /// A one-object suite for `line` with `settings`' table, physics and protocol.
+    pub fn suite_for(&self, line: usize, settings: &SuiteSpec) -> Result<Suite, BatchError> {
+        let b = &self.lines[line];
+        let err = |message: String| BatchError::Line {
+            path: self.path.clone(),
+            line: line + 1,
+            message,
+        };
+        let (mut spec, fam) = match (&b.object, &b.family) {
+            (Some(o), _) => (o.clone(), None),
+            (None, Some(f)) => {
+                let mut objs = family::generate(f, 1, b.seed.unwrap_or(0))
+                    .ok_or_else(|| err(format!("unknown family {f:?}")))?;
+                (objs.remove(0), Some(f.clone()))
+            }
+            (None, None) => unreachable!("checked when parsed"),
+        };
+        if let Some(m) = b.mass_kg {
+            spec.mass_kg = Some(m);
+            spec.density_kgpm3 = None;
+        }
+        if let Some(f) = b.friction {
+            spec.friction = Some(f);
+        }
+        let dir = self
+            .path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."))
+            .to_path_buf();
+        let def = ObjectDef::from_spec(&spec, &dir, &b.id, fam.as_deref()).map_err(&err)?;
+        let mut suite_spec = settings.clone();
+        suite_spec.name = format!("trials:{}", b.id);
+        Ok(Suite {
+            path: self.path.clone(),
+            dir,
+            spec: suite_spec,
+            scenes: vec![Scene {
+                index: line,
+                name: b.id.clone(),
+                specs: vec![spec],
+                objects: vec![def],
+            }],
+            hash: String::new(),
+            shard: None,
+        })
+    }
+}
+
+/// Builds and settles line `line`'s object as the line asks.
+pub fn settle_line(
+    batch: &Batch,
+    line: usize,
+    settings: &SuiteSpec,
+    cache: &MeshCache,
+) -> Result<(World, SettleResult), BatchError> {
+    let suite = batch.suite_for(line, settings)?;
+    let b = &batch.lines[line];
+    let mut world = World::build(&suite, &suite.scenes[0], cache)?;
+    let given = b.pose.map(|p| p.to_pose());
+    if let Some(p) = given {
+        let placed = match b.settle {
+            SettleMode::InPlace => p,
+            SettleMode::Drop => {
+                // The given orientation, lowered onto the table (plus the drop height).
+                let at = world.object_pose(0);
+                let mut q = Pose::from_parts(at.translation, p.rotation);
+                let lowest = lowest_point(&world, &q);
+                q.translation.x = p.translation.x;
+                q.translation.y = p.translation.y;
+                q.translation.z += suite.spec.physics.drop_height_m - lowest;
+                q
+            }
+        };
+        world.set_object_poses(&[ObjectPose::from_pose(&placed)]);
+    }
+    let start = world.object_pose(0);
+    let report = world.settle(&suite.spec.physics);
+    let end = world.object_pose(0);
+    let (moved_mm, turned_deg) = match (b.settle, given) {
+        (SettleMode::InPlace, Some(_)) => (
+            (end.translation - start.translation).length() * 1000.0,
+            end.rotation.angle_between(start.rotation).to_degrees(),
+        ),
+        _ => (0.0, 0.0),
+    };
+    Ok((
+        world,
+        SettleResult {
+            report,
+            moved_mm,
+            turned_deg,
+            pose: ObjectPose::from_pose(&end),
+        },
+    ))
+}
+
+/// The lowest z of the object's colliders with the body at `pose`.
+fn lowest_point(world: &World, pose: &Pose) -> f32 {
+    let body = &world.physics.bodies[world.objects[0].body];
+    body.colliders()
+        .iter()
+        .filter_map(|&c| world.physics.colliders.get(c))
+        .filter(|c| !c.is_sensor())
+        .map(|c| {
+            let local = c.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
+            c.shape().compute_aabb(&(*pose * local)).mins.z
+        })
+        .fold(f32::MAX, f32::min)
+}
+
+/// Runs every grasp of line `line`, each on a copy of the settled world.
+pub fn run_line(
+    batch: &Batch,
+    line: usize,
+    settings: &SuiteSpec,
+    gripper: &Gripper,
+    cache: &MeshCache,
+) -> Result<Vec<BatchResult>, BatchError> {
+    let (settled, settle) = settle_line(batch, line, settings, cache)?;
+    let b = &batch.lines[line];
+    let tip_below_tcp = gripper.fingertip_below_tcp_m();
+    Ok(b.grasps
+        .iter()
+        .enumerate()
+        .map(|(k, g)| {
+            let mut w = settled.clone();
+            let started = Instant::now();
+            let mut outcome = super::run(&mut w, gripper, &g.pose(), &settings.trial);
+            outcome.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
+            outcome.final_poses.clear();
+            let mut grasp = g.clone();
+            grasp.fingertip_z_m = Some(outcome.grasp_height_m - tip_below_tcp);
+            BatchResult {
+                id: b.id.clone(),
+                grasp_index: k,
+                kind: g.kind.clone(),
+                grasp,
+                success: outcome.success,
+                outcome,
+                settle: settle.clone(),
+            }
+        })
+        .collect())
+}
+
+/// An object's collision geometry in its body frame, for another simulator to build the same
+/// object: convex parts as points, balls and capsules as such.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ObjectGeometryExport {
+    pub id: String,
+    pub mass_kg: f32,
+    pub friction: f32,
+    /// Centre of mass in the body frame.
+    pub center_of_mass_m: [f32; 3],
+    /// Principal moments of inertia and the rotation (x, y, z, w) of their frame in the body frame.
+    pub principal_inertia_kgm2: [f32; 3],
+    pub inertia_frame: [f32; 4],
+    /// The body frame's pose as built (before settling), for a simulator that settles it itself.
+    pub initial_pose: ObjectPose,
+    pub parts: Vec<PartExport>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PartExport {
+    /// A convex polyhedron: its vertices, in the body frame.
+    Hull { points_m: Vec<[f32; 3]> },
+    Ball { center_m: [f32; 3], radius_m: f32 },
+    /// A capsule between two points.
+    Capsule { a_m: [f32; 3], b_m: [f32; 3], radius_m: f32 },
+}
+
+/// The geometry of the (only) object in `world`.
+pub fn export_geometry(id: &str, world: &World) -> ObjectGeometryExport {
+    use rapier3d::prelude::*;
+    let body = &world.physics.bodies[world.objects[0].body];
+    let mut parts = Vec::new();
+    let mut friction = 0.0;
+    let push = |pose: Pose, s: &dyn Shape, parts: &mut Vec<PartExport>| {
+        if let Some(b) = s.as_ball() {
+            parts.push(PartExport::Ball {
+                center_m: pose.translation.to_array(),
+                radius_m: b.radius,
+            });
+        } else if let Some(c) = s.as_capsule() {
+            parts.push(PartExport::Capsule {
+                a_m: pose.transform_point(c.segment.a).to_array(),
+                b_m: pose.transform_point(c.segment.b).to_array(),
+                radius_m: c.radius,
+            });
+        } else if let Some(c) = s.as_cuboid() {
+            let (v, _) = c.to_trimesh();
+            parts.push(PartExport::Hull {
+                points_m: v.iter().map(|p| pose.transform_point(*p).to_array()).collect(),
+            });
+        } else if let Some(c) = s.as_convex_polyhedron() {
+            parts.push(PartExport::Hull {
+                points_m: c
+                    .points()
+                    .iter()
+                    .map(|p| pose.transform_point(*p).to_array())
+                    .collect(),
+            });
+        }
+    };
+    for &ch in body.colliders() {
+        let Some(c) = world.physics.colliders.get(ch) else {
+            continue;
+        };
+        if c.is_sensor() {
+            continue;
+        }
+        friction = c.friction();
+        let local = c.position_wrt_parent().copied().unwrap_or(Pose::IDENTITY);
+        if let Some(comp) = c.shape().as_compound() {
+            for (p, s) in comp.shapes() {
+                push(local * *p, s.as_ref(), &mut parts);
+            }
+        } else {
+            push(local, c.shape(), &mut parts);
+        }
+    }
+    let mp = body.mass_properties().local_mprops;
+    ObjectGeometryExport {
+        id: id.to_string(),
+        mass_kg: body.mass(),
+        friction,
+        center_of_mass_m: mp.local_com.to_array(),
+        principal_inertia_kgm2: mp.principal_inertia().to_array(),
+        inertia_frame: mp.principal_inertia_local_frame.to_array(),
+        initial_pose: ObjectPose::from_pose(&world.object_pose(0)),
+        parts,
+    }
+}
+
+/// Runs every line on `pool` (results in input order, whatever the thread count), calling `tick`
+/// after each line; with `geometry`, each object's collision geometry is written there too.
+pub fn run_batch(
+    batch: &Batch,
+    settings: &SuiteSpec,
+    gripper: &Gripper,
+    cache: &MeshCache,
+    pool: &rayon::ThreadPool,
+    geometry: Option<&Path>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<BatchResult>, BatchError> {
+    use rayon::prelude::*;
+    let per_line: Vec<Result<Vec<BatchResult>, BatchError>> = pool.install(|| {
+        (0..batch.lines.len())
+            .into_par_iter()
+            .map(|i| {
+                if let Some(dir) = geometry {
+                    let suite = batch.suite_for(i, settings)?;
+                    let world = World::build(&suite, &suite.scenes[0], cache)?;
+                    let g = export_geometry(&batch.lines[i].id, &world);
+                    let file = dir.join(format!("{}.json", batch.lines[i].id));
+                    let text = serde_json::to_string(&g).expect("geometry serialises");
+                    crate::util::write_atomic(&file, text.as_bytes()).map_err(|e| {
+                        BatchError::Line {
+                            path: file.clone(),
+                            line: i + 1,
+                            message: format!("cannot write: {e}"),
+                        }
+                    })?;
+                }
+                let r = run_line(batch, i, settings, gripper, cache);
+                tick();
+                r
+            })
+            .collect()
+    });
+    let mut out = Vec::new();
+    for r in per_line {
+        out.extend(r?);
+    }
+    Ok(out)
+}

@@ -1,0 +1,624 @@
+#!/usr/bin/env python3
+"""Cross-check graspsim's grasp trial against PyBullet on the same objects and the same grasps.
+
+    python tools/crosscheck/crosscheck.py --graspsim target/release/graspsim --out logs/crosscheck
+
+Steps (all written under --out):
+ 1. objects.jsonl: our own objects (procedural families, scenes/objects meshes and URDFs, and
+    scanned-looking blob meshes and multi-part URDFs made here); `graspsim trials --geometry`
+    exports each object's collision geometry as graspsim built it.
+ 2. PyBullet settles each object from graspsim's initial pose: its resting pose.
+ 3. trials.jsonl: six world grasps per object (centred across the narrow axis, rotated 45 and 90
+    degrees, off-centre 1 and 2 cm, tight opening) at that resting pose; graspsim runs them
+    (`graspsim trials`, settled in place) and says which fingertip height its rule chose.
+ 4. PyBullet runs the same grasps with the same protocol and the same fingertip heights.
+ 5. report.json / report.md: agreement, Cohen's kappa with a bootstrap interval over objects,
+    the confusion matrix, agreement per grasp kind, every disagreement, trials per CPU-second.
+
+pybullet_data's own objects are deliberately not used: they stay an independent check.
+"""
+
+import argparse
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pybullet as pb
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+# The protocol (graspsim's default [trial] table; robots/parallel_jaw.toml).
+DT = 1.0 / 240.0
+PREGRASP_M = 0.10
+DESCEND_MPS = 0.1
+APPROACH_FORCE_N = 1.0
+APPROACH_MOVE_M = 0.005
+GRIP_SETTLE_S = 0.3
+LIFT_M = 0.2
+LIFT_S = 1.0
+HOLD_S = 1.0
+SUCCESS_LIFT_M = 0.10
+MAX_FORCE_N = 40.0
+CLOSING_MPS = 0.1
+TRAVEL_M = 0.04          # per finger, q = 0 open .. 0.04 closed
+MAX_OPENING_M = 0.08
+TIP_BELOW_TCP_M = 0.015  # fingertips below the TCP
+TCP_IN_PALM = np.array([0.0, 0.0, -0.05])
+TABLE = dict(size=(0.6, 0.6), thickness=0.04)
+FINGER_FRICTION = 1.0
+OBJECT_FRICTION = 1.0
+# rapier combines two frictions by their average, Bullet by their product: the table's 0.8 meets
+# objects of friction 1.0 as 0.9 in graspsim, so PyBullet's table gets 0.9.
+TABLE_FRICTION_COMBINED = 0.9
+SOLVER_ITERATIONS = 150
+
+KINDS = ["centred", "rotated-45", "rotated-90", "off-centre-1cm", "off-centre-2cm", "tight"]
+
+
+# --------------------------------------------------------------------------- objects of our own
+
+def blob_obj(path, rng, radius, bumps, n_sub=3, squash=(1.0, 1.0, 1.0)):
+    """A scanned-looking closed mesh: an icosphere pushed in and out by smooth random bumps."""
+    t = (1.0 + 5 ** 0.5) / 2.0
+    verts = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t),
+             (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    verts = [np.array(v, float) / np.linalg.norm(v) for v in verts]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    for _ in range(n_sub):
+        cache = {}
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                m = verts[a] + verts[b]
+                verts.append(m / np.linalg.norm(m))
+                cache[key] = len(verts) - 1
+            return cache[key]
+        new = []
+        for a, b, c in faces:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = new
+    dirs = [rng.normal(size=3) for _ in range(bumps)]
+    dirs = [d / np.linalg.norm(d) for d in dirs]
+    amps = [rng.uniform(-0.25, 0.3) for _ in range(bumps)]
+    out = []
+    for v in verts:
+        r = 1.0 + sum(a * math.exp(-8.0 * (1.0 - float(v @ d))) for a, d in zip(amps, dirs))
+        out.append(v * r * radius * np.array(squash))
+    with open(path, "w") as f:
+        f.write("# scanned-looking blob made by tools/crosscheck/crosscheck.py\n")
+        for v in out:
+            f.write("v %.6f %.6f %.6f\n" % tuple(v))
+        for a, b, c in faces:
+            f.write("f %d %d %d\n" % (a + 1, b + 1, c + 1))
+
+
+def box_obj(path, size, offset=(0, 0, 0)):
+    hx, hy, hz = (s / 2 for s in size)
+    vs = [(x, y, z) for x in (-hx, hx) for y in (-hy, hy) for z in (-hz, hz)]
+    fs = [(1, 3, 2), (2, 3, 4), (5, 6, 7), (6, 8, 7), (1, 2, 5), (2, 6, 5), (3, 7, 4), (4, 7, 8),
+          (1, 5, 3), (3, 5, 7), (2, 4, 6), (4, 8, 6)]
+    with open(path, "w") as f:
+        for v in vs:
+            f.write("v %.6f %.6f %.6f\n" % tuple(a + b for a, b in zip(v, offset)))
+        for a in fs:
+            f.write("f %d %d %d\n" % a)
+
+
+def urdf(path, name, mass, parts):
+    """parts: (mesh file name, xyz, rpy)."""
+    cols = "".join(
+        '<collision><origin xyz="%g %g %g" rpy="%g %g %g"/><geometry><mesh filename="%s"/></geometry></collision>'
+        % (*xyz, *rpy, m) for m, xyz, rpy in parts)
+    with open(path, "w") as f:
+        f.write('<?xml version="1.0"?>\n<robot name="%s"><link name="%s">'
+                '<inertial><mass value="%g"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
+                '%s</link></robot>\n' % (name, name, mass, cols))
+
+
+def make_objects(out, small):
+    """The object lines (without grasps). Paths are relative to `out`."""
+    odir = os.path.join(out, "objects")
+    os.makedirs(odir, exist_ok=True)
+    rng = np.random.default_rng(7)
+    lines = []
+    families = [("boxes", 8), ("cylinders", 8), ("polyhedra", 8), ("compounds", 8), ("blobs", 8),
+                ("prisms", 6), ("spheres", 4)]
+    if small:
+        families = [("boxes", 2), ("cylinders", 2), ("polyhedra", 2), ("compounds", 2),
+                    ("blobs", 1), ("prisms", 1)]
+    for fam, n in families:
+        for k in range(n):
+            lines.append({"id": f"{fam}-{k}", "family": fam, "seed": 9000 + k,
+                          "friction": OBJECT_FRICTION})
+    meshes = ["bottle", "vase", "pear", "mug", "banana", "ring", "star", "cross", "hammer"]
+    if small:
+        meshes = ["pear", "mug"]
+    rel = os.path.relpath(os.path.join(ROOT, "scenes", "objects"), out)
+    for m in meshes:
+        lines.append({"id": f"mesh-{m}", "object": {"shape": "mesh", "path": f"{rel}/{m}.obj"},
+                      "mass_kg": 0.1, "friction": OBJECT_FRICTION})
+    urdfs = [] if small else ["can", "mug", "tee", "dumbbell"]
+    for u in urdfs:
+        lines.append({"id": f"urdf-{u}", "object": {"shape": "urdf", "path": f"{rel}/urdf/{u}.urdf"},
+                      "friction": OBJECT_FRICTION})
+    # Scanned-looking blobs through an object URDF, convex-decomposed, 0.1 kg: the case where
+    # fingers used to close through the object.
+    n_blobs = 2 if small else 10
+    for k in range(n_blobs):
+        r = float(rng.uniform(0.018, 0.032))
+        squash = (1.0, float(rng.uniform(0.6, 1.0)), float(rng.uniform(0.6, 1.0)))
+        blob_obj(os.path.join(odir, f"blob{k}.obj"), rng, r, bumps=int(rng.integers(3, 7)), squash=squash)
+        urdf(os.path.join(odir, f"blob{k}.urdf"), f"blob{k}", 0.1, [(f"blob{k}.obj", (0, 0, 0), (0, 0, 0))])
+        lines.append({"id": f"scan-blob-{k}", "object": {"shape": "urdf", "path": f"objects/blob{k}.urdf",
+                                                         "collision": "vhacd"},
+                      "friction": OBJECT_FRICTION})
+    # Multi-part URDFs: several mesh <collision> elements, with origins.
+    n_multi = 1 if small else 4
+    for k in range(n_multi):
+        a = f"multi{k}_a.obj"
+        b = f"multi{k}_b.obj"
+        blob_obj(os.path.join(odir, a), rng, float(rng.uniform(0.018, 0.025)), bumps=3, n_sub=2)
+        box_obj(os.path.join(odir, b), (float(rng.uniform(0.05, 0.09)), 0.02, 0.02))
+        parts = [(a, (0.0, 0.0, 0.0), (0, 0, 0)), (b, (0.04, 0.0, -0.005), (0, 0, float(rng.uniform(-0.4, 0.4))))]
+        if k % 2:
+            parts.append((a, (-0.03, 0.0, 0.0), (0, 0, 0)))
+        urdf(os.path.join(odir, f"multi{k}.urdf"), f"multi{k}", 0.1 + 0.05 * k, parts)
+        lines.append({"id": f"multi-part-{k}", "object": {"shape": "urdf", "path": f"objects/multi{k}.urdf",
+                                                          "collision": "parts"},
+                      "friction": OBJECT_FRICTION})
+    return lines
+
+
+# --------------------------------------------------------------------------------- PyBullet side
+
+def quat_mul(a, b):
+    return pb.multiplyTransforms([0, 0, 0], a, [0, 0, 0], b)[1]
+
+
+def rotate(q, v):
+    return np.array(pb.multiplyTransforms([0, 0, 0], q, list(v), [0, 0, 0, 1])[0])
+
+
+class Bullet:
+    def __init__(self):
+        self.cid = pb.connect(pb.DIRECT)
+        pb.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS,
+                                     physicsClientId=self.cid)
+
+    def reset_world(self):
+        c = self.cid
+        pb.resetSimulation(physicsClientId=c)
+        pb.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS,
+                                     physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        sx, sy = TABLE["size"]
+        t = TABLE["thickness"]
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, t / 2], physicsClientId=c)
+        self.table = pb.createMultiBody(0, col, basePosition=[0, 0, -t / 2], physicsClientId=c)
+        pb.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION_COMBINED, physicsClientId=c)
+
+    def add_object(self, geo, body_pose):
+        """The object from graspsim's exported geometry; PyBullet's base frame is its centre of
+        mass, so parts are placed relative to it."""
+        c = self.cid
+        com = np.array(geo["center_of_mass_m"])
+        shapes, poss = [], []
+        types, radii, lengths, verts_list, orns = [], [], [], [], []
+        for p in geo["parts"]:
+            if p["kind"] == "hull":
+                pts = (np.array(p["points_m"]) - com).tolist()
+                types.append(pb.GEOM_MESH)
+                verts_list.append(pts)
+                radii.append(0)
+                lengths.append(0)
+                poss.append([0, 0, 0])
+                orns.append([0, 0, 0, 1])
+            elif p["kind"] == "ball":
+                types.append(pb.GEOM_SPHERE)
+                verts_list.append([])
+                radii.append(p["radius_m"])
+                lengths.append(0)
+                poss.append((np.array(p["center_m"]) - com).tolist())
+                orns.append([0, 0, 0, 1])
+            elif p["kind"] == "capsule":
+                a, b = np.array(p["a_m"]), np.array(p["b_m"])
+                axis = b - a
+                length = float(np.linalg.norm(axis))
+                z = np.array([0, 0, 1.0])
+                v = np.cross(z, axis / max(length, 1e-9))
+                s = np.linalg.norm(v)
+                if s < 1e-9:
+                    q = [0, 0, 0, 1] if axis[2] >= 0 else [1, 0, 0, 0]
+                else:
+                    ang = math.atan2(s, float(z @ (axis / length)))
+                    v = v / s
+                    q = [*(v * math.sin(ang / 2)), math.cos(ang / 2)]
+                types.append(pb.GEOM_CAPSULE)
+                verts_list.append([])
+                radii.append(p["radius_m"])
+                lengths.append(length)
+                poss.append(((a + b) / 2 - com).tolist())
+                orns.append(q)
+        col_ids = []
+        for i, ty in enumerate(types):
+            if ty == pb.GEOM_MESH:
+                col_ids.append(pb.createCollisionShape(pb.GEOM_MESH, vertices=verts_list[i],
+                                                       collisionFramePosition=poss[i],
+                                                       collisionFrameOrientation=orns[i], physicsClientId=c))
+            elif ty == pb.GEOM_SPHERE:
+                col_ids.append(pb.createCollisionShape(pb.GEOM_SPHERE, radius=radii[i],
+                                                       collisionFramePosition=poss[i], physicsClientId=c))
+            else:
+                col_ids.append(pb.createCollisionShape(pb.GEOM_CAPSULE, radius=radii[i], height=lengths[i],
+                                                       collisionFramePosition=poss[i],
+                                                       collisionFrameOrientation=orns[i], physicsClientId=c))
+        # One multi-body: the first part is the base, the rest are fixed links (a compound).
+        base = col_ids[0]
+        n = len(col_ids) - 1
+        m = geo["mass_kg"]
+        # Mass spread over the links; their own inertias come from Bullet, close enough for a
+        # rigid compound held between two fingers.
+        masses = [m / len(col_ids)] * n
+        body = pb.createMultiBody(
+            baseMass=m / len(col_ids), baseCollisionShapeIndex=base,
+            linkMasses=masses, linkCollisionShapeIndices=col_ids[1:],
+            linkVisualShapeIndices=[-1] * n, linkPositions=[[0, 0, 0]] * n,
+            linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
+            linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+            physicsClientId=c)
+        for link in range(-1, n):
+            pb.changeDynamics(body, link, lateralFriction=geo["friction"], physicsClientId=c)
+        if n:
+            # Fixed links of one body never collide with each other.
+            pass
+        self.com = com
+        self.obj = body
+        self.set_body_pose(body_pose)
+        return body
+
+    def set_body_pose(self, pose):
+        """pose: graspsim body frame (position, quaternion xyzw)."""
+        q = pose["orientation"]
+        pos = np.array(pose["position_m"]) + rotate(q, self.com)
+        pb.resetBasePositionAndOrientation(self.obj, pos.tolist(), q, physicsClientId=self.cid)
+        pb.resetBaseVelocity(self.obj, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+
+    def body_pose(self):
+        pos, q = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
+        return {"position_m": (np.array(pos) - rotate(q, self.com)).tolist(), "orientation": list(q)}
+
+    def settle(self, max_s=5.0, quiet_s=0.25):
+        quiet = 0
+        prev = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
+        for _ in range(int(max_s / DT)):
+            pb.stepSimulation(physicsClientId=self.cid)
+            now = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
+            lin = np.linalg.norm(np.array(now[0]) - np.array(prev[0])) / DT
+            dq = quat_mul(now[1], pb.invertTransform([0, 0, 0], prev[1])[1])
+            ang = 2 * math.asin(min(1.0, float(np.linalg.norm(dq[:3])))) / DT
+            prev = now
+            quiet = quiet + 1 if lin < 0.005 and ang < 0.05 else 0
+            if quiet >= quiet_s / DT:
+                return True
+        return False
+
+    def contact_force(self, link=None):
+        kw = {} if link is None else {"linkIndexA": link}
+        pts = pb.getContactPoints(bodyA=self.hand, bodyB=self.obj, physicsClientId=self.cid, **kw)
+        return sum(p[9] for p in pts)
+
+    def touching(self, link):
+        return len(pb.getContactPoints(bodyA=self.hand, bodyB=self.obj, linkIndexA=link,
+                                       physicsClientId=self.cid)) > 0
+
+    def trial(self, grasp):
+        """One grasp, graspsim's protocol; returns (success, reason, figures)."""
+        c = self.cid
+        yaw = math.radians(grasp["yaw_deg"])
+        q = pb.getQuaternionFromEuler([0, 0, yaw])
+        tip_z = grasp["fingertip_z_m"]
+        tcp_z = tip_z + TIP_BELOW_TCP_M
+        x, y = grasp["x_m"], grasp["y_m"]
+
+        def palm_pos(z):
+            return (np.array([x, y, z]) - rotate(q, TCP_IN_PALM)).tolist()
+        pre_z = tcp_z + PREGRASP_M
+        self.hand = pb.loadURDF(os.path.join(ROOT, "robots", "parallel_jaw.urdf"), palm_pos(pre_z), q,
+                                physicsClientId=c)
+        for link in (-1, 0, 1):
+            pb.changeDynamics(self.hand, link, lateralFriction=FINGER_FRICTION, physicsClientId=c)
+        cons = pb.createConstraint(self.hand, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                   palm_pos(pre_z), childFrameOrientation=q, physicsClientId=c)
+
+        def move(z):
+            pb.changeConstraint(cons, palm_pos(z), jointChildFrameOrientation=q, maxForce=2000,
+                                physicsClientId=c)
+        opening = min(max(grasp["opening_m"], 0.0), MAX_OPENING_M)
+        q_open = (MAX_OPENING_M - opening) / 2.0
+
+        def fingers(qf):
+            for j in (0, 1):
+                pb.setJointMotorControl2(self.hand, j, pb.POSITION_CONTROL, targetPosition=qf,
+                                         force=MAX_FORCE_N, physicsClientId=c)
+        for j in (0, 1):
+            pb.resetJointState(self.hand, j, 0.0, physicsClientId=c)
+        fingers(q_open)
+        start = np.array(pb.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0])
+        for _ in range(round(0.3 / DT)):
+            move(pre_z)
+            pb.stepSimulation(physicsClientId=c)
+        n = round(PREGRASP_M / DESCEND_MPS / DT)
+        for k in range(1, n + 1):
+            move(pre_z - PREGRASP_M * k / n)
+            pb.stepSimulation(physicsClientId=c)
+            moved = np.linalg.norm(np.array(pb.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0]) - start)
+            if self.contact_force() > APPROACH_FORCE_N or moved > APPROACH_MOVE_M:
+                return False, "approach_collision", {}
+        n = max(1, round((TRAVEL_M - q_open) / CLOSING_MPS / DT))
+        for k in range(1, n + 1):
+            fingers(q_open + (TRAVEL_M - q_open) * k / n)
+            move(tcp_z)
+            pb.stepSimulation(physicsClientId=c)
+        for _ in range(round(GRIP_SETTLE_S / DT)):
+            move(tcp_z)
+            pb.stepSimulation(physicsClientId=c)
+        if not (self.touching(0) or self.touching(1)):
+            return False, "empty", {}
+        z0 = pb.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0][2]
+        n = round(LIFT_S / DT)
+        peak = 0.0
+        for k in range(1, n + 1):
+            move(tcp_z + LIFT_M * k / n)
+            pb.stepSimulation(physicsClientId=c)
+            peak = max(peak, self.contact_force(0), self.contact_force(1))
+        for _ in range(round(HOLD_S / DT)):
+            move(tcp_z + LIFT_M)
+            pb.stepSimulation(physicsClientId=c)
+            peak = max(peak, self.contact_force(0), self.contact_force(1))
+        lift = pb.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0][2] - z0
+        ok = lift >= SUCCESS_LIFT_M and self.touching(0) and self.touching(1)
+        return ok, ("held" if ok else "slipped"), {"lift_m": lift, "peak_finger_force_n": peak}
+
+
+# ------------------------------------------------------------------------------------ grasps
+
+def footprint_points(geo, pose):
+    pts = []
+    for p in geo["parts"]:
+        if p["kind"] == "hull":
+            pts += p["points_m"]
+        else:
+            cs = [p["center_m"]] if p["kind"] == "ball" else [p["a_m"], p["b_m"]]
+            r = p["radius_m"]
+            for cpt in cs:
+                for a in np.linspace(0, 2 * math.pi, 16, endpoint=False):
+                    for e in (-0.7, 0.0, 0.7):
+                        pts.append([cpt[0] + r * math.cos(a) * math.cos(e), cpt[1] + r * math.sin(a) * math.cos(e),
+                                    cpt[2] + r * math.sin(e)])
+    q = pose["orientation"]
+    world = np.array([rotate(q, v) for v in pts]) + np.array(pose["position_m"])
+    return world[:, :2]
+
+
+def make_grasps(geo, pose):
+    xy = footprint_points(geo, pose)
+    mean = xy.mean(axis=0)
+    cov = np.cov((xy - mean).T)
+    w, v = np.linalg.eigh(cov)
+    narrow = v[:, 0]
+    yaw0 = math.degrees(math.atan2(narrow[1], narrow[0]))
+
+    def extent(deg):
+        d = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+        s = (xy - mean) @ d
+        return float(s.max() - s.min()), float((s.max() + s.min()) / 2)
+
+    def wrap(a):
+        return (a + 90.0) % 180.0 - 90.0
+    e0, c0 = extent(yaw0)
+    perp = np.array([-math.sin(math.radians(yaw0)), math.cos(math.radians(yaw0))])
+    _, cp = extent(yaw0 + 90)
+    centre = mean + np.array([math.cos(math.radians(yaw0)), math.sin(math.radians(yaw0))]) * c0 + perp * cp
+    grasps = []
+
+    def g(kind, c, yaw, opening):
+        grasps.append({"x_m": float(c[0]), "y_m": float(c[1]), "yaw_deg": float(wrap(yaw)),
+                       "opening_m": float(min(opening, MAX_OPENING_M)), "kind": kind})
+    g("centred", centre, yaw0, e0 + 0.02)
+    g("rotated-45", centre, yaw0 + 45, extent(yaw0 + 45)[0] + 0.02)
+    g("rotated-90", centre, yaw0 + 90, extent(yaw0 + 90)[0] + 0.02)
+    g("off-centre-1cm", centre + perp * 0.01, yaw0, e0 + 0.02)
+    g("off-centre-2cm", centre + perp * 0.02, yaw0, e0 + 0.02)
+    g("tight", centre, yaw0, e0 + 0.004)
+    return grasps
+
+
+# ------------------------------------------------------------------------------------ report
+
+def kappa(pairs):
+    n = len(pairs)
+    if n == 0:
+        return float("nan")
+    po = sum(a == b for a, b in pairs) / n
+    pa = sum(a for a, _ in pairs) / n
+    pb_ = sum(b for _, b in pairs) / n
+    pe = pa * pb_ + (1 - pa) * (1 - pb_)
+    return (po - pe) / (1 - pe) if pe < 1 else 1.0
+
+
+def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out):
+    by_id = {}
+    pairs = []
+    kinds = {}
+    disagreements = []
+    for g, p in zip(gs_rows, pb_rows):
+        a, b = bool(g["success"]), bool(p["success"])
+        pairs.append((a, b))
+        by_id.setdefault(g["id"], []).append((a, b))
+        kinds.setdefault(g.get("kind") or "?", []).append((a, b))
+        if a != b:
+            disagreements.append({"id": g["id"], "kind": g.get("kind"), "graspsim": g["outcome"]["reason"],
+                                  "pybullet": p["reason"], "grasp": g["grasp"],
+                                  "graspsim_peak_force_n": g["outcome"]["peak_grip_force_n"],
+                                  "pybullet_figures": p.get("figures", {})})
+    n = len(pairs)
+    agree = sum(a == b for a, b in pairs) / n
+    k = kappa(pairs)
+    rng = random.Random(0)
+    ids = sorted(by_id)
+    boots = []
+    for _ in range(1000):
+        sample = [pp for i in (rng.choice(ids) for _ in ids) for pp in by_id[i]]
+        boots.append(kappa(sample))
+    boots = sorted(x for x in boots if not math.isnan(x))
+    lo, hi = boots[int(0.025 * len(boots))], boots[int(0.975 * len(boots)) - 1]
+    conf = {"both_held": sum(a and b for a, b in pairs), "graspsim_only": sum(a and not b for a, b in pairs),
+            "pybullet_only": sum(b and not a for a, b in pairs), "both_failed": sum(not a and not b for a, b in pairs)}
+    settle = {}
+    for g in gs_rows:
+        settle[g["id"]] = (g["settle"]["moved_mm"], g["settle"]["turned_deg"])
+    moved = sorted(v[0] for v in settle.values())
+    turned = sorted(v[1] for v in settle.values())
+    rep = {
+        "grasps": n, "objects": len(ids),
+        "agreement_pct": 100 * agree, "kappa": k, "kappa_95ci": [lo, hi],
+        "confusion": conf,
+        "success_pct": {"graspsim": 100 * sum(a for a, _ in pairs) / n, "pybullet": 100 * sum(b for _, b in pairs) / n},
+        "per_kind": {kk: {"grasps": len(v), "agreement_pct": 100 * sum(a == b for a, b in v) / len(v),
+                          "graspsim_pct": 100 * sum(a for a, _ in v) / len(v),
+                          "pybullet_pct": 100 * sum(b for _, b in v) / len(v)} for kk, v in kinds.items()},
+        "trials_per_cpu_s": {"graspsim": n / gs_cpu_s, "pybullet": n / pb_cpu_s},
+        "speed_ratio": (n / gs_cpu_s) / (n / pb_cpu_s),
+        "settle_in_place": {"max_moved_mm": moved[-1], "max_turned_deg": turned[-1],
+                            "objects_over_2mm_or_2deg": sum(1 for m, t in settle.values() if m > 2 or t > 2)},
+        "graspsim_reasons": count(g["outcome"]["reason"] for g in gs_rows),
+        "pybullet_reasons": count(p["reason"] for p in pb_rows),
+        "graspsim_peak_finger_force_n_max": max(g["outcome"]["peak_grip_force_n"] for g in gs_rows),
+        "disagreements": disagreements,
+    }
+    with open(os.path.join(out, "report.json"), "w") as f:
+        json.dump(rep, f, indent=1)
+    lines = [
+        f"| grasps | objects | agreement | Cohen's κ (95 % CI over objects) | graspsim held | PyBullet held | trials / CPU-s graspsim | PyBullet | ratio |",
+        "|---|---|---|---|---|---|---|---|---|",
+        f"| {n} | {len(ids)} | {100 * agree:.1f} % | {k:.3f} ({lo:.2f}–{hi:.2f}) | {rep['success_pct']['graspsim']:.1f} % | "
+        f"{rep['success_pct']['pybullet']:.1f} % | {n / gs_cpu_s:.1f} | {n / pb_cpu_s:.1f} | {rep['speed_ratio']:.1f}× |",
+        "",
+        "| grasp kind | grasps | agreement | graspsim held | PyBullet held |",
+        "|---|---|---|---|---|",
+    ]
+    for kk in KINDS:
+        if kk in rep["per_kind"]:
+            v = rep["per_kind"][kk]
+            lines.append(f"| {kk} | {v['grasps']} | {v['agreement_pct']:.1f} % | {v['graspsim_pct']:.1f} % | {v['pybullet_pct']:.1f} % |")
+    lines += ["", f"confusion: {conf}", f"settled in place: {rep['settle_in_place']}",
+              f"graspsim reasons: {rep['graspsim_reasons']}", f"PyBullet reasons: {rep['pybullet_reasons']}",
+              "", "disagreements:"]
+    for d in disagreements:
+        lines.append(f"- {d['id']} {d['kind']}: graspsim {d['graspsim']}, PyBullet {d['pybullet']}")
+    with open(os.path.join(out, "report.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print("\n".join(lines[:12]))
+    return rep
+
+
+def count(it):
+    out = {}
+    for x in it:
+        out[x] = out.get(x, 0) + 1
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--graspsim", default=os.path.join(ROOT, "target", "release", "graspsim"))
+    ap.add_argument("--out", default=os.path.join(ROOT, "logs", "crosscheck"))
+    ap.add_argument("--small", action="store_true", help="a quick set (CI): 15 objects, 90 grasps")
+    ap.add_argument("--min-agreement", type=float, default=None,
+                    help="exit 1 when agreement (%%) falls below this")
+    ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
+    args = ap.parse_args()
+    out = os.path.abspath(args.out)
+    os.makedirs(os.path.join(out, "geometry"), exist_ok=True)
+
+    lines = make_objects(out, args.small)
+    with open(os.path.join(out, "objects.jsonl"), "w") as f:
+        for l in lines:
+            f.write(json.dumps(l) + "\n")
+    subprocess.run([args.graspsim, "trials", os.path.join(out, "objects.jsonl"), "--geometry",
+                    os.path.join(out, "geometry"), "--out", os.path.join(out, "objects.out.jsonl")],
+                   check=True, cwd=ROOT)
+
+    sim = Bullet()
+    trials = []
+    for l in lines:
+        with open(os.path.join(out, "geometry", l["id"] + ".json")) as f:
+            geo = json.load(f)
+        sim.reset_world()
+        sim.add_object(geo, geo["initial_pose"])
+        sim.settle()
+        rest = sim.body_pose()
+        t = dict(l)
+        t["pose"] = rest
+        t["settle"] = "in_place"
+        t["grasps"] = make_grasps(geo, rest)
+        trials.append((t, geo))
+    with open(os.path.join(out, "trials.jsonl"), "w") as f:
+        for t, _ in trials:
+            f.write(json.dumps(t) + "\n")
+
+    gs_out = os.path.join(out, "graspsim.jsonl")
+    subprocess.run([args.graspsim, "trials", os.path.join(out, "trials.jsonl"), "--jobs", "1", "--out", gs_out],
+                   check=True, cwd=ROOT)
+    with open(gs_out) as f:
+        gs_rows = [json.loads(x) for x in f if x.strip()]
+    gs_cpu = sum(r["outcome"]["wall_ms"] for r in gs_rows) / 1000.0
+
+    pb_rows = []
+    pb_cpu = 0.0
+    i = 0
+    for t, geo in trials:
+        sim.reset_world()
+        sim.add_object(geo, t["pose"])
+        sim.settle()
+        state = pb.saveState(physicsClientId=sim.cid)
+        for k, g in enumerate(t["grasps"]):
+            row = gs_rows[i]
+            i += 1
+            assert row["id"] == t["id"] and row["grasp_index"] == k
+            grasp = dict(g)
+            grasp["fingertip_z_m"] = row["grasp"]["fingertip_z_m"]
+            c0 = time.process_time()
+            pb.restoreState(stateId=state, physicsClientId=sim.cid)
+            ok, reason, fig = sim.trial(grasp)
+            pb.removeBody(sim.hand, physicsClientId=sim.cid)
+            pb_cpu += time.process_time() - c0
+            pb_rows.append({"id": t["id"], "grasp_index": k, "kind": g["kind"], "success": ok, "reason": reason,
+                            "figures": fig})
+        pb.removeState(state, physicsClientId=sim.cid)
+    with open(os.path.join(out, "pybullet.jsonl"), "w") as f:
+        for r in pb_rows:
+            f.write(json.dumps(r) + "\n")
+    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out)
+    bad = []
+    if args.min_agreement is not None and rep["agreement_pct"] < args.min_agreement:
+        bad.append(f"agreement {rep['agreement_pct']:.1f} % < {args.min_agreement} %")
+    if args.min_kappa is not None and rep["kappa"] < args.min_kappa:
+        bad.append(f"kappa {rep['kappa']:.3f} < {args.min_kappa}")
+    if bad:
+        print("crosscheck FAILED: " + "; ".join(bad), file=sys.stderr)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()
