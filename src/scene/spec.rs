@@ -93,6 +93,23 @@ pub struct PhysicsSpec {
     /// ~25 mm into an object under grip force; 1 kHz keeps penetration sub-millimetre.
     pub contact_natural_frequency: f32,
     pub contact_damping_ratio: f32,
+    /// The same for contacts with a fixed body (the table): rapier keeps a separate setting for
+    /// them (60 Hz by default), and `contact_*` alone leaves the table soft. Measured on the
+    /// PyBullet cross-check: 240 Hz +1.5 points of agreement over 60 Hz; 1 kHz −5 (standing
+    /// prisms rock on a stiff table and walk into the fingers).
+    pub static_contact_natural_frequency: f32,
+    pub static_contact_damping_ratio: f32,
+    /// Distance within which rapier makes speculative contacts. rapier's 2 cm kept objects
+    /// placed at another simulator's resting pose moving by up to 35 mm; 2 mm: under 3 mm.
+    pub prediction_distance_m: f32,
+    /// Fastest speed at which penetration is pushed out. rapier's 3 m/s threw fingers and
+    /// objects apart when a finger met an interior hull of a decomposed mesh (finger contact
+    /// forces up to 1.7 kN under a 40 N motor); 0.2 m/s: +2 points of agreement.
+    pub max_corrective_velocity_mps: f32,
+    /// Merge manifolds of one pair that share a normal (rapier's default, a speed-up on compounds).
+    pub contact_clustering: bool,
+    /// Warm-start joint impulses like contacts.
+    pub warmstart_joints: bool,
     /// Stale recycled contacts produced 100–300 N phantom forces in grip prototypes.
     pub contact_recycling: bool,
     /// rapier 0.36 skips friction in the bias (penetration-correction) pass by default; measured
@@ -121,6 +138,12 @@ impl Default for PhysicsSpec {
             pgs_iterations: 1,
             contact_natural_frequency: 1000.0,
             contact_damping_ratio: 5.0,
+            static_contact_natural_frequency: 240.0,
+            static_contact_damping_ratio: 10.0,
+            prediction_distance_m: 0.002,
+            max_corrective_velocity_mps: 0.2,
+            contact_clustering: true,
+            warmstart_joints: false,
             contact_recycling: false,
             friction_in_bias_pass: true,
             settle_linear_mps: 0.005,

@@ -182,6 +182,14 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
             p.contact_natural_frequency,
             p.contact_damping_ratio,
         ),
+        static_contact_softness: SpringCoefficients::new(
+            p.static_contact_natural_frequency,
+            p.static_contact_damping_ratio,
+        ),
+        normalized_prediction_distance: p.prediction_distance_m,
+        normalized_max_corrective_velocity: p.max_corrective_velocity_mps,
+        contact_clustering: p.contact_clustering,
+        warmstart_joints: p.warmstart_joints,
         contact_recycling: p.contact_recycling,
         friction_in_bias_pass: p.friction_in_bias_pass,
         ..IntegrationParameters::default()

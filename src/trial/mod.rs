@@ -264,7 +264,7 @@ pub fn run_observed(
             outcome.reason = r;
             return finish(world, outcome);
         }
-        let force = robot_contact_forces(world, &h)
+        let force = robot_touch_forces(world, &h)
             .iter()
             .map(|(_, f)| *f)
             .fold(0.0, f32::max);
@@ -468,13 +468,39 @@ fn body_contact_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> 
     f
 }
 
-/// Contact force of the gripper (palm and fingers) on each object it touches.
-fn robot_contact_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {
+/// Gaps up to which a contact point counts as touching: rapier's speculative contacts reach
+/// centimetres ahead of a moving body and may carry impulse before anything meets (measured: the
+/// 1 N approach check fired with 2.5 mm of clearance).
+pub const TOUCH_GAP_M: f32 = 0.0005;
+
+/// Contact force between two bodies from the contact points that actually touch (N).
+fn body_touch_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f32 {
+    let pw = &world.physics;
+    let dt = pw.integration_parameters.dt;
+    let mut f = 0.0;
+    for &ca in pw.bodies[a].colliders() {
+        for &cb in pw.bodies[b].colliders() {
+            if let Some(pair) = pw.narrow_phase.contact_pair(ca, cb) {
+                for m in pair.solver_manifolds() {
+                    for p in &m.points {
+                        if p.dist <= TOUCH_GAP_M {
+                            f += p.data.impulse / dt;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    f
+}
+
+/// Touching contact force of the gripper (palm and fingers) on each object.
+fn robot_touch_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {
     let mut out = Vec::new();
     for (i, o) in world.objects.iter().enumerate() {
         let f: f32 = [h.palm, h.fingers[0], h.fingers[1]]
             .iter()
-            .map(|&b| body_contact_force(world, b, o.body))
+            .map(|&b| body_touch_force(world, b, o.body))
             .sum();
         if f > 0.0 {
             out.push((i, f));

@@ -456,7 +456,7 @@ def kappa(pairs):
     return (po - pe) / (1 - pe) if pe < 1 else 1.0
 
 
-def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out):
+def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested):
     by_id = {}
     pairs = []
     kinds = {}
@@ -504,6 +504,7 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out):
         "graspsim_reasons": count(g["outcome"]["reason"] for g in gs_rows),
         "pybullet_reasons": count(p["reason"] for p in pb_rows),
         "graspsim_peak_finger_force_n_max": max(g["outcome"]["peak_grip_force_n"] for g in gs_rows),
+        "left_out_never_at_rest_in_pybullet": unrested,
         "disagreements": disagreements,
     }
     with open(os.path.join(out, "report.json"), "w") as f:
@@ -523,7 +524,7 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out):
             lines.append(f"| {kk} | {v['grasps']} | {v['agreement_pct']:.1f} % | {v['graspsim_pct']:.1f} % | {v['pybullet_pct']:.1f} % |")
     lines += ["", f"confusion: {conf}", f"settled in place: {rep['settle_in_place']}",
               f"graspsim reasons: {rep['graspsim_reasons']}", f"PyBullet reasons: {rep['pybullet_reasons']}",
-              "", "disagreements:"]
+              f"left out (never at rest in PyBullet): {unrested}", "", "disagreements:"]
     for d in disagreements:
         lines.append(f"- {d['id']} {d['kind']}: graspsim {d['graspsim']}, PyBullet {d['pybullet']}")
     with open(os.path.join(out, "report.md"), "w") as f:
@@ -544,6 +545,9 @@ def main():
     ap.add_argument("--graspsim", default=os.path.join(ROOT, "target", "release", "graspsim"))
     ap.add_argument("--out", default=os.path.join(ROOT, "logs", "crosscheck"))
     ap.add_argument("--small", action="store_true", help="a quick set (CI): 15 objects, 90 grasps")
+    ap.add_argument("--suite", help="graspsim takes its physics and protocol from this suite")
+    ap.add_argument("--reuse-pybullet", action="store_true",
+                    help="keep OUT/pybullet.jsonl from an earlier run on the same trials (graspsim side only)")
     ap.add_argument("--min-agreement", type=float, default=None,
                     help="exit 1 when agreement (%%) falls below this")
     ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
@@ -561,13 +565,23 @@ def main():
 
     sim = Bullet()
     trials = []
+    unrested = []
     for l in lines:
         with open(os.path.join(out, "geometry", l["id"] + ".json")) as f:
             geo = json.load(f)
         sim.reset_world()
         sim.add_object(geo, geo["initial_pose"])
-        sim.settle()
+        at_rest = sim.settle()
         rest = sim.body_pose()
+        # ... and stays there for as long as a trial's approach takes.
+        for _ in range(round(1.5 / DT)):
+            pb.stepSimulation(physicsClientId=sim.cid)
+        drift = np.linalg.norm(np.array(sim.body_pose()["position_m"]) - np.array(rest["position_m"]))
+        if not at_rest or drift > 0.002 or rest["position_m"][2] < -0.005:
+            # PyBullet's own settling never ended (its lying prisms start rolling by themselves and
+            # roll off the table): no resting pose to compare at.
+            unrested.append(l["id"])
+            continue
         t = dict(l)
         t["pose"] = rest
         t["settle"] = "in_place"
@@ -578,8 +592,9 @@ def main():
             f.write(json.dumps(t) + "\n")
 
     gs_out = os.path.join(out, "graspsim.jsonl")
-    subprocess.run([args.graspsim, "trials", os.path.join(out, "trials.jsonl"), "--jobs", "1", "--out", gs_out],
-                   check=True, cwd=ROOT)
+    extra = ["--suite", os.path.abspath(args.suite)] if args.suite else []
+    subprocess.run([args.graspsim, "trials", os.path.join(out, "trials.jsonl"), "--jobs", "1", "--out", gs_out]
+                   + extra, check=True, cwd=ROOT)
     with open(gs_out) as f:
         gs_rows = [json.loads(x) for x in f if x.strip()]
     gs_cpu = sum(r["outcome"]["wall_ms"] for r in gs_rows) / 1000.0
@@ -587,6 +602,12 @@ def main():
     pb_rows = []
     pb_cpu = 0.0
     i = 0
+    pb_path = os.path.join(out, "pybullet.jsonl")
+    if args.reuse_pybullet and os.path.exists(pb_path):
+        with open(pb_path) as f:
+            pb_rows = [json.loads(x) for x in f if x.strip()]
+        pb_cpu = pb_rows[0].get("cpu_s_total", float("nan"))
+        trials = []
     for t, geo in trials:
         sim.reset_world()
         sim.add_object(geo, t["pose"])
@@ -606,10 +627,12 @@ def main():
             pb_rows.append({"id": t["id"], "grasp_index": k, "kind": g["kind"], "success": ok, "reason": reason,
                             "figures": fig})
         pb.removeState(state, physicsClientId=sim.cid)
-    with open(os.path.join(out, "pybullet.jsonl"), "w") as f:
-        for r in pb_rows:
-            f.write(json.dumps(r) + "\n")
-    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out)
+    if trials:
+        pb_rows[0]["cpu_s_total"] = pb_cpu
+        with open(pb_path, "w") as f:
+            for r in pb_rows:
+                f.write(json.dumps(r) + "\n")
+    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out, unrested)
     bad = []
     if args.min_agreement is not None and rep["agreement_pct"] < args.min_agreement:
         bad.append(f"agreement {rep['agreement_pct']:.1f} % < {args.min_agreement} %")
