@@ -441,3 +441,122 @@ fn detect_and_train_reject_bad_input_clearly() {
     );
     assert!(!d.join("m.safetensors").exists());
 }
+
+#[test]
+fn try_takes_negative_world_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
+    let out = succeeds(
+        &["try", "s.toml", "--scene", "cube", "--world", "-0.001,0.0,-30,0.07"],
+        dir.path(),
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["grasp"]["yaw_deg"], -30.0);
+    assert!((v["grasp"]["x_m"].as_f64().unwrap() + 0.001).abs() < 1e-6);
+}
+
+#[test]
+fn trials_runs_every_grasp_in_order_the_same_on_any_thread_count_and_exports_geometry() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = concat!(
+        r#"{"id":"cube","object":{"shape":"box","size_m":[0.05,0.05,0.05]},"mass_kg":0.1,"grasps":[{"x_m":0,"y_m":0,"yaw_deg":0,"opening_m":0.07,"kind":"centred"},{"x_m":0.08,"y_m":0,"yaw_deg":0,"opening_m":0.07}]}"#,
+        "\n",
+        r#"{"id":"poly","family":"polyhedra","seed":3,"pose":{"position_m":[0.0,0.0,0.05],"orientation":[0,0,0,1]},"settle":"drop","grasps":[{"x_m":0,"y_m":0,"yaw_deg":45,"opening_m":0.08}]}"#,
+        "\n"
+    );
+    std::fs::write(dir.path().join("in.jsonl"), input).unwrap();
+    let mut outs = Vec::new();
+    for jobs in ["1", "2"] {
+        let out = format!("out{jobs}.jsonl");
+        succeeds(
+            &["trials", "in.jsonl", "--jobs", jobs, "--out", &out, "--geometry", "geo"],
+            dir.path(),
+        );
+        let text = std::fs::read_to_string(dir.path().join(&out)).unwrap();
+        let rows: Vec<serde_json::Value> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(rows.len(), 3);
+        assert_eq!(rows[0]["id"], "cube");
+        assert_eq!(rows[0]["kind"], "centred");
+        assert_eq!(rows[0]["outcome"]["reason"], "held");
+        assert_eq!(rows[1]["outcome"]["reason"], "empty");
+        assert_eq!(rows[2]["id"], "poly");
+        assert!(rows[0]["grasp"]["fingertip_z_m"].as_f64().unwrap() > 0.0);
+        // Timings aside, the rows are the same whatever the thread count.
+        outs.push(
+            rows.into_iter()
+                .map(|mut r| {
+                    r["outcome"]["wall_ms"] = 0.into();
+                    r
+                })
+                .collect::<Vec<_>>(),
+        );
+    }
+    assert_eq!(outs[0], outs[1]);
+    let geo: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("geo/cube.json")).unwrap())
+            .unwrap();
+    assert_eq!(geo["parts"][0]["kind"], "hull");
+    assert_eq!(geo["parts"][0]["points_m"].as_array().unwrap().len(), 8);
+    assert!((geo["mass_kg"].as_f64().unwrap() - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn trials_with_a_bad_line_names_the_line_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = r#"{"id":"cube","object":{"shape":"box","size_m":[0.05,0.05,0.05]},"grasps":[]}"#;
+    for (bad, needle) in [
+        (r#"{"id":"x","grasps":[]}"#, "either `object` or `family`"),
+        (
+            r#"{"id":"x","object":{"shape":"box","size_m":[0.05,0.05,0.05]},"grasps":[{"x_m":0,"y_m":0,"yaw_deg":0,"opening_m":-1}]}"#,
+            "positive opening",
+        ),
+        (r#"{"id":"x","family":"teapots","grasps":[]}"#, "unknown family"),
+        ("not json", "in.jsonl:2"),
+    ] {
+        std::fs::write(dir.path().join("in.jsonl"), format!("{good}\n{bad}\n")).unwrap();
+        fails_with(
+            &["trials", "in.jsonl", "--out", "o.jsonl"],
+            dir.path(),
+            &[needle],
+        );
+        assert!(!dir.path().join("o.jsonl").exists());
+    }
+}
+
+#[test]
+fn an_object_urdf_with_several_mesh_collisions_and_origins_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two tetrahedra, one of them shifted and turned: a multi-part object as real URDFs ship them.
+    let tet = "v 0 0 0\nv 0.03 0 0\nv 0 0.03 0\nv 0 0 0.03\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    std::fs::write(dir.path().join("a.obj"), tet).unwrap();
+    std::fs::write(
+        dir.path().join("o.urdf"),
+        r#"<robot name="o"><link name="o"><inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+<collision><geometry><mesh filename="a.obj"/></geometry></collision>
+<collision><origin xyz="0.04 0 0" rpy="0 0 0.5"/><geometry><mesh filename="a.obj"/></geometry></collision>
+</link></robot>"#,
+    )
+    .unwrap();
+    for collision in ["parts", "hull", "vhacd"] {
+        let input = format!(
+            r#"{{"id":"o","object":{{"shape":"urdf","path":"o.urdf","collision":"{collision}"}},"grasps":[]}}"#
+        );
+        std::fs::write(dir.path().join("in.jsonl"), input + "\n").unwrap();
+        succeeds(&["trials", "in.jsonl", "--geometry", "geo"], dir.path());
+        let geo: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("geo/o.json")).unwrap())
+                .unwrap();
+        let parts = geo["parts"].as_array().unwrap();
+        assert!(parts.len() >= 2, "{collision}: {} parts", parts.len());
+    }
+    // And it renders: the camera sees both parts (no panic building the visual mesh).
+    std::fs::write(
+        dir.path().join("s.toml"),
+        "name = \"t\"\n[[scenes]]\nname = \"o\"\n[[scenes.objects]]\nshape = \"urdf\"\npath = \"o.urdf\"\n",
+    )
+    .unwrap();
+    succeeds(&["render", "s.toml", "--out", "r"], dir.path());
+}

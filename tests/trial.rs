@@ -321,3 +321,115 @@ fn a_grasp_that_presses_an_object_into_the_table_is_a_fault() {
     let o = graspsim::label::execute(&prepared, &gripper(), &rect, &suite);
     assert!(o.reason.is_fault() && !o.success, "{o:?}");
 }
+
+/// The lowest point of object 0's colliders.
+fn lowest_z(w: &World) -> f32 {
+    let body = &w.physics.bodies[w.objects[0].body];
+    body.colliders()
+        .iter()
+        .map(|&c| &w.physics.colliders[c])
+        .filter(|c| !c.is_sensor())
+        .map(|c| c.compute_aabb().mins.z)
+        .fold(f32::MAX, f32::min)
+}
+
+#[test]
+fn a_cube_squeezed_at_the_force_limit_stays_on_the_table_and_the_fingers_keep_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let g = gripper();
+    assert_eq!(g.config.max_force_n, 40.0);
+    let mut w = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    assert!(w.settle(&s.spec.physics).at_rest);
+    let rest = lowest_z(&w);
+    assert!(rest.abs() < 0.001, "resting {rest}");
+    // Deepest sink while the object is still on the table (before the lift raises it).
+    let mut deepest = 0.0f32;
+    let grasp = GraspPose {
+        x_m: 0.0,
+        y_m: 0.0,
+        yaw_deg: 0.0,
+        opening_m: 0.07,
+        fingertip_z_m: None,
+    };
+    let o = trial::run_observed(&mut w, &g, &grasp, &s.spec.trial, &mut |w, _| {
+        let z = lowest_z(w);
+        if z < 0.005 {
+            deepest = deepest.min(z);
+        }
+    });
+    assert_eq!(o.reason, Reason::Held, "{o:?}");
+    assert!(deepest > -0.001, "sank {deepest} m into the table");
+    assert!(
+        o.peak_grip_force_n <= 1.5 * g.config.max_force_n,
+        "peak finger force {} N",
+        o.peak_grip_force_n
+    );
+}
+
+#[test]
+fn a_descent_with_2_mm_of_clearance_per_side_is_not_an_approach_collision() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(
+        dir.path(),
+        "[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.03, 0.05, 0.06]\nmass_kg = 0.1\n",
+    );
+    let o = attempt(&s, &gripper(), 0.0, 0.0, 0.0, 0.034);
+    assert_ne!(o.reason, Reason::ApproachCollision, "{o:?}");
+    assert_eq!(o.reason, Reason::Held, "{o:?}");
+    // 2 mm narrower than the box: the fingers land on it.
+    let o = attempt(&s, &gripper(), 0.0, 0.0, 0.0, 0.026);
+    assert_eq!(o.reason, Reason::ApproachCollision, "{o:?}");
+}
+
+#[test]
+fn a_given_fingertip_height_is_the_one_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let g = gripper();
+    let mut w = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    w.settle(&s.spec.physics);
+    let grasp = GraspPose {
+        x_m: 0.0,
+        y_m: 0.0,
+        yaw_deg: 0.0,
+        opening_m: 0.07,
+        fingertip_z_m: Some(0.012),
+    };
+    let o = trial::run(&mut w, &g, &grasp, &s.spec.trial);
+    let tip = o.grasp_height_m - g.fingertip_below_tcp_m();
+    assert!((tip - 0.012).abs() < 1e-5, "fingertips at {tip}");
+    assert_eq!(o.reason, Reason::Held, "{o:?}");
+}
+
+#[test]
+fn the_palm_is_kept_clear_of_a_tall_part_beside_the_jaws() {
+    // An L: a low slab under the jaws and, 4 cm away under the palm, a tall post. The jaw band
+    // alone would put the fingertips 2 cm below the slab's top and the palm into the post.
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(
+        dir.path(),
+        "[[scenes.objects]]\nshape = \"compound\"\nmass_kg = 0.2\nparts = [\n  { size_m = [0.03, 0.03, 0.03], offset_m = [0.0, 0.0, 0.015] },\n  { size_m = [0.02, 0.03, 0.09], offset_m = [0.0, 0.045, 0.045] },\n]\n",
+    );
+    let g = gripper();
+    let mut w = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    w.settle(&s.spec.physics);
+    let at = w.object_pose(0).translation;
+    // Closing across the slab along x; the palm (12 cm along x, 4 cm along y) reaches y = ±2 cm,
+    // so turn the grasp so that the palm's length runs along y over the post.
+    let o = trial::run(
+        &mut w,
+        &g,
+        &GraspPose {
+            x_m: at.x,
+            y_m: at.y,
+            yaw_deg: 90.0,
+            opening_m: 0.05,
+            fingertip_z_m: None,
+        },
+        &s.spec.trial,
+    );
+    let tip = o.grasp_height_m - g.fingertip_below_tcp_m();
+    let palm_bottom = tip + g.reach_m();
+    assert!(palm_bottom > 0.09, "palm bottom at {palm_bottom}, post top at 0.09: {o:?}");
+}

@@ -89,6 +89,8 @@ pub struct PhysicsSpec {
     pub dt_s: f32,
     pub solver_iterations: usize,
     pub pgs_iterations: usize,
+    /// Stabilisation (unbiased) passes per solver iteration.
+    pub stabilization_iterations: usize,
     /// Contact stiffness as a natural frequency. rapier's default (30 Hz) lets 50 g fingers sink
     /// ~25 mm into an object under grip force; 1 kHz keeps penetration sub-millimetre.
     pub contact_natural_frequency: f32,
@@ -110,6 +112,9 @@ pub struct PhysicsSpec {
     pub contact_clustering: bool,
     /// Warm-start joint impulses like contacts.
     pub warmstart_joints: bool,
+    /// `coulomb`: one friction cone per contact point; `simplified` (rapier's default): one per
+    /// manifold plus a twist constraint.
+    pub friction_model: FrictionModelSpec,
     /// Stale recycled contacts produced 100–300 N phantom forces in grip prototypes.
     pub contact_recycling: bool,
     /// rapier 0.36 skips friction in the bias (penetration-correction) pass by default; measured
@@ -136,6 +141,7 @@ impl Default for PhysicsSpec {
             dt_s: 1.0 / 240.0,
             solver_iterations: 8,
             pgs_iterations: 1,
+            stabilization_iterations: 1,
             contact_natural_frequency: 1000.0,
             contact_damping_ratio: 5.0,
             static_contact_natural_frequency: 240.0,
@@ -144,6 +150,7 @@ impl Default for PhysicsSpec {
             max_corrective_velocity_mps: 0.2,
             contact_clustering: true,
             warmstart_joints: false,
+            friction_model: FrictionModelSpec::Simplified,
             contact_recycling: false,
             friction_in_bias_pass: true,
             settle_linear_mps: 0.005,
@@ -155,6 +162,13 @@ impl Default for PhysicsSpec {
             drop_height_m: 0.005,
         }
     }
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionModelSpec {
+    Simplified,
+    Coulomb,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

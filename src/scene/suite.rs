@@ -360,6 +360,19 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         "physics.contact_natural_frequency",
     )?;
     pos(p.contact_damping_ratio, "physics.contact_damping_ratio")?;
+    pos(
+        p.static_contact_natural_frequency,
+        "physics.static_contact_natural_frequency",
+    )?;
+    pos(
+        p.static_contact_damping_ratio,
+        "physics.static_contact_damping_ratio",
+    )?;
+    pos(p.prediction_distance_m, "physics.prediction_distance_m")?;
+    pos(
+        p.max_corrective_velocity_mps,
+        "physics.max_corrective_velocity_mps",
+    )?;
     pos(p.settle_max_s, "physics.settle_max_s")?;
     pos(p.settle_linear_mps, "physics.settle_linear_mps")?;
     pos(p.settle_angular_radps, "physics.settle_angular_radps")?;

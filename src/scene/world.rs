@@ -178,6 +178,7 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
         dt: p.dt_s,
         num_solver_iterations: p.solver_iterations,
         num_internal_pgs_iterations: p.pgs_iterations,
+        num_internal_stabilization_iterations: p.stabilization_iterations,
         contact_softness: SpringCoefficients::new(
             p.contact_natural_frequency,
             p.contact_damping_ratio,
@@ -190,6 +191,10 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
         normalized_max_corrective_velocity: p.max_corrective_velocity_mps,
         contact_clustering: p.contact_clustering,
         warmstart_joints: p.warmstart_joints,
+        friction_model: match p.friction_model {
+            super::spec::FrictionModelSpec::Simplified => FrictionModel::Simplified,
+            super::spec::FrictionModelSpec::Coulomb => FrictionModel::Coulomb,
+        },
         contact_recycling: p.contact_recycling,
         friction_in_bias_pass: p.friction_in_bias_pass,
         ..IntegrationParameters::default()
