@@ -1,0 +1,48 @@
+//! graspsim against an independent simulator: the small cross-check (tools/crosscheck/) runs the
+//! same grasps on the same objects in PyBullet and must agree at least as often as it did when
+//! the physics was last tuned, less 5 points (README, "Physics you can trust").
+
+mod common;
+
+/// Agreement of the small set (84 grasps on 14 objects) when measured, less 5 points.
+const MIN_AGREEMENT_PCT: f64 = 79.5;
+
+#[test]
+fn the_small_crosscheck_agrees_with_pybullet() {
+    let Ok(python) = std::env::var("GRASPSIM_PYTHON") else {
+        eprintln!("GRASPSIM_PYTHON not set: the PyBullet cross-check is left to .ci/run");
+        return;
+    };
+    let has_pybullet = std::process::Command::new(&python)
+        .args(["-c", "import pybullet, numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_pybullet {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI's Python ({python}) lacks pybullet: .ci/run installs it"
+        );
+        eprintln!("{python} has no pybullet: cross-check skipped");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(&python)
+        .arg(common::repo("tools/crosscheck/crosscheck.py"))
+        .args(["--small", "--graspsim", env!("CARGO_BIN_EXE_graspsim"), "--out"])
+        .arg(dir.path())
+        .args(["--min-agreement", &MIN_AGREEMENT_PCT.to_string()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("report.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(report["grasps"].as_u64().unwrap() >= 60, "{report}");
+    assert!(report["agreement_pct"].as_f64().unwrap() >= MIN_AGREEMENT_PCT);
+}
