@@ -206,6 +206,7 @@ impl World {
     pub fn with_table(table: &TableSpec, physics: &PhysicsSpec) -> World {
         let mut pw = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, -9.81),
+            narrow_phase: NarrowPhase::with_query_dispatcher(super::contact::ContactDispatcher),
             ..PhysicsWorld::default()
         };
         pw.integration_parameters = integration_parameters(physics);

@@ -55,7 +55,12 @@ OBJECT_FRICTION = 1.0
 # rapier combines two frictions by their average, Bullet by their product: the table's 0.8 meets
 # objects of friction 1.0 as 0.9 in graspsim, so PyBullet's table gets 0.9.
 TABLE_FRICTION_COMBINED = 0.9
-SOLVER_ITERATIONS = 150
+# Bullet pads every convex shape with a collision margin (about 1 mm here: a lying cylinder rests
+# 0.9 mm high). The reference runs with PyBullet's own margin, as its users run it;
+# CROSSCHECK_PYBULLET_MARGIN sets another for the sensitivity study in the README.
+_margin = os.environ.get("CROSSCHECK_PYBULLET_MARGIN")
+MARGIN = {} if _margin is None else {"collisionMargin": float(_margin)}
+SOLVER_ITERATIONS = int(os.environ.get("CROSSCHECK_PYBULLET_ITERATIONS", "150"))
 
 KINDS = ["centred", "rotated-45", "rotated-90", "off-centre-1cm", "off-centre-2cm", "tight"]
 
@@ -204,7 +209,8 @@ class Bullet:
         t = TABLE["thickness"]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, t / 2], physicsClientId=c)
         self.table = pb.createMultiBody(0, col, basePosition=[0, 0, -t / 2], physicsClientId=c)
-        pb.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION_COMBINED, physicsClientId=c)
+        pb.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION_COMBINED,
+                          physicsClientId=c, **MARGIN)
 
     def add_object(self, geo, body_pose):
         """The object from graspsim's exported geometry; PyBullet's base frame is its centre of
@@ -277,10 +283,8 @@ class Bullet:
             linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
             physicsClientId=c)
         for link in range(-1, n):
-            pb.changeDynamics(body, link, lateralFriction=geo["friction"], physicsClientId=c)
-        if n:
-            # Fixed links of one body never collide with each other.
-            pass
+            pb.changeDynamics(body, link, lateralFriction=geo["friction"],
+                              physicsClientId=c, **MARGIN)
         self.com = com
         self.obj = body
         self.set_body_pose(body_pose)
@@ -336,7 +340,8 @@ class Bullet:
         self.hand = pb.loadURDF(os.path.join(ROOT, "robots", "parallel_jaw.urdf"), palm_pos(pre_z), q,
                                 physicsClientId=c)
         for link in (-1, 0, 1):
-            pb.changeDynamics(self.hand, link, lateralFriction=FINGER_FRICTION, physicsClientId=c)
+            pb.changeDynamics(self.hand, link, lateralFriction=FINGER_FRICTION,
+                              physicsClientId=c, **MARGIN)
         cons = pb.createConstraint(self.hand, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
                                    palm_pos(pre_z), childFrameOrientation=q, physicsClientId=c)
 
@@ -546,6 +551,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "logs", "crosscheck"))
     ap.add_argument("--small", action="store_true", help="a quick set (CI): 15 objects, 90 grasps")
     ap.add_argument("--suite", help="graspsim takes its physics and protocol from this suite")
+    ap.add_argument("--reuse-trials", action="store_true",
+                    help="keep OUT/trials.jsonl (resting poses and grasps) from an earlier run")
     ap.add_argument("--reuse-pybullet", action="store_true",
                     help="keep OUT/pybullet.jsonl from an earlier run on the same trials (graspsim side only)")
     ap.add_argument("--min-agreement", type=float, default=None,
@@ -566,6 +573,17 @@ def main():
     sim = Bullet()
     trials = []
     unrested = []
+    trials_path = os.path.join(out, "trials.jsonl")
+    if args.reuse_trials and os.path.exists(trials_path):
+        # The resting poses and grasps of an earlier run (to vary one simulator's settings alone).
+        with open(trials_path) as f:
+            for x in f:
+                t = json.loads(x)
+                with open(os.path.join(out, "geometry", t["id"] + ".json")) as g:
+                    trials.append((t, json.load(g)))
+        with open(os.path.join(out, "unrested.json")) as f:
+            unrested = json.load(f)
+        lines = []
     for l in lines:
         with open(os.path.join(out, "geometry", l["id"] + ".json")) as f:
             geo = json.load(f)
@@ -587,9 +605,12 @@ def main():
         t["settle"] = "in_place"
         t["grasps"] = make_grasps(geo, rest)
         trials.append((t, geo))
-    with open(os.path.join(out, "trials.jsonl"), "w") as f:
-        for t, _ in trials:
-            f.write(json.dumps(t) + "\n")
+    if lines:
+        with open(trials_path, "w") as f:
+            for t, _ in trials:
+                f.write(json.dumps(t) + "\n")
+        with open(os.path.join(out, "unrested.json"), "w") as f:
+            json.dump(unrested, f)
 
     gs_out = os.path.join(out, "graspsim.jsonl")
     extra = ["--suite", os.path.abspath(args.suite)] if args.suite else []

@@ -1,0 +1,388 @@
+//! Contact generation for the worlds graspsim builds: parry's, with one limitation mended.
+//!
+//! parry 0.31 gives a convex polyhedron's support face as at most four vertices, and takes the
+//! face's *first* four (its own TODO: "select four vertices that maximize the area"). A face with
+//! more — the cap of a 32-sided cylinder, a prism's end, coplanar facets of a hull — then touches
+//! through a quarter of its rim: measured on a standing cylinder, four of the five table contacts
+//! sat on one 30° arc, and the cylinder rocked and walked 53 mm in 2 s where PyBullet keeps it
+//! still. The same faces under a finger pad put the grip on one corner. [`ContactDispatcher`]
+//! hands parry's own manifold code the four vertices that span the largest area instead.
+
+use rapier3d::geometry::{ContactData, ContactManifoldData};
+use rapier3d::math::{Pose, Real, Vector};
+use rapier3d::parry::query::details::{
+    contact_manifold_pfm_pfm, contact_manifolds_composite_shape_composite_shape,
+    contact_manifolds_composite_shape_shape, NormalConstraints,
+};
+use rapier3d::parry::query::{
+    ClosestPoints, Contact, ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher,
+    NonlinearRigidMotion,
+    PersistentQueryDispatcher, QueryDispatcher, ShapeCastHit, ShapeCastOptions, ShapeDistance,
+    ShapeIntersection, TrackedContact, Unsupported,
+};
+use rapier3d::parry::shape::{
+    ConvexPolyhedron, PackedFeatureId, PolygonalFeature, PolygonalFeatureMap, Shape, ShapeType,
+    SupportMap,
+};
+
+/// A convex polyhedron whose support faces keep their widest four vertices.
+struct WideFaces<'a>(&'a ConvexPolyhedron);
+
+impl SupportMap for WideFaces<'_> {
+    fn local_support_point(&self, dir: Vector) -> Vector {
+        self.0.local_support_point(dir)
+    }
+}
+
+impl PolygonalFeatureMap for WideFaces<'_> {
+    fn local_support_feature(&self, dir: Vector, out: &mut PolygonalFeature) {
+        let p = self.0;
+        let faces = p.faces();
+        let (best, _) = faces
+            .iter()
+            .enumerate()
+            .map(|(i, f)| (i, f.normal.dot(dir)))
+            .fold((0, Real::MIN), |a, b| if b.1 > a.1 { b } else { a });
+        let face = &faces[best];
+        let first = face.first_vertex_or_edge as usize;
+        let n = face.num_vertices_or_edges as usize;
+        let vids = &p.vertices_adj_to_face()[first..first + n];
+        let eids = &p.edges_adj_to_face()[first..first + n];
+        let points = p.points();
+        let picked = widest_quad(n, |i| points[vids[i] as usize], face.normal);
+        for (k, &i) in picked.iter().enumerate() {
+            out.vertices[k] = points[vids[i] as usize];
+            out.vids[k] = PackedFeatureId::vertex(vids[i]);
+            // The polygon's edges are chords of the face; the edge leaving each picked vertex
+            // names it, so contacts keep their identity from step to step.
+            out.eids[k] = PackedFeatureId::edge(eids[i]);
+        }
+        out.fid = PackedFeatureId::face(best as u32);
+        out.num_vertices = picked.len();
+    }
+
+    fn is_convex_polyhedron(&self) -> bool {
+        true
+    }
+}
+
+/// Indices (in face order) of up to four of a convex face's `n` vertices spanning the largest
+/// area: every choice for small faces, evenly spaced ones at the best offset for larger.
+fn widest_quad(n: usize, vertex: impl Fn(usize) -> Vector, normal: Vector) -> Vec<usize> {
+    if n <= 4 {
+        return (0..n).collect();
+    }
+    let area = |q: [usize; 4]| {
+        let [a, b, c, d] = q.map(&vertex);
+        // A convex quadrilateral in order: half the cross product of its diagonals.
+        0.5 * (c - a).cross(d - b).dot(normal).abs()
+    };
+    let mut best = ([0, 1, 2, 3], Real::MIN);
+    if n <= 12 {
+        for a in 0..n {
+            for b in a + 1..n {
+                for c in b + 1..n {
+                    for d in c + 1..n {
+                        let s = area([a, b, c, d]);
+                        if s > best.1 {
+                            best = ([a, b, c, d], s);
+                        }
+                    }
+                }
+            }
+        }
+    } else {
+        for offset in 0..n.div_ceil(4) {
+            let q = [0, 1, 2, 3].map(|k| (offset + k * n / 4) % n);
+            let mut q = q;
+            q.sort_unstable();
+            let s = area(q);
+            if s > best.1 {
+                best = (q, s);
+            }
+        }
+    }
+    best.0.to_vec()
+}
+
+/// parry's dispatcher, with [`WideFaces`] for polyhedra.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ContactDispatcher;
+
+fn polygonal(shape: &dyn Shape) -> Option<(Box<dyn PolygonalFeatureMap + '_>, Real)> {
+    if let Some(p) = shape.as_convex_polyhedron() {
+        return Some((Box::new(WideFaces(p)), 0.0));
+    }
+    match shape.shape_type() {
+        // Cuboids' faces have four vertices already; the rest keep parry's own handling.
+        ShapeType::Cuboid => shape
+            .as_polygonal_feature_map()
+            .map(|(m, r)| (Box::new(Borrowed(m)) as Box<dyn PolygonalFeatureMap>, r)),
+        _ => None,
+    }
+}
+
+/// A borrowed feature map as an owned box.
+struct Borrowed<'a>(&'a dyn PolygonalFeatureMap);
+
+impl SupportMap for Borrowed<'_> {
+    fn local_support_point(&self, dir: Vector) -> Vector {
+        self.0.local_support_point(dir)
+    }
+}
+
+impl PolygonalFeatureMap for Borrowed<'_> {
+    fn local_support_feature(&self, dir: Vector, out: &mut PolygonalFeature) {
+        self.0.local_support_feature(dir, out)
+    }
+
+    fn is_convex_polyhedron(&self) -> bool {
+        self.0.is_convex_polyhedron()
+    }
+}
+
+impl QueryDispatcher for ContactDispatcher {
+    fn intersection_test(
+        &self,
+        pos12: &Pose,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+    ) -> Result<ShapeIntersection, Unsupported> {
+        DefaultQueryDispatcher.intersection_test(pos12, g1, g2)
+    }
+
+    fn distance(
+        &self,
+        pos12: &Pose,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+    ) -> Result<ShapeDistance, Unsupported> {
+        DefaultQueryDispatcher.distance(pos12, g1, g2)
+    }
+
+    fn contact(
+        &self,
+        pos12: &Pose,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+        prediction: Real,
+    ) -> Result<Option<Contact>, Unsupported> {
+        DefaultQueryDispatcher.contact(pos12, g1, g2, prediction)
+    }
+
+    fn closest_points(
+        &self,
+        pos12: &Pose,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+        max_dist: Real,
+    ) -> Result<ClosestPoints, Unsupported> {
+        DefaultQueryDispatcher.closest_points(pos12, g1, g2, max_dist)
+    }
+
+    fn cast_shapes(
+        &self,
+        pos12: &Pose,
+        local_vel12: Vector,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+        options: ShapeCastOptions,
+    ) -> Result<Option<ShapeCastHit>, Unsupported> {
+        DefaultQueryDispatcher.cast_shapes(pos12, local_vel12, g1, g2, options)
+    }
+
+    fn cast_shapes_nonlinear(
+        &self,
+        motion1: &NonlinearRigidMotion,
+        g1: &dyn Shape,
+        motion2: &NonlinearRigidMotion,
+        g2: &dyn Shape,
+        start_time: Real,
+        end_time: Real,
+        stop_at_penetration: bool,
+    ) -> Result<Option<ShapeCastHit>, Unsupported> {
+        DefaultQueryDispatcher.cast_shapes_nonlinear(
+            motion1,
+            g1,
+            motion2,
+            g2,
+            start_time,
+            end_time,
+            stop_at_penetration,
+        )
+    }
+}
+
+impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDispatcher {
+    fn contact_manifolds(
+        &self,
+        pos12: &Pose,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+        prediction: Real,
+        manifolds: &mut Vec<ContactManifold<ContactManifoldData, ContactData>>,
+        workspace: &mut Option<ContactManifoldsWorkspace>,
+    ) -> Result<(), Unsupported> {
+        // Compounds are taken apart here so that their parts come back to this dispatcher.
+        match (g1.as_composite_shape(), g2.as_composite_shape()) {
+            (Some(c1), Some(c2)) => {
+                contact_manifolds_composite_shape_composite_shape(
+                    self, pos12, c1, c2, prediction, manifolds, workspace,
+                );
+                Ok(())
+            }
+            (Some(c1), None) if is_plain(g2) => {
+                contact_manifolds_composite_shape_shape(
+                    self, pos12, c1, g2, prediction, manifolds, workspace, false,
+                );
+                Ok(())
+            }
+            (None, Some(c2)) if is_plain(g1) => {
+                contact_manifolds_composite_shape_shape(
+                    self,
+                    &pos12.inverse(),
+                    c2,
+                    g1,
+                    prediction,
+                    manifolds,
+                    workspace,
+                    true,
+                );
+                Ok(())
+            }
+            (None, None) if polygonal(g1).is_some() && polygonal(g2).is_some() => {
+                if manifolds.is_empty() {
+                    manifolds.push(ContactManifold::new());
+                }
+                self.contact_manifold_convex_convex(
+                    pos12,
+                    g1,
+                    g2,
+                    None,
+                    None,
+                    prediction,
+                    &mut manifolds[0],
+                )
+            }
+            _ => DefaultQueryDispatcher.contact_manifolds(
+                pos12, g1, g2, prediction, manifolds, workspace,
+            ),
+        }
+    }
+
+    fn contact_manifold_convex_convex(
+        &self,
+        pos12: &Pose,
+        g1: &dyn Shape,
+        g2: &dyn Shape,
+        normal_constraints1: Option<&dyn NormalConstraints>,
+        normal_constraints2: Option<&dyn NormalConstraints>,
+        prediction: Real,
+        manifold: &mut ContactManifold<ContactManifoldData, ContactData>,
+    ) -> Result<(), Unsupported> {
+        let both_boxes =
+            g1.shape_type() == ShapeType::Cuboid && g2.shape_type() == ShapeType::Cuboid;
+        match (polygonal(g1), polygonal(g2)) {
+            (Some((m1, r1)), Some((m2, r2))) if !both_boxes => contact_manifold_pfm_pfm(
+                pos12,
+                m1.as_ref(),
+                r1,
+                normal_constraints1,
+                m2.as_ref(),
+                r2,
+                normal_constraints2,
+                prediction,
+                manifold,
+            ),
+            _ => DefaultQueryDispatcher.contact_manifold_convex_convex(
+                pos12,
+                g1,
+                g2,
+                normal_constraints1,
+                normal_constraints2,
+                prediction,
+                manifold,
+            )?,
+        }
+        check_penetration(pos12, g1, g2, prediction, manifold);
+        Ok(())
+    }
+}
+
+/// parry's polygonal-feature manifold can report a deep penetration between shapes that are apart:
+/// measured, a finger 9.3 mm from a 32-sided cylinder's rim got a contact 4.3 mm deep along a
+/// diagonal normal, and the solver pushed the cylinder away — an approach collision with nothing
+/// touching. parry's intersection test and single contact agree with the manifold there; only
+/// its distance query (9.3 mm, as the geometry says) is right. So a manifold that claims
+/// penetration is checked against the distance; if the shapes are apart, it is replaced by the
+/// one contact between their closest points (or none beyond `prediction`).
+fn check_penetration(
+    pos12: &Pose,
+    g1: &dyn Shape,
+    g2: &dyn Shape,
+    prediction: Real,
+    manifold: &mut ContactManifold<ContactManifoldData, ContactData>,
+) {
+    if !manifold.points.iter().any(|p| p.dist < 0.0) {
+        return;
+    }
+    let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2) else {
+        return;
+    };
+    if d.distance <= 0.0 {
+        return;
+    }
+    manifold.points.clear();
+    if d.distance > prediction {
+        return;
+    }
+    if let Ok(ClosestPoints::WithinMargin(p1, p2_in_2)) =
+        DefaultQueryDispatcher.closest_points(pos12, g1, g2, prediction)
+    {
+        let p2 = pos12.transform_point(p2_in_2);
+        let n1 = (p2 - p1).normalize_or_zero();
+        if n1 == Vector::ZERO {
+            return;
+        }
+        manifold.local_n1 = n1;
+        manifold.local_n2 = pos12.rotation.inverse() * -n1;
+        manifold.points.push(TrackedContact::new(
+            p1,
+            p2_in_2,
+            PackedFeatureId::UNKNOWN,
+            PackedFeatureId::UNKNOWN,
+            d.distance,
+        ));
+    }
+}
+
+/// Not a triangle mesh, height field or voxel set (parry's own dispatcher takes those).
+fn is_plain(shape: &dyn Shape) -> bool {
+    !matches!(
+        shape.shape_type(),
+        ShapeType::TriMesh | ShapeType::HeightField | ShapeType::Voxels
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_polygon_cap_touches_through_its_widest_quad() {
+        // A regular 32-gon: parry's first four vertices span 0.8 % of it, the widest four 64 %.
+        let n = 32;
+        let v = |i: usize| {
+            let a = i as f32 / n as f32 * std::f32::consts::TAU;
+            Vector::new(a.cos(), a.sin(), 0.0)
+        };
+        let q = widest_quad(n, v, Vector::Z);
+        let [a, b, c, d] = [q[0], q[1], q[2], q[3]].map(v);
+        let area = 0.5 * (c - a).cross(d - b).z.abs();
+        assert!((area - 2.0).abs() < 1e-3, "area {area} of {q:?}");
+        // A pentagon: the best four of five by brute force.
+        let p = widest_quad(5, |i| v(i * 32 / 5), Vector::Z);
+        assert_eq!(p.len(), 4);
+        assert_eq!(widest_quad(3, v, Vector::Z), vec![0, 1, 2]);
+    }
+}
