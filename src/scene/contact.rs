@@ -313,8 +313,9 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
 /// measured, a finger 9.3 mm from a 32-sided cylinder's rim got a contact 4.3 mm deep along a
 /// diagonal normal, and the solver pushed the cylinder away — an approach collision with nothing
 /// touching. parry's intersection test and single contact agree with the manifold there; only
-/// its distance query (9.3 mm, as the geometry says) is right. So a manifold that claims
-/// penetration is checked against the distance; if the shapes are apart, it is replaced by the
+/// its distance query (9.3 mm, as the geometry says) is right; shallower false claims are as
+/// common (checking only those deeper than 1 mm cost 3 points of agreement). So a manifold that
+/// claims penetration is checked against the distance; if the shapes are apart, it is replaced by the
 /// one contact between their closest points (or none beyond `prediction`).
 fn check_penetration(
     pos12: &Pose,
