@@ -554,16 +554,20 @@ fn trials(a: TrialsArgs) -> Result<()> {
         ),
     };
     let cache = MeshCache::from_env();
-    let gripper = Gripper::load(
-        &a.gripper.unwrap_or(gripper_path),
-        &a.package_path,
-        &cache,
-    )?;
+    let gripper = Gripper::load(&a.gripper.unwrap_or(gripper_path), &a.package_path, &cache)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.jobs.unwrap_or(0))
         .build()?;
     let bar = graspsim::util::progress_bar(b.lines.len() as u64, "objects");
-    let results = batch::run_batch(&b, &settings, &gripper, &cache, &pool, a.geometry.as_deref(), &|| bar.inc(1))?;
+    let results = batch::run_batch(
+        &b,
+        &settings,
+        &gripper,
+        &cache,
+        &pool,
+        a.geometry.as_deref(),
+        &|| bar.inc(1),
+    )?;
     bar.finish_and_clear();
     let mut text = String::new();
     for r in &results {
@@ -571,7 +575,11 @@ fn trials(a: TrialsArgs) -> Result<()> {
         text.push('\n');
     }
     let held = results.iter().filter(|r| r.success).count();
-    eprintln!("{} grasps on {} objects: {held} held", results.len(), b.lines.len());
+    eprintln!(
+        "{} grasps on {} objects: {held} held",
+        results.len(),
+        b.lines.len()
+    );
     match &a.out {
         Some(p) => graspsim::util::write_atomic(p, text.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?,

@@ -447,7 +447,14 @@ fn try_takes_negative_world_numbers() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
     let out = succeeds(
-        &["try", "s.toml", "--scene", "cube", "--world", "-0.001,0.0,-30,0.07"],
+        &[
+            "try",
+            "s.toml",
+            "--scene",
+            "cube",
+            "--world",
+            "-0.001,0.0,-30,0.07",
+        ],
         dir.path(),
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -469,7 +476,16 @@ fn trials_runs_every_grasp_in_order_the_same_on_any_thread_count_and_exports_geo
     for jobs in ["1", "2"] {
         let out = format!("out{jobs}.jsonl");
         succeeds(
-            &["trials", "in.jsonl", "--jobs", jobs, "--out", &out, "--geometry", "geo"],
+            &[
+                "trials",
+                "in.jsonl",
+                "--jobs",
+                jobs,
+                "--out",
+                &out,
+                "--geometry",
+                "geo",
+            ],
             dir.path(),
         );
         let text = std::fs::read_to_string(dir.path().join(&out)).unwrap();
@@ -513,7 +529,10 @@ fn trials_with_a_bad_line_names_the_line_and_writes_nothing() {
             r#"{"id":"x","object":{"shape":"box","size_m":[0.05,0.05,0.05]},"grasps":[{"x_m":0,"y_m":0,"yaw_deg":0,"opening_m":-1}]}"#,
             "positive opening",
         ),
-        (r#"{"id":"x","family":"teapots","grasps":[]}"#, "unknown family"),
+        (
+            r#"{"id":"x","family":"teapots","grasps":[]}"#,
+            "unknown family",
+        ),
         ("not json", "in.jsonl:2"),
     ] {
         std::fs::write(dir.path().join("in.jsonl"), format!("{good}\n{bad}\n")).unwrap();

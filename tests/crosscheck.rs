@@ -4,8 +4,8 @@
 
 mod common;
 
-/// Agreement of the small set (84 grasps on 14 objects) when measured, less 5 points.
-const MIN_AGREEMENT_PCT: f64 = 79.5;
+/// Agreement of the small set (84 grasps on 14 objects: 88.1 % when measured), less 5 points.
+const MIN_AGREEMENT_PCT: f64 = 83.0;
 
 #[test]
 fn the_small_crosscheck_agrees_with_pybullet() {
@@ -28,7 +28,12 @@ fn the_small_crosscheck_agrees_with_pybullet() {
     let dir = tempfile::tempdir().unwrap();
     let out = std::process::Command::new(&python)
         .arg(common::repo("tools/crosscheck/crosscheck.py"))
-        .args(["--small", "--graspsim", env!("CARGO_BIN_EXE_graspsim"), "--out"])
+        .args([
+            "--small",
+            "--graspsim",
+            env!("CARGO_BIN_EXE_graspsim"),
+            "--out",
+        ])
         .arg(dir.path())
         .args(["--min-agreement", &MIN_AGREEMENT_PCT.to_string()])
         .output()
@@ -39,10 +44,9 @@ fn the_small_crosscheck_agrees_with_pybullet() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let report: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("report.json")).unwrap(),
-    )
-    .unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
     assert!(report["grasps"].as_u64().unwrap() >= 60, "{report}");
     assert!(report["agreement_pct"].as_f64().unwrap() >= MIN_AGREEMENT_PCT);
 }

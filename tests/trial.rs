@@ -431,5 +431,8 @@ fn the_palm_is_kept_clear_of_a_tall_part_beside_the_jaws() {
     );
     let tip = o.grasp_height_m - g.fingertip_below_tcp_m();
     let palm_bottom = tip + g.reach_m();
-    assert!(palm_bottom > 0.09, "palm bottom at {palm_bottom}, post top at 0.09: {o:?}");
+    assert!(
+        palm_bottom > 0.09,
+        "palm bottom at {palm_bottom}, post top at 0.09: {o:?}"
+    );
 }

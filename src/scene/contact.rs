@@ -16,9 +16,8 @@ use rapier3d::parry::query::details::{
 };
 use rapier3d::parry::query::{
     ClosestPoints, Contact, ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher,
-    NonlinearRigidMotion,
-    PersistentQueryDispatcher, QueryDispatcher, ShapeCastHit, ShapeCastOptions, ShapeDistance,
-    ShapeIntersection, TrackedContact, Unsupported,
+    NonlinearRigidMotion, PersistentQueryDispatcher, QueryDispatcher, ShapeCastHit,
+    ShapeCastOptions, ShapeDistance, ShapeIntersection, TrackedContact, Unsupported,
 };
 use rapier3d::parry::shape::{
     ConvexPolyhedron, PackedFeatureId, PolygonalFeature, PolygonalFeatureMap, Shape, ShapeType,
@@ -264,9 +263,8 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
                     &mut manifolds[0],
                 )
             }
-            _ => DefaultQueryDispatcher.contact_manifolds(
-                pos12, g1, g2, prediction, manifolds, workspace,
-            ),
+            _ => DefaultQueryDispatcher
+                .contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace),
         }
     }
 

@@ -180,7 +180,10 @@ impl TriMeshData {
             })
             .collect();
         if hulls.is_empty() {
-            return Err(mesh_err(path, "no part of the mesh has a volume (flat or degenerate)"));
+            return Err(mesh_err(
+                path,
+                "no part of the mesh has a volume (flat or degenerate)",
+            ));
         }
         Ok(hulls)
     }

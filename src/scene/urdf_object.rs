@@ -149,8 +149,7 @@ pub fn load(
         .all(|c| matches!(c.geometry, urdf_rs::Geometry::Mesh { .. }));
     for c in &link.collision {
         let pose = pose_of(&c.origin);
-        let (shapes, mesh_data) =
-            geometry_shapes(&c.geometry, path, &[], collision_mode, cache)?;
+        let (shapes, mesh_data) = geometry_shapes(&c.geometry, path, &[], collision_mode, cache)?;
         collision.extend(shapes.into_iter().map(|s| (pose, s)));
         if let Some(m) = mesh_data {
             let base = visual.vertices.len() as u32;

@@ -147,7 +147,10 @@ impl Batch {
             }
             let b: BatchLine = serde_json::from_str(l).map_err(|e| err(i + 1, e.to_string()))?;
             if b.object.is_some() == b.family.is_some() {
-                return Err(err(i + 1, "give either `object` or `family` (with `seed`)".into()));
+                return Err(err(
+                    i + 1,
+                    "give either `object` or `family` (with `seed`)".into(),
+                ));
             }
             for (k, g) in b.grasps.iter().enumerate() {
                 let nums = [g.x_m, g.y_m, g.yaw_deg, g.opening_m];
@@ -162,10 +165,16 @@ impl Batch {
                 }
             }
             if let Some(p) = &b.pose {
-                if p.position_m.iter().chain(&p.orientation).any(|v| !v.is_finite())
+                if p.position_m
+                    .iter()
+                    .chain(&p.orientation)
+                    .any(|v| !v.is_finite())
                     || p.orientation.iter().map(|v| v * v).sum::<f32>() < 1e-6
                 {
-                    return Err(err(i + 1, "`pose` needs finite numbers and a unit quaternion".into()));
+                    return Err(err(
+                        i + 1,
+                        "`pose` needs finite numbers and a unit quaternion".into(),
+                    ));
                 }
             }
             lines.push(b);
@@ -343,10 +352,19 @@ pub struct ObjectGeometryExport {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum PartExport {
     /// A convex polyhedron: its vertices, in the body frame.
-    Hull { points_m: Vec<[f32; 3]> },
-    Ball { center_m: [f32; 3], radius_m: f32 },
+    Hull {
+        points_m: Vec<[f32; 3]>,
+    },
+    Ball {
+        center_m: [f32; 3],
+        radius_m: f32,
+    },
     /// A capsule between two points.
-    Capsule { a_m: [f32; 3], b_m: [f32; 3], radius_m: f32 },
+    Capsule {
+        a_m: [f32; 3],
+        b_m: [f32; 3],
+        radius_m: f32,
+    },
 }
 
 /// The geometry of the (only) object in `world`.
@@ -370,7 +388,10 @@ pub fn export_geometry(id: &str, world: &World) -> ObjectGeometryExport {
         } else if let Some(c) = s.as_cuboid() {
             let (v, _) = c.to_trimesh();
             parts.push(PartExport::Hull {
-                points_m: v.iter().map(|p| pose.transform_point(*p).to_array()).collect(),
+                points_m: v
+                    .iter()
+                    .map(|p| pose.transform_point(*p).to_array())
+                    .collect(),
             });
         } else if let Some(c) = s.as_convex_polyhedron() {
             parts.push(PartExport::Hull {
