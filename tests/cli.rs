@@ -454,6 +454,8 @@ fn try_takes_negative_world_numbers() {
             "cube",
             "--world",
             "-0.001,0.0,-30,0.07",
+            "--gripper",
+            common::repo("robots/parallel_jaw.toml").to_str().unwrap(),
         ],
         dir.path(),
     );
@@ -485,6 +487,8 @@ fn trials_runs_every_grasp_in_order_the_same_on_any_thread_count_and_exports_geo
                 &out,
                 "--geometry",
                 "geo",
+                "--gripper",
+                common::repo("robots/parallel_jaw.toml").to_str().unwrap(),
             ],
             dir.path(),
         );
@@ -537,7 +541,14 @@ fn trials_with_a_bad_line_names_the_line_and_writes_nothing() {
     ] {
         std::fs::write(dir.path().join("in.jsonl"), format!("{good}\n{bad}\n")).unwrap();
         fails_with(
-            &["trials", "in.jsonl", "--out", "o.jsonl"],
+            &[
+                "trials",
+                "in.jsonl",
+                "--out",
+                "o.jsonl",
+                "--gripper",
+                common::repo("robots/parallel_jaw.toml").to_str().unwrap(),
+            ],
             dir.path(),
             &[needle],
         );
@@ -564,7 +575,17 @@ fn an_object_urdf_with_several_mesh_collisions_and_origins_loads() {
             r#"{{"id":"o","object":{{"shape":"urdf","path":"o.urdf","collision":"{collision}"}},"grasps":[]}}"#
         );
         std::fs::write(dir.path().join("in.jsonl"), input + "\n").unwrap();
-        succeeds(&["trials", "in.jsonl", "--geometry", "geo"], dir.path());
+        succeeds(
+            &[
+                "trials",
+                "in.jsonl",
+                "--geometry",
+                "geo",
+                "--gripper",
+                common::repo("robots/parallel_jaw.toml").to_str().unwrap(),
+            ],
+            dir.path(),
+        );
         let geo: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.path().join("geo/o.json")).unwrap())
                 .unwrap();

@@ -311,15 +311,46 @@ fn faults_are_detected_and_never_success() {
 }
 
 #[test]
-fn a_grasp_that_presses_an_object_into_the_table_is_a_fault() {
-    // On this polyhedron of the default suite the jaws close on sloped faces and press it
-    // 1–1.5 cm into the table; before the fault checks the trial counted as held.
-    let suite = Suite::load(&common::repo("scenes/default.toml")).unwrap();
-    let scene = suite.scene("polyhedra-008").unwrap();
-    let prepared = graspsim::label::prepare(&suite, scene, &MeshCache::default()).unwrap();
-    let rect = graspsim::grasp::Grasp::new(111.16973, 126.52501, 1.1406097, 20.0, 59.030697);
-    let o = graspsim::label::execute(&prepared, &gripper(), &rect, &suite);
+fn an_object_sinking_into_a_soft_table_is_a_fault_never_a_success() {
+    // A table as soft as a mattress (2 Hz): the cube sinks through it under its own weight while
+    // the jaws close, which the trial must report as the simulation's fault, not as a grasp.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"t\"\n[physics]\nstatic_contact_natural_frequency = 2.0\nsettle_max_s = 0.2\n[[scenes]]\nname = \"s\"\n{CUBE}"
+        ),
+    )
+    .unwrap();
+    let s = Suite::load(&path).unwrap();
+    let o = attempt_unsettled(&s, &gripper(), 0.0, 0.0, 0.0, 0.07);
     assert!(o.reason.is_fault() && !o.success, "{o:?}");
+}
+
+/// [`attempt`] without requiring the object to have come to rest.
+fn attempt_unsettled(
+    suite: &Suite,
+    g: &Gripper,
+    x: f32,
+    y: f32,
+    yaw: f32,
+    opening: f32,
+) -> Outcome {
+    let mut w = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
+    w.settle(&suite.spec.physics);
+    trial::run(
+        &mut w,
+        g,
+        &GraspPose {
+            x_m: x,
+            y_m: y,
+            yaw_deg: yaw,
+            opening_m: opening,
+            fingertip_z_m: None,
+        },
+        &suite.spec.trial,
+    )
 }
 
 /// The lowest point of object 0's colliders.

@@ -307,6 +307,9 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
     }
 }
 
+/// Shapes at least this far apart by parry's distance query are apart, whatever the manifold says.
+const APART_M: Real = 0.0002;
+
 /// parry's polygonal-feature manifold can report a deep penetration between shapes that are apart:
 /// measured, a finger 9.3 mm from a 32-sided cylinder's rim got a contact 4.3 mm deep along a
 /// diagonal normal, and the solver pushed the cylinder away — an approach collision with nothing
@@ -328,7 +331,9 @@ fn check_penetration(
     let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2) else {
         return;
     };
-    if d.distance <= 0.0 {
+    // Resting contacts hover about zero: replacing their manifold by one point whenever the
+    // distance came out a hair positive made a flat polyhedron rock for ever.
+    if d.distance <= APART_M {
         return;
     }
     manifold.points.clear();

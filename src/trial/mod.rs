@@ -451,18 +451,28 @@ fn height_under(qp: &QueryPipeline, x: f32, y: f32) -> Option<f32> {
     .map(|(_, toi)| from - toi)
 }
 
+/// The contact pairs between two bodies' colliders.
+fn body_pairs<'a>(
+    world: &'a World,
+    a: RigidBodyHandle,
+    b: RigidBodyHandle,
+) -> impl Iterator<Item = &'a ContactPair> + 'a {
+    let pw = &world.physics;
+    pw.bodies[a].colliders().iter().flat_map(move |&ca| {
+        pw.bodies[b]
+            .colliders()
+            .iter()
+            .filter_map(move |&cb| pw.narrow_phase.contact_pair(ca, cb))
+    })
+}
+
 /// Contact force between two bodies' colliders (N).
 fn body_contact_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f32 {
-    let pw = &world.physics;
-    let dt = pw.integration_parameters.dt;
+    let dt = world.physics.integration_parameters.dt;
     let mut f = 0.0;
-    for &ca in pw.bodies[a].colliders() {
-        for &cb in pw.bodies[b].colliders() {
-            if let Some(pair) = pw.narrow_phase.contact_pair(ca, cb) {
-                if pair.has_any_active_contact() {
-                    f += pair.total_impulse_magnitude() / dt;
-                }
-            }
+    for pair in body_pairs(world, a, b) {
+        if pair.has_any_active_contact() {
+            f += pair.total_impulse_magnitude() / dt;
         }
     }
     f
@@ -475,18 +485,13 @@ pub const TOUCH_GAP_M: f32 = 0.0005;
 
 /// Contact force between two bodies from the contact points that actually touch (N).
 fn body_touch_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f32 {
-    let pw = &world.physics;
-    let dt = pw.integration_parameters.dt;
+    let dt = world.physics.integration_parameters.dt;
     let mut f = 0.0;
-    for &ca in pw.bodies[a].colliders() {
-        for &cb in pw.bodies[b].colliders() {
-            if let Some(pair) = pw.narrow_phase.contact_pair(ca, cb) {
-                for m in pair.solver_manifolds() {
-                    for p in &m.points {
-                        if p.dist <= TOUCH_GAP_M {
-                            f += p.data.impulse / dt;
-                        }
-                    }
+    for pair in body_pairs(world, a, b) {
+        for m in pair.solver_manifolds() {
+            for p in &m.points {
+                if p.dist <= TOUCH_GAP_M {
+                    f += p.data.impulse / dt;
                 }
             }
         }
