@@ -311,16 +311,15 @@ fn faults_are_detected_and_never_success() {
 }
 
 #[test]
-fn an_object_sinking_into_a_soft_table_is_a_fault_never_a_success() {
-    // A table as soft as a mattress (2 Hz): the cube sinks through it under its own weight while
-    // the jaws close, which the trial must report as the simulation's fault, not as a grasp.
+fn an_object_sunk_into_the_table_is_a_fault_never_a_success() {
+    // A cube placed 3 cm deep in the table, barely settled: penetration is pushed out at most
+    // 0.2 m/s, so the trial starts with the object far inside the table, which it must report
+    // as the simulation's fault, not as a grasp.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("s.toml");
     std::fs::write(
         &path,
-        format!(
-            "name = \"t\"\n[physics]\nstatic_contact_natural_frequency = 2.0\nsettle_max_s = 0.2\n[[scenes]]\nname = \"s\"\n{CUBE}"
-        ),
+        "name = \"t\"\n[physics]\nsettle_max_s = 0.01\n[[scenes]]\nname = \"s\"\n[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.05, 0.05]\nmass_kg = 0.1\nz_m = -0.005\n",
     )
     .unwrap();
     let s = Suite::load(&path).unwrap();
