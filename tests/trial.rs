@@ -23,8 +23,16 @@ const CUBE: &str =
     "[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.05, 0.05]\nmass_kg = 0.1\n";
 
 fn attempt(suite: &Suite, g: &Gripper, x: f32, y: f32, yaw: f32, opening: f32) -> Outcome {
+    grasp_after_settling(suite, g, [x, y, yaw, opening], true)
+}
+
+/// Builds and settles the first scene (asserting it came to rest when `must_rest`), then runs
+/// the world grasp x, y, yaw, opening.
+fn grasp_after_settling(suite: &Suite, g: &Gripper, grasp: [f32; 4], must_rest: bool) -> Outcome {
+    let [x, y, yaw, opening] = grasp;
     let mut w = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
-    assert!(w.settle(&suite.spec.physics).at_rest);
+    let settled = w.settle(&suite.spec.physics);
+    assert!(settled.at_rest || !must_rest, "{settled:?}");
     trial::run(
         &mut w,
         g,
@@ -323,33 +331,8 @@ fn an_object_sunk_into_the_table_is_a_fault_never_a_success() {
     )
     .unwrap();
     let s = Suite::load(&path).unwrap();
-    let o = attempt_unsettled(&s, &gripper(), 0.0, 0.0, 0.0, 0.07);
+    let o = grasp_after_settling(&s, &gripper(), [0.0, 0.0, 0.0, 0.07], false);
     assert!(o.reason.is_fault() && !o.success, "{o:?}");
-}
-
-/// [`attempt`] without requiring the object to have come to rest.
-fn attempt_unsettled(
-    suite: &Suite,
-    g: &Gripper,
-    x: f32,
-    y: f32,
-    yaw: f32,
-    opening: f32,
-) -> Outcome {
-    let mut w = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
-    w.settle(&suite.spec.physics);
-    trial::run(
-        &mut w,
-        g,
-        &GraspPose {
-            x_m: x,
-            y_m: y,
-            yaw_deg: yaw,
-            opening_m: opening,
-            fingertip_z_m: None,
-        },
-        &suite.spec.trial,
-    )
 }
 
 /// The lowest point of object 0's colliders.
