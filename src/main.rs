@@ -569,11 +569,7 @@ fn trials(a: TrialsArgs) -> Result<()> {
         &|| bar.inc(1),
     )?;
     bar.finish_and_clear();
-    let mut text = String::new();
-    for r in &results {
-        text.push_str(&serde_json::to_string(r)?);
-        text.push('\n');
-    }
+    let text = batch::to_json_lines(&results);
     let held = results.iter().filter(|r| r.success).count();
     eprintln!(
         "{} grasps on {} objects: {held} held",

@@ -108,35 +108,53 @@ fn widest_quad(n: usize, vertex: impl Fn(usize) -> Vector, normal: Vector) -> Ve
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ContactDispatcher;
 
-fn polygonal(shape: &dyn Shape) -> Option<(Box<dyn PolygonalFeatureMap + '_>, Real)> {
+/// The feature map a shape is given to parry's manifold code with: [`WideFaces`] for polyhedra,
+/// parry's own for cuboids (their faces have four vertices already). A value, not a box: this
+/// runs for every convex pair at every step.
+enum FeatureMap<'a> {
+    Wide(WideFaces<'a>),
+    Parry(&'a dyn PolygonalFeatureMap),
+}
+
+fn polygonal(shape: &dyn Shape) -> Option<(FeatureMap<'_>, Real)> {
     if let Some(p) = shape.as_convex_polyhedron() {
-        return Some((Box::new(WideFaces(p)), 0.0));
+        return Some((FeatureMap::Wide(WideFaces(p)), 0.0));
     }
     match shape.shape_type() {
-        // Cuboids' faces have four vertices already; the rest keep parry's own handling.
         ShapeType::Cuboid => shape
             .as_polygonal_feature_map()
-            .map(|(m, r)| (Box::new(Borrowed(m)) as Box<dyn PolygonalFeatureMap>, r)),
+            .map(|(m, r)| (FeatureMap::Parry(m), r)),
         _ => None,
     }
 }
 
-/// A borrowed feature map as an owned box.
-struct Borrowed<'a>(&'a dyn PolygonalFeatureMap);
+/// Whether [`polygonal`] takes the shape, without building its feature map.
+fn is_polygonal(shape: &dyn Shape) -> bool {
+    shape.as_convex_polyhedron().is_some() || shape.shape_type() == ShapeType::Cuboid
+}
 
-impl SupportMap for Borrowed<'_> {
+impl SupportMap for FeatureMap<'_> {
     fn local_support_point(&self, dir: Vector) -> Vector {
-        self.0.local_support_point(dir)
+        match self {
+            FeatureMap::Wide(w) => w.local_support_point(dir),
+            FeatureMap::Parry(m) => m.local_support_point(dir),
+        }
     }
 }
 
-impl PolygonalFeatureMap for Borrowed<'_> {
+impl PolygonalFeatureMap for FeatureMap<'_> {
     fn local_support_feature(&self, dir: Vector, out: &mut PolygonalFeature) {
-        self.0.local_support_feature(dir, out)
+        match self {
+            FeatureMap::Wide(w) => w.local_support_feature(dir, out),
+            FeatureMap::Parry(m) => m.local_support_feature(dir, out),
+        }
     }
 
     fn is_convex_polyhedron(&self) -> bool {
-        self.0.is_convex_polyhedron()
+        match self {
+            FeatureMap::Wide(w) => w.is_convex_polyhedron(),
+            FeatureMap::Parry(m) => m.is_convex_polyhedron(),
+        }
     }
 }
 
@@ -249,7 +267,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
                 );
                 Ok(())
             }
-            (None, None) if polygonal(g1).is_some() && polygonal(g2).is_some() => {
+            (None, None) if is_polygonal(g1) && is_polygonal(g2) => {
                 if manifolds.is_empty() {
                     manifolds.push(ContactManifold::new());
                 }
@@ -283,10 +301,10 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
         match (polygonal(g1), polygonal(g2)) {
             (Some((m1, r1)), Some((m2, r2))) if !both_boxes => contact_manifold_pfm_pfm(
                 pos12,
-                m1.as_ref(),
+                &m1,
                 r1,
                 normal_constraints1,
-                m2.as_ref(),
+                &m2,
                 r2,
                 normal_constraints2,
                 prediction,

@@ -200,7 +200,7 @@ impl Batch {
                     .ok_or_else(|| err(format!("unknown family {f:?}")))?;
                 (objs.remove(0), Some(f.clone()))
             }
-            (None, None) => unreachable!("checked when parsed"),
+            (None, None) => return Err(err("give either `object` or `family`".into())),
         };
         if let Some(m) = b.mass_kg {
             spec.mass_kg = Some(m);
@@ -311,8 +311,10 @@ pub fn run_line(
         .iter()
         .enumerate()
         .map(|(k, g)| {
-            let mut w = settled.clone();
+            // Timed from the copy of the settled world, as the cross-check times PyBullet from
+            // restoring its saved state.
             let started = Instant::now();
+            let mut w = settled.clone();
             let mut outcome = super::run(&mut w, gripper, &g.pose(), &settings.trial);
             outcome.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
             outcome.final_poses.clear();
@@ -474,4 +476,14 @@ pub fn run_batch(
         out.extend(r?);
     }
     Ok(out)
+}
+
+/// The results as JSON lines, one per grasp.
+pub fn to_json_lines(results: &[BatchResult]) -> String {
+    let mut text = String::new();
+    for r in results {
+        text.push_str(&serde_json::to_string(r).expect("results serialise"));
+        text.push('\n');
+    }
+    text
 }
