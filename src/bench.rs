@@ -10,12 +10,13 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::detect::{self, DetectInput, DetectorSettings};
+use crate::grasp::GraspPose;
 use crate::gripper::Gripper;
-use crate::label::{self, LabelSettings, Prepared};
+use crate::label::{self, LabelSettings};
 use crate::model::{Model, PATCH};
+use crate::pipeline::{self, Prepared};
 use crate::run::{self, RunConfig};
 use crate::scene::{MeshCache, Suite};
-use crate::trial::GraspPose;
 
 /// A goal: its wording, and whether (1-worker figure, 2-worker figure) meets it.
 type Goal<'a> = Option<(&'a str, &'a dyn Fn(f64, f64) -> bool)>;
@@ -92,14 +93,7 @@ impl BenchInputs {
 
 /// What a detector sees of a prepared scene.
 fn detect_input(p: &Prepared) -> DetectInput<'_> {
-    DetectInput {
-        id: "bench".into(),
-        rgb: &p.frame.rgb,
-        depth: Some((&p.frame.depth_m, p.camera.height_m)),
-        camera: Some(p.camera),
-        rgb_path: None,
-        depth_path: None,
-    }
+    DetectInput::from_frame(&p.frame, "bench".into())
 }
 
 /// Runs every benchmark; `quick` uses fewer scenes and repetitions.
@@ -116,9 +110,9 @@ pub fn bench(
     say("settling and rendering the scenes");
     let prepared: Vec<Prepared> = scenes
         .par_iter()
-        .map(|s| label::prepare(suite, s, &inputs.cache))
+        .map(|s| pipeline::prepare(suite, s, &inputs.cache, None))
         .collect::<Result<_, _>>()
-        .map_err(BenchError::Setup)?;
+        .map_err(|e| BenchError::Setup(e.to_string()))?;
     let camera = prepared[0].camera;
     let settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
     let mut rows = Vec::new();
@@ -255,11 +249,10 @@ pub fn bench(
             let mut det = detect::by_name("antipodal", None, &settings).expect("known detector");
             let input = detect_input(p);
             let g = det.detect(&input, 1, 0).expect("detection runs").grasps;
-            GraspPose::from_rectangle(
+            p.camera.grasp_pose(
                 &g.first()
                     .copied()
                     .unwrap_or(crate::grasp::Grasp::new(112.0, 112.0, 0.0, 20.0, 60.0)),
-                &camera,
             )
         })
         .collect();
@@ -272,13 +265,7 @@ pub fn bench(
                     .par_iter()
                     .zip(&grasps)
                     .map(|(p, g)| {
-                        let mut w = p.world.clone();
-                        std::hint::black_box(crate::trial::run(
-                            &mut w,
-                            gripper,
-                            g,
-                            &suite.spec.trial,
-                        ));
+                        std::hint::black_box(pipeline::execute(p, gripper, g, &suite.spec.trial));
                         1
                     })
                     .sum::<usize>()
@@ -299,7 +286,7 @@ pub fn bench(
     let candidates = 32;
     let label_rate = |_: usize| {
         let settings = LabelSettings::new(candidates, suite.spec.seed);
-        let bar = indicatif::ProgressBar::hidden();
+        let bar = crate::util::Silent;
         let t = Instant::now();
         for (s, p) in scenes.iter().zip(&prepared).take(label_scenes) {
             std::hint::black_box(label::label_scene(suite, s, p, gripper, &settings, &bar));
@@ -317,7 +304,7 @@ pub fn bench(
         seed: 0,
     };
     let run_rate = |_: usize| {
-        let bar = indicatif::ProgressBar::hidden();
+        let bar = crate::util::Silent;
         let t = Instant::now();
         let out = run::run_suite(
             &sub,

@@ -38,19 +38,6 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     format!("{:x}", Sha256::digest(bytes))
 }
 
-/// A progress bar with rate and ETA on stderr; hidden when stderr is not a terminal.
-pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(len);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(&format!(
-            "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, ETA {{eta}})"
-        ))
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar
-}
-
 /// The git commit of the working folder, if it is a repository (recorded in outputs).
 pub fn git_commit() -> Option<String> {
     let out = std::process::Command::new("git")
@@ -67,12 +54,61 @@ pub fn now_rfc3339() -> String {
     humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
-/// A line above the progress bar, or on stderr when the bar is hidden (not a terminal).
-pub fn say(bar: &indicatif::ProgressBar, line: String) {
-    if bar.is_hidden() {
-        eprintln!("{line}");
-    } else {
-        bar.println(line);
+/// Where long work reports how far it has come. The library only counts; the command line draws
+/// the bar (or prints nothing).
+pub trait Progress: Sync {
+    /// The number of units the work has (may be set again once known better).
+    fn set_length(&self, units: u64);
+    fn inc(&self, units: u64);
+    /// A line for the user, printed so that the bar is not torn.
+    fn say(&self, line: String);
+}
+
+/// Progress that goes nowhere (tests, benchmarks, nested work).
+pub struct Silent;
+
+impl Progress for Silent {
+    fn set_length(&self, _: u64) {}
+    fn inc(&self, _: u64) {}
+    fn say(&self, _: String) {}
+}
+
+/// The command line's progress bar on stderr, with rate and ETA; hidden when stderr is not a
+/// terminal (its lines then go to stderr as they are). Cleared when dropped.
+pub struct TerminalBar(indicatif::ProgressBar);
+
+impl TerminalBar {
+    pub fn new(unit: &str) -> TerminalBar {
+        let bar = indicatif::ProgressBar::new(0);
+        let style = indicatif::ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{per_sec}}, ETA {{eta}})"
+        ))
+        .expect("a valid template")
+        .progress_chars("=> ");
+        bar.set_style(style);
+        TerminalBar(bar)
+    }
+}
+
+impl Progress for TerminalBar {
+    fn set_length(&self, units: u64) {
+        self.0.set_length(units);
+    }
+    fn inc(&self, units: u64) {
+        self.0.inc(units);
+    }
+    fn say(&self, line: String) {
+        if self.0.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.0.println(line);
+        }
+    }
+}
+
+impl Drop for TerminalBar {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
     }
 }
 
@@ -86,4 +122,30 @@ pub fn interrupted() -> bool {
 /// Asks long loops to stop (what the Ctrl-C handler calls).
 pub fn interrupt() {
     INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// SplitMix64: derives independent seeds from (suite seed, scene, generator).
+pub fn mix_seed(a: u64, b: u64) -> u64 {
+    let mut z = a ^ b
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(0x6A09_E667_F3BC_C909);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The first Ctrl-C lets the scenes in hand finish and the run report them (and close its
+/// recording); a second one quits at once.
+pub fn stop_on_ctrl_c() {
+    let result = ctrlc::set_handler(|| {
+        if interrupted() {
+            eprintln!("\nstopped");
+            std::process::exit(130);
+        }
+        interrupt();
+        eprintln!("\nstopping after the scenes in hand (Ctrl-C again to quit now)");
+    });
+    if let Err(e) = result {
+        tracing::warn!("cannot catch Ctrl-C: {e}");
+    }
 }

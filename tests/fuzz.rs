@@ -425,7 +425,7 @@ fn recording() -> &'static Vec<u8> {
             ],
         };
         let path = dir.path().join("r.mcap");
-        let mut r = Recorder::create(&path, RunMetadata::new(), &[]).unwrap();
+        let mut r = Recorder::create(&path, &RunMetadata::default(), &[]).unwrap();
         r.write_scene(&scene).unwrap();
         r.finish().unwrap();
         std::fs::read(&path).unwrap()

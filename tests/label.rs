@@ -41,7 +41,7 @@ fn label_with(threads: usize, suite: &Suite, out: &Path, settings: &LabelSetting
         .num_threads(threads)
         .build()
         .unwrap();
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = graspsim::util::Silent;
     pool.install(|| {
         label::label_suite(
             suite,
@@ -119,10 +119,11 @@ fn labels_read_back_repeat_over_thread_counts_and_hold_again() {
     let g = gripper();
     for rec in &a.records {
         let scene = s.scene(&rec.scene).unwrap();
-        let prepared = label::prepare(&s, scene, &MeshCache::default()).unwrap();
+        let prepared = graspsim::pipeline::prepare(&s, scene, &MeshCache::default(), None).unwrap();
         assert_eq!(prepared.world.object_poses(), rec.settled_poses);
         for p in &rec.positives {
-            let mut again = label::execute(&prepared, &g, p, &s);
+            let pose = prepared.camera.grasp_pose(p);
+            let mut again = graspsim::pipeline::execute(&prepared, &g, &pose, &s.spec.trial);
             assert!(again.success, "{}: {p:?} → {again:?}", rec.scene);
             let first = rec
                 .candidates
@@ -153,7 +154,7 @@ fn a_finished_folder_is_resumed_and_an_interrupted_sample_is_not_read() {
         "resumed records are the ones on disk"
     );
     // Other settings are refused rather than mixed into the folder.
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = graspsim::util::Silent;
     let e = label::label_suite(
         &s,
         &gripper(),

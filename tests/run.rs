@@ -35,7 +35,7 @@ fn run_with(threads: usize, suite: &Suite, g: &Gripper) -> Vec<SceneResult> {
         top_k: 2,
         seed: 0,
     };
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = graspsim::util::Silent;
     pool.install(|| run::run_suite(suite, g, None, &cfg, &MeshCache::default(), &bar, None))
         .unwrap_or_else(|e| panic!("{e}"))
         .results
@@ -69,7 +69,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
             seed: 0,
         },
         &MeshCache::default(),
-        &indicatif::ProgressBar::hidden(),
+        &graspsim::util::Silent,
         None,
     )
     .err()
@@ -299,13 +299,18 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
     assert_eq!(trials.len(), 4);
     for (t, (s, e)) in trials.iter().zip(&executed) {
         assert_eq!((t.scene.as_str(), t.rank), (s.scene.as_str(), e.rank));
-        assert_eq!(t.grasp, e.grasp);
+        assert_eq!(t.grasp, Some(e.grasp));
         assert_eq!(t.outcome, e.outcome);
         assert_eq!(t.scene_success, s.success);
-        if t.rank == 0 {
-            assert_eq!(t.rectangle, s.rectangle);
-        }
         assert!(!t.outcome.final_poses.is_empty());
+    }
+    // The scene's rectangle metric is the multigrasp one: any of its executed rectangles passes.
+    for s in &report.scenes {
+        let any = trials
+            .iter()
+            .filter(|t| t.scene == s.scene)
+            .any(|t| t.rectangle.is_some_and(|r| r.pass));
+        assert_eq!(any, s.rectangle.pass, "{}", s.scene);
     }
 }
 
@@ -464,7 +469,7 @@ fn four_shards_merged_equal_the_unsharded_run() {
         without_timings(whole.clone())
     );
     let e = report::merge(parts[..3].to_vec()).unwrap_err();
-    assert!(e.contains("shard 3/4 is missing"), "{e}");
+    assert!(e.0.contains("shard 3/4 is missing"), "{e}");
     let e = report::merge(vec![
         parts[0].clone(),
         parts[0].clone(),
@@ -472,9 +477,9 @@ fn four_shards_merged_equal_the_unsharded_run() {
         parts[3].clone(),
     ])
     .unwrap_err();
-    assert!(e.contains("given twice"), "{e}");
+    assert!(e.0.contains("given twice"), "{e}");
     let e = report::merge(vec![whole]).unwrap_err();
-    assert!(e.contains("not a shard"), "{e}");
+    assert!(e.0.contains("not a shard"), "{e}");
 }
 
 #[test]

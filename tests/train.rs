@@ -73,7 +73,7 @@ fn the_final_net_learns_a_toy_task_and_training_repeats_exactly() {
         decay_every: 100,
         ..Default::default()
     };
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = graspsim::util::Silent;
     let run = || train(dir.path(), &cfg, None, &bar, &mut |_, _| Ok(())).unwrap();
     let a = run();
     let first = &a.history[0];

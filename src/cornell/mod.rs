@@ -19,6 +19,10 @@ use serde::{Deserialize, Serialize};
 use crate::grasp::Grasp;
 use crate::util::write_atomic;
 
+/// The manifest `label` writes first into its output folder. A folder with one is a labelling
+/// output: its samples count only once their `scene.json` (written last) exists.
+pub const MANIFEST: &str = "label.json";
+
 #[derive(Debug, thiserror::Error)]
 pub enum CornellError {
     #[error("cannot read {}: {source}", path.display())]
@@ -39,6 +43,8 @@ pub enum CornellError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Image(#[from] crate::image_io::ImageIoError),
 }
 
 /// Rectangles read from one file, and how many were skipped for NaN corners.
@@ -152,55 +158,15 @@ pub struct Sample {
 
 impl Sample {
     pub fn load_rgb(&self) -> Result<RgbImage, CornellError> {
-        image::open(&self.rgb_path)
-            .map(|i| i.to_rgb8())
-            .map_err(|e| CornellError::Invalid {
-                path: self.rgb_path.clone(),
-                message: format!("not a readable image: {e}"),
-            })
+        Ok(crate::image_io::read_rgb(&self.rgb_path)?)
     }
 
     /// Depth in metres, row-major, if the sample has a depth file.
     pub fn load_depth(&self) -> Result<Option<(u32, u32, Vec<f32>)>, CornellError> {
-        self.depth_path.as_deref().map(read_depth).transpose()
-    }
-}
-
-/// A depth image in metres: a 32-bit float TIFF (Cornell's `d.tiff`; 16-bit TIFFs read as
-/// millimetres) or a 16-bit PNG in 0.1 mm (ours).
-pub fn read_depth(p: &Path) -> Result<(u32, u32, Vec<f32>), CornellError> {
-    let bad = |m: String| CornellError::Invalid {
-        path: p.to_path_buf(),
-        message: m,
-    };
-    if p.extension().is_some_and(|e| e == "tiff" || e == "tif") {
-        let bytes = std::fs::read(p).map_err(|e| CornellError::Io {
-            path: p.to_path_buf(),
-            source: e,
-        })?;
-        let mut dec =
-            tiff::decoder::Decoder::new(Cursor::new(bytes)).map_err(|e| bad(e.to_string()))?;
-        let (w, h) = dec.dimensions().map_err(|e| bad(e.to_string()))?;
-        let data = match dec.read_image().map_err(|e| bad(e.to_string()))? {
-            tiff::decoder::DecodingResult::F32(v) => v,
-            tiff::decoder::DecodingResult::F64(v) => v.into_iter().map(|x| x as f32).collect(),
-            tiff::decoder::DecodingResult::U16(v) => {
-                v.into_iter().map(|x| x as f32 / 1000.0).collect()
-            }
-            _ => {
-                return Err(bad(
-                    "unsupported TIFF sample type: use 32-bit float metres".into()
-                ))
-            }
-        };
-        if data.len() != (w * h) as usize {
-            return Err(bad(
-                "a multi-channel depth TIFF: expected one channel".into()
-            ));
-        }
-        Ok((w, h, data))
-    } else {
-        crate::render::read_depth_png(p).map_err(|e| bad(e.to_string()))
+        self.depth_path
+            .as_deref()
+            .map(|p| crate::image_io::read_depth(p).map_err(CornellError::from))
+            .transpose()
     }
 }
 
@@ -253,7 +219,7 @@ impl Dataset {
         numbered.sort();
         // In a folder `label` wrote, a sample is complete once its scene.json (written last)
         // exists; the rest are what an interrupted run left.
-        let labelled = dir.join(crate::label::MANIFEST).is_file();
+        let labelled = dir.join(MANIFEST).is_file();
         let mut samples = Vec::with_capacity(numbered.len());
         for (number, image) in numbered {
             let id = image.trim_end_matches("r.png").to_string();
@@ -442,20 +408,10 @@ pub fn write_sample(dir: &Path, number: u32, data: &SampleData) -> Result<(), Co
         format_rectangles(data.negatives).as_bytes(),
     )?;
     if let Some(d) = data.depth_m {
-        let mut buf = Cursor::new(Vec::new());
-        tiff::encoder::TiffEncoder::new(&mut buf)
-            .and_then(|mut e| {
-                e.write_image::<tiff::encoder::colortype::Gray32Float>(
-                    data.rgb.width(),
-                    data.rgb.height(),
-                    d,
-                )
-            })
-            .map_err(|e| CornellError::Invalid {
-                path: dir.join(format!("{id}d.tiff")),
-                message: e.to_string(),
-            })?;
-        w(format!("{id}d.tiff"), buf.get_ref())?;
+        let path = dir.join(format!("{id}d.tiff"));
+        let tiff =
+            crate::image_io::depth_tiff_bytes(data.rgb.width(), data.rgb.height(), d, &path)?;
+        w(format!("{id}d.tiff"), &tiff)?;
     }
     if let Some(j) = data.scene_json {
         w(format!("{id}.scene.json"), j.as_bytes())?;

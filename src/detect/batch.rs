@@ -9,7 +9,20 @@ use serde::{Deserialize, Serialize};
 
 use super::{DetectError, DetectInput, Detection, Detector};
 use crate::grasp::Grasp;
+use crate::image_io::ImageIoError;
 use crate::render::Camera;
+
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    #[error(transparent)]
+    Image(#[from] ImageIoError),
+    #[error("{}: {message}", path.display())]
+    Input { path: PathBuf, message: String },
+    #[error("{image}: {source}")]
+    Detect { image: String, source: DetectError },
+    #[error(transparent)]
+    Detector(#[from] DetectError),
+}
 
 /// §5.2's preprocessing: a `crop`-pixel square at the image centre, resized to `resize`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,6 +46,26 @@ impl Loaded {
     pub fn to_file_pixels(&self, g: &Grasp) -> Grasp {
         g.uncrop_scale(self.origin.0, self.origin.1, self.scale)
     }
+
+    /// The detector's input for this file: the image (cropped as asked), its depth, the camera;
+    /// external detectors read the files themselves when nothing was cropped.
+    pub fn input<'a>(
+        &'a self,
+        id: String,
+        camera: Option<Camera>,
+        rgb_path: &Path,
+        depth_path: Option<&Path>,
+    ) -> DetectInput<'a> {
+        let whole = self.origin == (0.0, 0.0) && self.scale == 1.0;
+        DetectInput {
+            id,
+            rgb: &self.rgb,
+            depth: self.depth.as_deref().map(|d| (d, self.camera_height_m)),
+            camera,
+            rgb_path: whole.then(|| rgb_path.to_path_buf()),
+            depth_path: depth_path.filter(|_| whole).map(Path::to_path_buf),
+        }
+    }
 }
 
 fn median(mut xs: Vec<f32>) -> f32 {
@@ -46,20 +79,20 @@ pub fn load(
     depth_path: Option<&Path>,
     camera: Option<&Camera>,
     pre: Preprocess,
-) -> Result<Loaded, String> {
-    let rgb = image::open(rgb_path)
-        .map_err(|e| format!("{}: cannot read the image: {e}", rgb_path.display()))?
-        .to_rgb8();
+) -> Result<Loaded, BatchError> {
+    let rgb = crate::image_io::read_rgb(rgb_path)?;
     let depth = match depth_path {
         Some(p) => {
-            let (w, h, d) = crate::cornell::read_depth(p).map_err(|e| e.to_string())?;
+            let (w, h, d) = crate::image_io::read_depth(p)?;
             if (w, h) != rgb.dimensions() {
-                return Err(format!(
-                    "{}: depth is {w}×{h} but the image is {}×{}",
-                    p.display(),
-                    rgb.width(),
-                    rgb.height()
-                ));
+                return Err(BatchError::Input {
+                    path: p.to_path_buf(),
+                    message: format!(
+                        "depth is {w}×{h} but the image is {}×{}",
+                        rgb.width(),
+                        rgb.height()
+                    ),
+                });
             }
             Some(d)
         }
@@ -91,9 +124,12 @@ pub fn load(
         });
     };
     if crop == 0 || crop > w || crop > h || pre.resize == 0 {
-        return Err(format!(
-            "--crop {crop} does not fit the {w}×{h} image (and --resize must be positive)"
-        ));
+        return Err(BatchError::Input {
+            path: rgb_path.to_path_buf(),
+            message: format!(
+                "--crop {crop} does not fit the {w}×{h} image (and --resize must be positive)"
+            ),
+        });
     }
     let (x0, y0) = ((w - crop) / 2, (h - crop) / 2);
     let cropped = image::imageops::crop_imm(&rgb, x0, y0, crop, crop).to_image();
@@ -162,9 +198,13 @@ pub fn stats(d: &[ImageDetection]) -> DetectStats {
 }
 
 /// The images of a folder, in name order: every `*r.png` (Cornell) or, failing that, every `.png`.
-pub fn folder_images(dir: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>, String> {
+pub fn folder_images(dir: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>, BatchError> {
+    let bad = |message: String| BatchError::Input {
+        path: dir.to_path_buf(),
+        message,
+    };
     let mut names: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .map_err(|e| bad(e.to_string()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|e| e == "png"))
         .collect();
@@ -179,7 +219,7 @@ pub fn folder_images(dir: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>, Stri
         .collect();
     let chosen = if cornell.is_empty() { names } else { cornell };
     if chosen.is_empty() {
-        return Err(format!("{}: no PNG images", dir.display()));
+        return Err(bad("no PNG images".into()));
     }
     Ok(chosen
         .into_iter()
@@ -205,50 +245,156 @@ pub fn detect_all(
     k: usize,
     seed: u64,
     make: &(dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync),
-    progress: &indicatif::ProgressBar,
-) -> Result<Vec<ImageDetection>, String> {
+    progress: &dyn crate::util::Progress,
+) -> Result<Vec<ImageDetection>, BatchError> {
     progress.set_length(images.len() as u64);
-    let results: Vec<Result<ImageDetection, String>> = images
+    let results: Vec<Result<ImageDetection, BatchError>> = images
         .par_iter()
         .enumerate()
         .map_init(
-            || make().map_err(|e| e.to_string()),
-            |det, (i, (rgb_path, depth_path))| {
-                let det = det.as_mut().map_err(|e| e.clone())?;
-                let loaded = load(
+            || None,
+            |slot: &mut Option<Box<dyn Detector>>, (i, (rgb_path, depth_path))| {
+                let det = match slot {
+                    Some(d) => d,
+                    None => slot.insert(make()?),
+                };
+                let depth_path = depth_path.as_deref().filter(|_| use_depth);
+                let (found, _) = detect_file(
                     rgb_path,
-                    depth_path.as_deref().filter(|_| use_depth),
+                    depth_path,
                     camera,
                     pre,
+                    k,
+                    crate::util::mix_seed(seed, i as u64),
+                    det.as_mut(),
                 )?;
-                let name = rgb_path
-                    .file_name()
-                    .map(|n| n.to_string_lossy().to_string())
-                    .unwrap_or_default();
-                let input = DetectInput {
-                    id: name.trim_end_matches(".png").to_string(),
-                    rgb: &loaded.rgb,
-                    depth: loaded.depth.as_deref().map(|d| (d, loaded.camera_height_m)),
-                    camera: camera.copied(),
-                    rgb_path: (pre.crop.is_none()).then(|| rgb_path.clone()),
-                    depth_path: if pre.crop.is_none() && use_depth {
-                        depth_path.clone()
-                    } else {
-                        None
-                    },
-                };
-                let d: Detection = det
-                    .detect(&input, k, crate::scene::suite::mix_seed(seed, i as u64))
-                    .map_err(|e| format!("{name}: {e}"))?;
                 progress.inc(1);
-                Ok(ImageDetection {
-                    image: name,
-                    grasps: d.grasps.iter().map(|g| loaded.to_file_pixels(g)).collect(),
-                    evaluations: d.evaluations,
-                    millis: d.millis,
-                })
+                Ok(found)
             },
         )
         .collect();
     results.into_iter().collect()
+}
+
+/// Detects on one image file: the prediction line in the file's pixels, and the detection itself
+/// (in the detector's pixels, with the swarm's trace).
+pub fn detect_file(
+    rgb_path: &Path,
+    depth_path: Option<&Path>,
+    camera: Option<&Camera>,
+    pre: Preprocess,
+    k: usize,
+    seed: u64,
+    det: &mut dyn Detector,
+) -> Result<(ImageDetection, Detection), BatchError> {
+    let loaded = load(rgb_path, depth_path, camera, pre)?;
+    let name = rgb_path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let input = loaded.input(
+        name.trim_end_matches(".png").to_string(),
+        camera.copied(),
+        rgb_path,
+        depth_path,
+    );
+    let d: Detection = det
+        .detect(&input, k, seed)
+        .map_err(|source| BatchError::Detect {
+            image: name.clone(),
+            source,
+        })?;
+    let found = ImageDetection {
+        image: name,
+        grasps: d.grasps.iter().map(|g| loaded.to_file_pixels(g)).collect(),
+        evaluations: d.evaluations,
+        millis: d.millis,
+    };
+    Ok((found, d))
+}
+
+impl ImageDetection {
+    /// The line of the predictions file `eval` reads.
+    pub fn json_line(&self) -> String {
+        serde_json::json!({"image": self.image, "grasps": self.grasps}).to_string() + "\n"
+    }
+}
+
+/// The image at twice its size with the rectangles drawn: the best in red and blue, the rest in
+/// yellow and grey.
+pub fn overlay(rgb_path: &Path, grasps: &[Grasp]) -> Result<RgbImage, BatchError> {
+    use crate::draw;
+    let src = crate::image_io::read_rgb(rgb_path)?;
+    let scale = 2u32;
+    let mut img = image::imageops::resize(
+        &src,
+        src.width() * scale,
+        src.height() * scale,
+        image::imageops::FilterType::Nearest,
+    );
+    for (i, g) in grasps.iter().enumerate().rev() {
+        let (jaw, open, width) = if i == 0 {
+            (draw::RED, draw::BLUE, 2)
+        } else {
+            (draw::YELLOW, draw::GREY, 1)
+        };
+        draw::grasp(&mut img, g, scale as f32, jaw, open, width);
+    }
+    Ok(img)
+}
+
+/// The swarm's best score per iteration as a chart.
+pub fn trace_chart(trace: &[crate::pso::TraceStep]) -> RgbImage {
+    let points = trace
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (i as f32, t.gbest_score))
+        .collect();
+    crate::draw::line_chart(
+        "PSO: best score per iteration",
+        "iteration (initialisation rounds first)",
+        "gbest score",
+        &[crate::draw::Series {
+            name: "gbest".into(),
+            color: crate::draw::BLUE,
+            points,
+        }],
+    )
+}
+
+/// What `detect` was asked to look at.
+pub enum Target<'a> {
+    /// One image, with its depth file if given.
+    Image {
+        rgb: &'a Path,
+        depth: Option<&'a Path>,
+    },
+    /// Every image of a folder, each with its Cornell depth file when `use_depth`.
+    Folder { dir: &'a Path, use_depth: bool },
+}
+
+/// `detect` on an image or a folder: the prediction lines, and for a single image the detection
+/// itself (its swarm trace). Folders run on the current rayon pool, one detector per worker.
+#[allow(clippy::too_many_arguments)] // the command's settings, each used once
+pub fn detect_target(
+    target: Target,
+    camera: Option<&Camera>,
+    pre: Preprocess,
+    k: usize,
+    seed: u64,
+    make: &(dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync),
+    progress: &dyn crate::util::Progress,
+) -> Result<(Vec<ImageDetection>, Option<Detection>), BatchError> {
+    match target {
+        Target::Folder { dir, use_depth } => {
+            let images = folder_images(dir)?;
+            let found = detect_all(&images, use_depth, camera, pre, k, seed, make, progress)?;
+            Ok((found, None))
+        }
+        Target::Image { rgb, depth } => {
+            let mut det = make()?;
+            let (one, d) = detect_file(rgb, depth, camera, pre, k, seed, det.as_mut())?;
+            Ok((vec![one], Some(d)))
+        }
+    }
 }

@@ -5,6 +5,8 @@
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
+use crate::grasp::wrap_angle_deg;
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Foreground {
     pub width: u32,
@@ -71,6 +73,78 @@ impl Foreground {
             extent_px,
         }
     }
+}
+
+/// The pixels of one object in an image, with its principal axes.
+#[derive(Debug, Clone)]
+pub struct Blob {
+    pub id: u32,
+    /// Pixel centres (u, v).
+    pub pixels: Vec<[f32; 2]>,
+    pub centroid: [f32; 2],
+    /// Image angle (degrees, anticlockwise) of the silhouette's long axis.
+    pub major_axis_deg: f32,
+}
+
+/// Splits a label image (0 = background) into blobs, ordered by id.
+pub fn blobs(labels: &[u32], width: u32) -> Vec<Blob> {
+    let mut by_id: std::collections::BTreeMap<u32, Vec<[f32; 2]>> = Default::default();
+    for (i, &id) in labels.iter().enumerate() {
+        if id != 0 {
+            let (u, v) = (i as u32 % width, i as u32 / width);
+            by_id.entry(id).or_default().push([u as f32, v as f32]);
+        }
+    }
+    by_id
+        .into_iter()
+        .map(|(id, pixels)| {
+            let n = pixels.len() as f32;
+            let cu = pixels.iter().map(|p| p[0]).sum::<f32>() / n;
+            let cv = pixels.iter().map(|p| p[1]).sum::<f32>() / n;
+            let (mut suu, mut svv, mut suv) = (0.0, 0.0, 0.0);
+            for p in &pixels {
+                let (du, dv) = (p[0] - cu, p[1] - cv);
+                suu += du * du;
+                svv += dv * dv;
+                suv += du * dv;
+            }
+            // Long axis of the covariance ellipse, in image (v down) coordinates; image angles
+            // count anticlockwise, so v flips sign.
+            let phi = 0.5 * (2.0 * suv).atan2(suu - svv);
+            Blob {
+                id,
+                pixels,
+                centroid: [cu, cv],
+                major_axis_deg: wrap_angle_deg(-phi.to_degrees()),
+            }
+        })
+        .collect()
+}
+
+/// Where `pixels` lie along the direction `theta_deg` through `centre`, counting only those within
+/// `half_band` of that line (the strip the jaws sweep): the lowest and highest coordinate, or
+/// `None` when the strip holds none.
+pub fn band_extent(
+    pixels: &[[f32; 2]],
+    centre: [f32; 2],
+    theta_deg: f32,
+    half_band: f32,
+) -> Option<(f32, f32)> {
+    let t = theta_deg.to_radians();
+    let (d, n) = ([t.cos(), -t.sin()], [t.sin(), t.cos()]);
+    let mut range: Option<(f32, f32)> = None;
+    for p in pixels {
+        let (du, dv) = (p[0] - centre[0], p[1] - centre[1]);
+        if (du * n[0] + dv * n[1]).abs() <= half_band {
+            let s = du * d[0] + dv * d[1];
+            range = Some(match range {
+                None => (s, s),
+                Some((lo, hi)) => (lo.min(s), hi.max(s)),
+            });
+        }
+    }
+    // Pixels are squares: the silhouette reaches half a pixel past the outermost centres.
+    range.map(|(lo, hi)| (lo - 0.5, hi + 0.5))
 }
 
 /// Pixels whose colour is far from the table's. The table colour is the per-channel median of a

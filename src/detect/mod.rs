@@ -6,6 +6,7 @@ pub mod external;
 pub mod foreground;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use image::RgbImage;
@@ -42,6 +43,23 @@ pub struct DetectInput<'a> {
     /// Files holding the image (external detectors read them); written on demand if absent.
     pub rgb_path: Option<PathBuf>,
     pub depth_path: Option<PathBuf>,
+}
+
+impl<'a> DetectInput<'a> {
+    /// What a detector may see of a rendered frame: its RGB, its depth with the camera's height,
+    /// and the camera. This is the one place a frame becomes a detector's input, so the fairness
+    /// rule holds by construction: the frame's instance mask and the world never reach a
+    /// detector.
+    pub fn from_frame(frame: &'a crate::render::Frame, id: String) -> DetectInput<'a> {
+        DetectInput {
+            id,
+            rgb: &frame.rgb,
+            depth: Some((&frame.depth_m, frame.camera.height_m)),
+            camera: Some(frame.camera),
+            rgb_path: None,
+            depth_path: None,
+        }
+    }
 }
 
 /// What a detector found.
@@ -115,10 +133,23 @@ impl Detection {
     }
 }
 
+/// The built-in detectors and whether each needs a model; `external:<command>` runs any other.
+pub const BUILT_IN: [(&str, bool); 4] = [
+    ("pso-cnn", true),
+    ("grid-cnn", true),
+    ("antipodal", false),
+    ("random", false),
+];
+
+/// Whether the detector of this name scores with the CNN (and so needs `--model`).
+pub fn needs_model(name: &str) -> bool {
+    BUILT_IN.iter().any(|&(n, m)| n == name && m)
+}
+
 /// Builds a detector from its name. The CNN detectors need `model`.
 pub fn by_name(
     name: &str,
-    model: Option<std::sync::Arc<Model>>,
+    model: Option<Arc<Model>>,
     settings: &DetectorSettings,
 ) -> Result<Box<dyn Detector>, DetectError> {
     let need_model = || {
@@ -168,16 +199,15 @@ fn patch_source(model: &Model, input: &DetectInput) -> PatchSource {
     PatchSource::new(input.rgb, input.depth, model.channels)
 }
 
-fn cnn_scores(model: &Model, src: &PatchSource, gs: &[Grasp]) -> Vec<f32> {
+/// The CNN's probability for each rectangle; a model that fails is an error, never a score of 0.
+fn cnn_scores(model: &Model, src: &PatchSource, gs: &[Grasp]) -> Result<Vec<f32>, DetectError> {
     let patches = src.patches_serial(gs);
-    model
-        .probabilities(&patches, gs.len())
-        .unwrap_or_else(|_| vec![0.0; gs.len()])
+    Ok(model.probabilities(&patches, gs.len())?)
 }
 
 /// The paper's detector: PSO proposes rectangles, the CNN scores them.
 pub struct PsoCnn {
-    pub model: std::sync::Arc<Model>,
+    pub model: Arc<Model>,
     pub settings: DetectorSettings,
 }
 
@@ -198,9 +228,21 @@ impl Detector for PsoCnn {
         let space = search_space(input, &fg, &self.settings);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let model = &self.model;
+        // The swarm takes plain scores; the first model failure is kept and ends the detection
+        // with an error after the swarm returns.
+        let mut failure: Option<DetectError> = None;
         let result = pso::optimise(&space, &self.settings.pso, &mut rng, &mut |gs| {
-            cnn_scores(model, &src, gs)
+            if failure.is_some() {
+                return vec![0.0; gs.len()];
+            }
+            cnn_scores(model, &src, gs).unwrap_or_else(|e| {
+                failure = Some(e);
+                vec![0.0; gs.len()]
+            })
         });
+        if let Some(e) = failure {
+            return Err(e);
+        }
         // Multigrasp: the best distinct rectangles among everything the swarm scored.
         let mut pool: Vec<Grasp> = result.personal_bests.clone();
         pool.extend(
@@ -223,7 +265,7 @@ impl Detector for PsoCnn {
 /// The sliding-window baseline: the CNN over a coarse grid of positions, angles and openings on
 /// and around the object.
 pub struct GridCnn {
-    pub model: std::sync::Arc<Model>,
+    pub model: Arc<Model>,
     pub settings: DetectorSettings,
 }
 
@@ -263,7 +305,7 @@ impl Detector for GridCnn {
         }
         let mut scored = Vec::with_capacity(grid.len());
         for chunk in grid.chunks(256) {
-            let s = cnn_scores(&self.model, &src, chunk);
+            let s = cnn_scores(&self.model, &src, chunk)?;
             scored.extend(chunk.iter().zip(s).map(|(g, s)| g.with_score(s)));
         }
         let grasps = self.settings.distinct(&scored, k);
@@ -290,14 +332,14 @@ impl Detector for Antipodal {
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
         let fg = Foreground::estimate(input.rgb, input.depth);
-        let blobs = crate::label::sample::blobs(&fg.mask, fg.width);
+        let blobs = foreground::blobs(&fg.mask, fg.width);
         let mut out = Vec::new();
         if let Some(b) = blobs.first() {
             for turn in [0.0f32, 30.0, -30.0, 60.0, -60.0, 90.0] {
                 let theta = b.major_axis_deg + 90.0 + turn;
                 let h = 20.0;
                 if let Some((lo, hi)) =
-                    crate::label::sample::band_extent(&b.pixels, b.centroid, theta, h / 2.0)
+                    foreground::band_extent(&b.pixels, b.centroid, theta, h / 2.0)
                 {
                     let t = theta.to_radians();
                     let mid = (lo + hi) / 2.0;
@@ -399,4 +441,42 @@ pub fn ensure_files(
         (None, None) => None,
     };
     Ok((rgb, depth))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Arch, Channels};
+
+    /// A network built for RGB that is told its patches have depth: every forward pass fails.
+    fn failing_model() -> Arc<Model> {
+        let mut m = Model::new(Arch::Graspingnet, Channels::Rgb, 1).unwrap();
+        m.channels = Channels::Rgbd;
+        m.fast = None;
+        Arc::new(m)
+    }
+
+    #[test]
+    fn a_detector_whose_model_fails_raises_an_error_instead_of_scoring_zero() {
+        let rgb = RgbImage::from_pixel(64, 64, image::Rgb([120, 120, 120]));
+        let depth = vec![1.0f32; 64 * 64];
+        let input = DetectInput {
+            id: "t".into(),
+            rgb: &rgb,
+            depth: Some((&depth, 1.0)),
+            camera: None,
+            rgb_path: None,
+            depth_path: None,
+        };
+        let settings = DetectorSettings::new(40.0);
+        for name in ["pso-cnn", "grid-cnn"] {
+            let mut det = by_name(name, Some(failing_model()), &settings).unwrap();
+            let r = det.detect(&input, 3, 0);
+            assert!(
+                matches!(r, Err(DetectError::Model(_))),
+                "{name}: {:?}",
+                r.map(|d| d.grasps)
+            );
+        }
+    }
 }

@@ -139,6 +139,20 @@ impl Grasp {
     }
 }
 
+/// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
+/// the jaws open before closing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct GraspPose {
+    pub x_m: f32,
+    pub y_m: f32,
+    pub yaw_deg: f32,
+    pub opening_m: f32,
+    /// Fingertip height above the table at the grasp; `None`: from the height rule (the trial's
+    /// jaw and palm probe). Given when another simulator must run exactly the same grasp.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingertip_z_m: Option<f32>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -98,6 +98,8 @@ pub struct Gripper {
     /// Widest gap between the finger pads, along the closing axis.
     pub max_opening_m: f32,
     pub friction: f32,
+    /// The files it was loaded from besides its config: the URDF and the meshes it names.
+    pub files: Vec<PathBuf>,
 }
 
 /// A gripper's bodies and joints inside one world.
@@ -152,7 +154,13 @@ impl Gripper {
             }
         }
         let robot = read_robot(&urdf_path)?;
-        Gripper::from_robot(config, config_path, &robot, &urdf_path, &packages, cache)
+        let mut g = Gripper::from_robot(config, config_path, &robot, &urdf_path, &packages, cache)?;
+        g.files = std::iter::once(urdf_path.clone())
+            .chain(crate::scene::urdf_object::referenced_files(
+                &robot, &urdf_path, &packages,
+            ))
+            .collect();
+        Ok(g)
     }
 
     fn from_robot(
@@ -384,6 +392,7 @@ impl Gripper {
             tcp,
             max_opening_m: 0.0,
             friction: 1.0,
+            files: Vec::new(),
         };
         g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
         if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use indicatif::ProgressBar;
+use crate::util::Progress;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -18,17 +18,17 @@ use serde::{Deserialize, Serialize};
 use crate::cornell::{self, SampleData};
 use crate::grasp::Grasp;
 use crate::gripper::Gripper;
-use crate::render::{self, Camera, Frame};
+use crate::pipeline::{self, Prepared};
+use crate::render::Camera;
 use crate::scene::spec::ObjectSpec;
-use crate::scene::suite::{mix_seed, Scene};
+use crate::scene::suite::Scene;
 use crate::scene::world::{ObjectPose, SettleReport};
-use crate::scene::{MeshCache, SceneError, Suite, World};
-use crate::trial::{self, GraspPose, Outcome, Reason};
+use crate::scene::{MeshCache, SceneError, Suite};
+use crate::trial::{Outcome, Reason};
+use crate::util::mix_seed;
 pub use sample::{Candidate, CandidateKind};
 
-/// The manifest `label` writes first into its output folder. A folder with one is a labelling
-/// output: its samples count only once their `scene.json` (written last) exists.
-pub const MANIFEST: &str = "label.json";
+pub use cornell::MANIFEST;
 /// Statistics over the whole folder, rewritten at the end of every `label` run.
 pub const STATS: &str = "label-stats.json";
 
@@ -113,53 +113,6 @@ pub struct SceneRecord {
     pub graspsim_version: String,
 }
 
-/// A settled, rendered scene ready for trials. `run` and `label` both start from this, so a
-/// grasp labelled here meets exactly the same world there.
-pub struct Prepared {
-    pub world: World,
-    pub settle: SettleReport,
-    pub frame: Frame,
-    pub camera: Camera,
-    pub render_seed: u64,
-}
-
-/// Builds and settles a scene and renders it with its seed. A scene whose objects fell off the
-/// table or blew up is an error naming them: its labels would describe a different scene.
-pub fn prepare(suite: &Suite, scene: &Scene, cache: &MeshCache) -> Result<Prepared, String> {
-    let mut world = World::build(suite, scene, cache).map_err(|e| e.to_string())?;
-    let settle = world.settle(&suite.spec.physics);
-    if !settle.fell_off.is_empty() {
-        return Err(format!(
-            "objects fell off the table while settling: {}",
-            settle.fell_off.join(", ")
-        ));
-    }
-    if !settle.unstable.is_empty() {
-        return Err(format!(
-            "the simulation blew up while settling: {}",
-            settle.unstable.join(", ")
-        ));
-    }
-    world.update_queries();
-    let camera = Camera::from(&suite.spec.camera);
-    let render_seed = mix_seed(suite.spec.seed, scene.index as u64);
-    let frame = render::render(&world, &camera, &suite.spec.render, render_seed);
-    Ok(Prepared {
-        world,
-        settle,
-        frame,
-        camera,
-        render_seed,
-    })
-}
-
-/// Executes `grasp` on a copy of the prepared world.
-pub fn execute(prepared: &Prepared, gripper: &Gripper, grasp: &Grasp, suite: &Suite) -> Outcome {
-    let mut world = prepared.world.clone();
-    let pose = GraspPose::from_rectangle(grasp, &prepared.camera);
-    trial::run(&mut world, gripper, &pose, &suite.spec.trial)
-}
-
 /// Labels one prepared scene: samples candidates, executes them (in parallel on the current rayon
 /// pool; results in candidate order), thins the positives.
 pub fn label_scene(
@@ -168,7 +121,7 @@ pub fn label_scene(
     prepared: &Prepared,
     gripper: &Gripper,
     settings: &LabelSettings,
-    progress: &ProgressBar,
+    progress: &dyn Progress,
 ) -> SceneRecord {
     let started = Instant::now();
     let camera = &prepared.camera;
@@ -182,13 +135,14 @@ pub fn label_scene(
         width: camera.width_px,
         height: camera.height_px,
     };
-    let blobs = sample::blobs(&prepared.frame.mask, camera.width_px);
+    let blobs = crate::detect::foreground::blobs(&prepared.frame.mask, camera.width_px);
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(settings.seed, scene.index as u64));
     let candidates = sample::sample(&blobs, &params, &mut rng);
     let records: Vec<CandidateRecord> = candidates
         .par_iter()
         .map(|c| {
-            let mut outcome = execute(prepared, gripper, &c.grasp, suite);
+            let pose = prepared.camera.grasp_pose(&c.grasp);
+            let mut outcome = pipeline::execute(prepared, gripper, &pose, &suite.spec.trial);
             outcome.final_poses.clear();
             progress.inc(1);
             CandidateRecord {
@@ -429,7 +383,7 @@ pub fn label_suite(
     cache: &MeshCache,
     out: &Path,
     settings: &LabelSettings,
-    progress: &ProgressBar,
+    progress: &dyn Progress,
 ) -> Result<Labelled, LabelError> {
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     let manifest_path = out.join(MANIFEST);
@@ -487,11 +441,12 @@ pub fn label_suite(
     let results: Vec<Result<Result<SceneRecord, Skipped>, LabelError>> = todo
         .par_iter()
         .map(|scene| {
-            let prepared = match prepare(suite, scene, cache) {
+            let prepared = match pipeline::prepare(suite, scene, cache, None) {
                 Ok(p) => p,
-                Err(reason) => {
+                Err(e) => {
+                    let reason = e.to_string();
                     progress.inc(settings.candidates as u64);
-                    crate::util::say(progress, format!("skipping scene {}: {reason}", scene.name));
+                    progress.say(format!("skipping scene {}: {reason}", scene.name));
                     return Ok(Err(Skipped {
                         scene: scene.name.clone(),
                         reason,
@@ -527,9 +482,11 @@ pub fn label_suite(
 fn write_scene(out: &Path, prepared: &Prepared, record: &SceneRecord) -> Result<(), LabelError> {
     let id = sample_id(record.index);
     let mask_path = out.join(format!("{id}mask.png"));
-    render::write_png(&mask_path, &prepared.frame.mask_image()).map_err(|e| LabelError::Write {
-        path: mask_path.clone(),
-        source: std::io::Error::other(e.to_string()),
+    crate::image_io::write_png(&mask_path, &prepared.frame.mask_image()).map_err(|e| {
+        LabelError::Write {
+            path: mask_path.clone(),
+            source: std::io::Error::other(e.to_string()),
+        }
     })?;
     let negatives: Vec<Grasp> = record
         .candidates

@@ -1,12 +1,14 @@
 //! The cached ground truth of an evaluation suite: each scene's positive rectangles and settled
 //! poses, small enough to commit, so that `run` never labels at start-up.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use super::{LabelSettings, SceneRecord};
 use crate::grasp::Grasp;
+use crate::gripper::Gripper;
 use crate::scene::world::ObjectPose;
 use crate::scene::Suite;
 
@@ -36,15 +38,103 @@ pub enum TruthError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneTruth {
     pub scene: String,
+    /// Empty for a scene left out of the ground truth (see `excluded`).
     pub positives: Vec<Grasp>,
     pub negatives: usize,
     pub settled_poses: Vec<ObjectPose>,
+    /// Why the scene holds no positives whatever its trials found: it never came to rest, so its
+    /// trials met a moving scene.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub excluded: Option<String>,
+}
+
+fn relative(p: &Path, dir: &Path) -> String {
+    p.strip_prefix(dir).unwrap_or(p).display().to_string()
+}
+
+/// What a ground truth depends on besides the code: if any of it changes, the labels describe
+/// another experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Inputs {
+    pub suite_sha256: String,
+    pub gripper: String,
+    pub gripper_sha256: String,
+    /// The resolved table, physics, trial, camera and render settings (defaults filled in).
+    pub settings_sha256: String,
+    /// Every file the scenes and the gripper load (meshes, URDFs), with its SHA-256.
+    pub files: BTreeMap<String, String>,
+}
+
+impl Inputs {
+    pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {
+        let hash_file = |p: &Path| {
+            std::fs::read(p)
+                .map(|b| crate::util::sha256_hex(&b))
+                .unwrap_or_else(|e| format!("unreadable: {e}"))
+        };
+        let spec = &suite.spec;
+        let settings = serde_json::to_string(&(
+            &spec.table,
+            &spec.physics,
+            &spec.trial,
+            &spec.camera,
+            &spec.render,
+        ))
+        .expect("plain settings serialise");
+        Inputs {
+            suite_sha256: suite.hash.clone(),
+            gripper: gripper.config_path.display().to_string(),
+            gripper_sha256: hash_file(&gripper.config_path),
+            settings_sha256: crate::util::sha256_hex(settings.as_bytes()),
+            // Keyed relative to the suite's and the gripper's folders, so that the same files
+            // reached by another spelling of the path are the same inputs.
+            files: suite
+                .input_files()
+                .iter()
+                .map(|p| (relative(p, &suite.dir), hash_file(p)))
+                .chain(gripper.files.iter().map(|p| {
+                    let dir = gripper.config_path.parent().unwrap_or(Path::new(""));
+                    (format!("gripper: {}", relative(p, dir)), hash_file(p))
+                }))
+                .collect(),
+        }
+    }
+
+    /// What differs from `now`, in words; `None` when nothing does.
+    pub fn difference(&self, now: &Inputs) -> Option<String> {
+        if self.suite_sha256 != now.suite_sha256 {
+            return Some("it was labelled from another version of the suite file".into());
+        }
+        if self.gripper_sha256 != now.gripper_sha256 {
+            return Some(format!(
+                "it was labelled with another gripper ({} then, {} now, or that file changed)",
+                self.gripper, now.gripper
+            ));
+        }
+        if self.settings_sha256 != now.settings_sha256 {
+            return Some("the table, physics, trial, camera or render settings changed".into());
+        }
+        for (f, h) in &now.files {
+            match self.files.get(f) {
+                None => return Some(format!("{f} was not among the files it was labelled from")),
+                Some(old) if old != h => return Some(format!("{f} changed since it was labelled")),
+                _ => {}
+            }
+        }
+        if let Some(f) = self.files.keys().find(|f| !now.files.contains_key(*f)) {
+            return Some(format!(
+                "it was labelled with {f}, which is no longer loaded"
+            ));
+        }
+        None
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GroundTruth {
     pub suite: String,
     pub suite_hash: String,
+    pub inputs: Inputs,
     pub settings: LabelSettings,
     pub scenes: Vec<SceneTruth>,
 }
@@ -71,26 +161,57 @@ pub fn path(suite: &Suite) -> Result<PathBuf, TruthError> {
 }
 
 impl GroundTruth {
-    pub fn from_records(suite: &Suite, settings: &LabelSettings, records: &[SceneRecord]) -> Self {
+    /// The ground truth of labelled scenes. A scene that never came to rest is kept (so that
+    /// every scene is accounted for) but holds no positives: its trials met a moving scene.
+    pub fn from_records(
+        suite: &Suite,
+        gripper: &Gripper,
+        settings: &LabelSettings,
+        records: &[SceneRecord],
+    ) -> Self {
         GroundTruth {
             suite: suite.spec.name.clone(),
             suite_hash: suite.hash.clone(),
+            inputs: Inputs::of(suite, gripper),
             settings: settings.clone(),
             scenes: records
                 .iter()
-                .map(|r| SceneTruth {
-                    scene: r.scene.clone(),
-                    positives: r.positives.clone(),
-                    negatives: r.candidates.iter().filter(|c| !c.outcome.success).count(),
-                    settled_poses: r.settled_poses.clone(),
+                .map(|r| {
+                    let excluded = (!r.settle.at_rest).then(|| {
+                        format!(
+                            "did not come to rest in {:.1} s (still moving: {})",
+                            r.settle.time_s,
+                            r.settle.moving.join(", ")
+                        )
+                    });
+                    SceneTruth {
+                        scene: r.scene.clone(),
+                        positives: if excluded.is_some() {
+                            Vec::new()
+                        } else {
+                            r.positives.clone()
+                        },
+                        negatives: r.candidates.iter().filter(|c| !c.outcome.success).count(),
+                        settled_poses: r.settled_poses.clone(),
+                        excluded,
+                    }
                 })
                 .collect(),
         }
     }
 
-    /// Reads the suite's ground truth and checks it belongs to this very suite file, with every
-    /// scene present.
-    pub fn load(suite: &Suite) -> Result<GroundTruth, TruthError> {
+    /// Scenes with at least one positive: those a perfect detector could succeed on.
+    pub fn graspable(&self) -> usize {
+        self.scenes
+            .iter()
+            .filter(|s| !s.positives.is_empty())
+            .count()
+    }
+
+    /// Reads the suite's ground truth and checks it was labelled from exactly these inputs (the
+    /// suite file, the gripper, every mesh and URDF, the physics settings), with every scene
+    /// present.
+    pub fn load(suite: &Suite, gripper: &Gripper) -> Result<GroundTruth, TruthError> {
         let path = path(suite)?;
         let command = regenerate_command(suite);
         let text = std::fs::read_to_string(&path).map_err(|source| TruthError::Read {
@@ -105,11 +226,8 @@ impl GroundTruth {
         };
         let gt: GroundTruth =
             serde_json::from_str(&text).map_err(|e| stale(format!("malformed ({e})")))?;
-        if gt.suite_hash != suite.hash {
-            return Err(stale(format!(
-                "it was labelled from another version of {}",
-                suite.path.display()
-            )));
+        if let Some(why) = gt.inputs.difference(&Inputs::of(suite, gripper)) {
+            return Err(stale(why));
         }
         if let Some(s) = suite.scenes.iter().find(|s| gt.scene(&s.name).is_none()) {
             return Err(stale(format!("scene {:?} has no ground truth", s.name)));

@@ -24,6 +24,8 @@ pub enum ModelError {
     File { path: PathBuf, message: String },
     #[error("network: {0}")]
     Candle(#[from] candle_core::Error),
+    #[error("network input: {0}")]
+    Input(String),
 }
 
 /// What is known about a weights file, stored beside it as `NAME.json`.
@@ -45,6 +47,28 @@ pub struct Model {
     pub net: Net,
     /// Inference path for the final GraspingNet (built by [`Model::freeze`]).
     pub fast: Option<FastNet>,
+}
+
+/// A model read from its file, with the file's SHA-256 (runs record which weights they used).
+#[derive(Clone)]
+pub struct LoadedModel {
+    pub path: PathBuf,
+    pub sha256: String,
+    pub model: std::sync::Arc<Model>,
+}
+
+impl LoadedModel {
+    pub fn read(path: &Path) -> Result<LoadedModel, ModelError> {
+        let bytes = std::fs::read(path).map_err(|e| ModelError::File {
+            path: path.into(),
+            message: format!("cannot read the model: {e}"),
+        })?;
+        Ok(LoadedModel {
+            path: path.into(),
+            sha256: crate::util::sha256_hex(&bytes),
+            model: std::sync::Arc::new(Model::load(path)?),
+        })
+    }
 }
 
 /// The card path of a weights path: `models/x.safetensors` → `models/x.json`.
@@ -187,7 +211,40 @@ impl Model {
 
     /// Probability of "graspable" for `n` patches (N × C × 24 × 24): the fast path where there is
     /// one, else the reference.
+    /// Patches per second at batch 256 through the reference path, and through the fast path
+    /// where the architecture has one, measured on 4,096 patches (for the model card).
+    pub fn throughput(&self) -> (f32, Option<f32>) {
+        let per = self.channels.count() * PATCH * PATCH;
+        let x: Vec<f32> = (0..256 * per)
+            .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5)
+            .collect();
+        let time = |f: &dyn Fn()| {
+            f();
+            let t = std::time::Instant::now();
+            for _ in 0..16 {
+                f();
+            }
+            4096.0 / t.elapsed().as_secs_f32()
+        };
+        let reference = time(&|| {
+            let _ = self.probabilities_reference(&x, 256);
+        });
+        let fast = self.fast.as_ref().map(|f| {
+            time(&|| {
+                let _ = f.probabilities(&x, 256);
+            })
+        });
+        (reference, fast)
+    }
+
     pub fn probabilities(&self, patches: &[f32], n: usize) -> Result<Vec<f32>, ModelError> {
+        let per = self.channels.count() * PATCH * PATCH;
+        if patches.len() != n * per {
+            return Err(ModelError::Input(format!(
+                "{} values for {n} patches of {per}",
+                patches.len()
+            )));
+        }
         match &self.fast {
             // Large batches are split over the current rayon pool, 64 patches a task.
             Some(f) if n >= 128 => {
@@ -318,6 +375,22 @@ mod tests {
                 .unwrap()
                 != 64.0
         );
+        // Non-trivial BatchNorm scale and shift (γ = 1, β = 0 at initialisation would let a fast
+        // path that forgot to fold them in pass).
+        let mut touched = 0;
+        for (name, var) in m.varmap.data().lock().unwrap().iter() {
+            let shape = var.shape().clone();
+            if name.ends_with("bn.weight") {
+                var.set(&(Tensor::rand(0.5f32, 1.5, shape, &Device::Cpu).unwrap()))
+                    .unwrap();
+                touched += 1;
+            } else if name.ends_with("bn.bias") {
+                var.set(&(Tensor::rand(-0.3f32, 0.3, shape, &Device::Cpu).unwrap()))
+                    .unwrap();
+                touched += 1;
+            }
+        }
+        assert!(touched >= 2, "BatchNorm scale and shift found by name");
         m.freeze().unwrap();
         let card = ModelCard {
             arch: m.arch,
@@ -327,11 +400,22 @@ mod tests {
         };
         m.save(&path, &card).unwrap();
         let loaded = Model::load(&path).unwrap();
-        let p = random_patches(40, 3, 11);
-        let a = m.probabilities_reference(&p, 40).unwrap();
-        let b = loaded.probabilities_reference(&p, 40).unwrap();
+        // 160 patches: the parallel branch of the fast path (batches of 128 and more) too.
+        let n = 160;
+        let p = random_patches(n, 3, 11);
+        let a = m.probabilities_reference(&p, n).unwrap();
+        let b = loaded.probabilities_reference(&p, n).unwrap();
         assert_eq!(a, b);
-        let fast = loaded.probabilities(&p, 40).unwrap();
+        let fast = loaded.probabilities(&p, n).unwrap();
+        assert_eq!(fast.len(), n);
+        let serial = loaded
+            .fast
+            .as_ref()
+            .unwrap()
+            .probabilities(&p[..40 * 3 * PATCH * PATCH], 40);
+        for (r, f) in a.iter().zip(&serial) {
+            assert!((r - f).abs() < 1e-5, "serial: {r} vs {f}");
+        }
         assert!(loaded.fast.is_some());
         for (r, f) in a.iter().zip(&fast) {
             assert!((r - f).abs() < 1e-5, "{r} vs {f}");

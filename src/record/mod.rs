@@ -5,8 +5,11 @@
 //! The file is written as `NAME.part` and renamed when finished; each scene is flushed as its own
 //! chunk, so a killed run leaves a `.part` file whose finished scenes can still be read.
 
+pub mod metadata;
 pub mod read;
 pub mod world;
+
+pub use metadata::RunMetadata;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -103,13 +106,15 @@ pub struct TrialRecord {
     pub detector: String,
     /// 0 for the detector's best rectangle.
     pub rank: usize,
-    /// The image rectangle, pixels.
-    pub grasp: Grasp,
+    /// The image rectangle, pixels (none for a grasp given in world coordinates).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp: Option<Grasp>,
     /// Where the gripper went.
     pub grasp_world: GraspPose,
     pub outcome: Outcome,
-    /// This rectangle against the ground-truth positives.
-    pub rectangle: RectScore,
+    /// This rectangle against the ground-truth positives (none without a rectangle).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rectangle: Option<RectScore>,
     /// Whether any executed grasp of the scene held.
     pub scene_success: bool,
     /// The settled scene the trial started from.
@@ -154,9 +159,6 @@ pub struct SceneRecording {
     pub trials: Vec<TrialTape>,
 }
 
-/// What the metadata record says of the run.
-pub type RunMetadata = BTreeMap<String, String>;
-
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     #[error("cannot write {path}: {source}")]
@@ -172,6 +174,9 @@ pub enum RecordError {
     #[error("reading {path}: {message}")]
     Read { path: PathBuf, message: String },
 }
+
+/// A file a recording carries: name, media type, bytes.
+pub type Attachment = (String, String, Vec<u8>);
 
 /// Sampling rate of `/world` and `/tf` through a trial, Hz.
 pub const WORLD_HZ: f32 = 30.0;
@@ -206,8 +211,8 @@ impl Recorder {
     /// attachments (name, media type, bytes).
     pub fn create(
         path: &Path,
-        metadata: RunMetadata,
-        attachments: &[(String, String, Vec<u8>)],
+        metadata: &RunMetadata,
+        attachments: &[Attachment],
     ) -> Result<Recorder, RecordError> {
         let part = part_path(path);
         let io = |source| RecordError::Io {
@@ -239,8 +244,8 @@ impl Recorder {
         }
         writer
             .write_metadata(&mcap::records::Metadata {
-                name: "graspsim".into(),
-                metadata,
+                name: metadata::NAME.into(),
+                metadata: metadata.to_map(),
             })
             .map_err(mc)?;
         for (name, media_type, data) in attachments {
@@ -392,7 +397,11 @@ impl Recorder {
                 r.rank,
                 if r.outcome.success { "held" } else { "failed" },
                 r.outcome.reason,
-                if r.rectangle.pass { "pass" } else { "fail" },
+                match r.rectangle {
+                    Some(s) if s.pass => "pass",
+                    Some(_) => "fail",
+                    None => "none",
+                },
             );
             let level = if r.outcome.success {
                 LogLevel::Info

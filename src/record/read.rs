@@ -51,6 +51,15 @@ pub struct Recording {
 }
 
 impl Recording {
+    /// The `graspsim` metadata record, typed.
+    pub fn run_metadata(&self) -> Result<super::RunMetadata, String> {
+        let m = self
+            .metadata
+            .get(super::metadata::NAME)
+            .ok_or("no graspsim metadata record: not a graspsim recording")?;
+        super::RunMetadata::from_map(m)
+    }
+
     pub fn open(path: &Path) -> Result<Recording, RecordError> {
         let bytes = std::fs::read(path).map_err(|e| RecordError::Read {
             path: path.into(),
@@ -62,6 +71,18 @@ impl Recording {
     /// Reads every record it can; a bad record ends the reading (noted in `truncated`), and
     /// only a file that is not MCAP at all is an error.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Recording, RecordError> {
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(RecordError::Read {
+                path: path.into(),
+                message: if bytes.is_empty() {
+                    "the file is empty: not an MCAP recording".into()
+                } else if mcap::MAGIC.starts_with(bytes) {
+                    "the file ends inside the MCAP magic: not a recording".into()
+                } else {
+                    "not an MCAP file (it does not start with the MCAP magic)".into()
+                },
+            });
+        }
         let mut reader = Records::new(bytes);
         let mut rec = Recording {
             path: path.into(),

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::grasp::{Grasp, GraspPose};
 use crate::scene::CameraSpec;
 
 /// An orthographic camera looking straight down (−Z) at the table.
@@ -63,6 +64,32 @@ impl Camera {
         px * self.m_per_px
     }
 
+    /// The world grasp of an image rectangle: centre through the camera mapping, θ as yaw (the
+    /// camera keeps anticlockwise angles anticlockwise), opening `w` in metres.
+    pub fn grasp_pose(&self, g: &Grasp) -> GraspPose {
+        let [x, y] = self.pixel_to_world(g.x, g.y);
+        GraspPose {
+            x_m: x,
+            y_m: y,
+            yaw_deg: g.theta_deg,
+            opening_m: self.px_to_m(g.w),
+            fingertip_z_m: None,
+        }
+    }
+
+    /// The image rectangle of a world grasp whose jaws are `jaw_m` wide: the inverse of
+    /// [`Self::grasp_pose`] (a world grasp carries no jaw size, so the caller names it).
+    pub fn rectangle(&self, pose: &GraspPose, jaw_m: f32) -> Grasp {
+        let [u, v] = self.world_to_pixel(pose.x_m, pose.y_m);
+        Grasp::new(
+            u,
+            v,
+            pose.yaw_deg,
+            self.m_to_px(jaw_m),
+            self.m_to_px(pose.opening_m),
+        )
+    }
+
     pub fn pixel_count(&self) -> usize {
         self.width_px as usize * self.height_px as usize
     }
@@ -77,7 +104,26 @@ pub struct CameraFile {
     pub depth_png: String,
 }
 
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct CameraFileError {
+    pub path: std::path::PathBuf,
+    pub message: String,
+}
+
 impl CameraFile {
+    /// Reads a `camera.json` (from `render`) back to its camera.
+    pub fn read(path: &std::path::Path) -> Result<Camera, CameraFileError> {
+        let bad = |message: String| CameraFileError {
+            path: path.into(),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let file: CameraFile =
+            serde_json::from_str(&text).map_err(|e| bad(format!("not a camera.json ({e})")))?;
+        Ok(file.camera)
+    }
+
     pub fn new(camera: Camera) -> CameraFile {
         CameraFile {
             camera,

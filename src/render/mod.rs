@@ -3,7 +3,7 @@
 
 pub mod camera;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use image::{ImageBuffer, Luma, RgbImage};
 use rapier3d::math::Vector;
@@ -12,26 +12,17 @@ use rayon::prelude::*;
 
 pub use camera::{Camera, CameraFile};
 
+use crate::image_io::{self, write_png, ImageIoError};
 use crate::scene::world::{decode_user_data, ColliderRole, World};
 use crate::scene::RenderSpec;
-
-/// Depth PNGs store height above the table in tenths of a millimetre.
-pub const DEPTH_PNG_UNITS_PER_M: f32 = 10_000.0;
 
 /// Colour of what lies beyond the table edge.
 const BACKGROUND: [f32; 3] = [0.12, 0.12, 0.13];
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
-    #[error("cannot write {}: {source}", path.display())]
-    Write {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("cannot encode {}: {message}", path.display())]
-    Encode { path: PathBuf, message: String },
-    #[error("{}: {message}", path.display())]
-    Read { path: PathBuf, message: String },
+    #[error(transparent)]
+    File(#[from] ImageIoError),
 }
 
 /// What the camera saw.
@@ -70,17 +61,7 @@ impl Frame {
 
     /// Depth as the 16-bit PNG image (0.1 mm units, saturating at 6.5 m).
     pub fn depth_image(&self) -> ImageBuffer<Luma<u16>, Vec<u16>> {
-        let data = self
-            .depth_m
-            .iter()
-            .map(|d| {
-                (d.max(0.0) * DEPTH_PNG_UNITS_PER_M)
-                    .round()
-                    .min(u16::MAX as f32) as u16
-            })
-            .collect();
-        ImageBuffer::from_raw(self.camera.width_px, self.camera.height_px, data)
-            .expect("buffer size matches the camera")
+        image_io::depth_png_image(self.camera.width_px, self.camera.height_px, &self.depth_m)
     }
 
     pub fn mask_image(&self) -> ImageBuffer<Luma<u16>, Vec<u16>> {
@@ -96,9 +77,9 @@ impl Frame {
     /// Writes `rgb.png`, `depth.png`, `mask.png` and `camera.json` into `dir`, each whole or not
     /// at all.
     pub fn write_dir(&self, dir: &Path) -> Result<(), RenderError> {
-        std::fs::create_dir_all(dir).map_err(|e| RenderError::Write {
+        std::fs::create_dir_all(dir).map_err(|source| ImageIoError::Write {
             path: dir.into(),
-            source: e,
+            source,
         })?;
         write_png(&dir.join("rgb.png"), &self.rgb)?;
         write_png(&dir.join("depth.png"), &self.depth_image())?;
@@ -106,66 +87,13 @@ impl Frame {
         let json = serde_json::to_string_pretty(&CameraFile::new(self.camera))
             .expect("plain data serialises");
         let path = dir.join("camera.json");
-        crate::util::write_atomic(&path, json.as_bytes())
-            .map_err(|e| RenderError::Write { path, source: e })
+        Ok(image_io::write_bytes(&path, json.as_bytes())?)
     }
-}
-
-/// Encodes any PNG-able image to memory and writes it atomically.
-pub fn write_png<P, C>(path: &Path, img: &ImageBuffer<P, C>) -> Result<(), RenderError>
-where
-    P: image::PixelWithColorType,
-    [P::Subpixel]: image::EncodableLayout,
-    C: std::ops::Deref<Target = [P::Subpixel]>,
-{
-    let mut buf = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png)
-        .map_err(|e| RenderError::Encode {
-            path: path.into(),
-            message: e.to_string(),
-        })?;
-    crate::util::write_atomic(path, buf.get_ref()).map_err(|e| RenderError::Write {
-        path: path.into(),
-        source: e,
-    })
-}
-
-/// An RGB image as PNG bytes, compressed for speed (records hold one per scene; the default
-/// compression costs some 25 times more for a few per cent of size).
-pub fn png_bytes_fast(img: &image::RgbImage) -> Vec<u8> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let mut buf = Vec::new();
-    PngEncoder::new_with_quality(&mut buf, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(
-            img.as_raw(),
-            img.width(),
-            img.height(),
-            image::ExtendedColorType::Rgb8,
-        )
-        .expect("encoding a well-formed RGB image to memory cannot fail");
-    buf
-}
-
-/// Reads a depth PNG written by [`Frame::depth_image`] back to metres.
-pub fn read_depth_png(path: &Path) -> Result<(u32, u32, Vec<f32>), RenderError> {
-    let img = image::open(path).map_err(|e| RenderError::Read {
-        path: path.into(),
-        message: e.to_string(),
-    })?;
-    let g = img.to_luma16();
-    Ok((
-        g.width(),
-        g.height(),
-        g.pixels()
-            .map(|p| p.0[0] as f32 / DEPTH_PNG_UNITS_PER_M)
-            .collect(),
-    ))
 }
 
 /// A deterministic hash of integers to [0, 1).
 fn hash01(seed: u64, a: u64, b: u64) -> f32 {
-    let h = crate::scene::suite::mix_seed(crate::scene::suite::mix_seed(seed, a), b);
+    let h = crate::util::mix_seed(crate::util::mix_seed(seed, a), b);
     (h >> 40) as f32 / (1u64 << 24) as f32
 }
 

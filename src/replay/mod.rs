@@ -40,9 +40,10 @@ pub struct TrialRow {
     pub rank: usize,
     pub success: bool,
     pub reason: crate::trial::Reason,
-    pub iou: f32,
-    pub angle_err_deg: f32,
-    pub rectangle_pass: bool,
+    /// The rectangle metric; none for a grasp given in world coordinates.
+    pub iou: Option<f32>,
+    pub angle_err_deg: Option<f32>,
+    pub rectangle_pass: Option<bool>,
     pub sim_time_s: f32,
     pub wall_ms: f32,
     /// Where the trial ends on the recording's log-time axis.
@@ -66,9 +67,9 @@ pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
             rank: r.rank,
             success: r.outcome.success,
             reason: r.outcome.reason,
-            iou: r.rectangle.max_iou,
-            angle_err_deg: r.rectangle.angle_err_deg,
-            rectangle_pass: r.rectangle.pass,
+            iou: r.rectangle.map(|x| x.max_iou),
+            angle_err_deg: r.rectangle.map(|x| x.angle_err_deg),
+            rectangle_pass: r.rectangle.map(|x| x.pass),
             sim_time_s: r.outcome.sim_time_s,
             wall_ms: r.outcome.wall_ms,
             log_time_s: t as f64 * 1e-9,
@@ -94,7 +95,7 @@ pub fn list_table(rows: &[TrialRow]) -> String {
     );
     for r in rows {
         s += &format!(
-            "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5.2} {:>6.1} {:<5} {:>7.2} {:>8.1} {:>9.2}\n",
+            "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5} {:>6} {:<5} {:>7.2} {:>8.1} {:>9.2}\n",
             r.trial,
             r.scene,
             r.detector,
@@ -104,9 +105,13 @@ pub fn list_table(rows: &[TrialRow]) -> String {
                 .ok()
                 .and_then(|v| v.as_str().map(String::from))
                 .unwrap_or_default(),
-            r.iou,
-            r.angle_err_deg,
-            if r.rectangle_pass { "pass" } else { "fail" },
+            r.iou.map_or("-".into(), |v| format!("{v:.2}")),
+            r.angle_err_deg.map_or("-".into(), |v| format!("{v:.1}")),
+            match r.rectangle_pass {
+                Some(true) => "pass",
+                Some(false) => "fail",
+                None => "-",
+            },
             r.sim_time_s,
             r.wall_ms,
             r.log_time_s
@@ -227,7 +232,7 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
             draw_annotations(&mut big, &a, scale as f32);
         }
         let path = dir.join("annotated.png");
-        crate::render::write_png(&path, &big).map_err(|e| write_err(&path, e.to_string()))?;
+        crate::image_io::write_png(&path, &big).map_err(|e| write_err(&path, e.to_string()))?;
         out.annotated = Some(path);
     }
     if !sp.pso.is_empty() {
@@ -263,7 +268,7 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
             &series,
         );
         let path = dir.join("pso.png");
-        crate::render::write_png(&path, &chart).map_err(|e| write_err(&path, e.to_string()))?;
+        crate::image_io::write_png(&path, &chart).map_err(|e| write_err(&path, e.to_string()))?;
         out.pso_plot = Some(path);
     }
     let refs: Vec<&SceneUpdate> = sp.world.iter().collect();
@@ -293,7 +298,7 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
         );
         draw::text(&mut frame, 4, 6, &label, draw::BLACK, 1);
         let path = dir.join("frames").join(format!("frame_{k:04}.png"));
-        crate::render::write_png(&path, &frame).map_err(|e| write_err(&path, e.to_string()))?;
+        crate::image_io::write_png(&path, &frame).map_err(|e| write_err(&path, e.to_string()))?;
         out.frames.push(path);
         gif_frames.push(frame);
     }
@@ -361,6 +366,55 @@ pub struct Verification {
     /// Why results may differ for reasons other than a changed simulator: another graspsim
     /// version, model or gripper than the recording's.
     pub notes: Vec<String>,
+}
+
+impl Verification {
+    /// The lines `replay --verify` prints: notes, each mismatch, the verdict.
+    pub fn summary(&self) -> String {
+        let mut s = String::new();
+        for n in &self.notes {
+            s += &format!("note: {n}\n");
+        }
+        for m in &self.mismatches {
+            s += &format!("trial {} ({}): {}\n", m.trial, m.scene, m.what);
+        }
+        s += &format!(
+            "{} trial(s) re-run: {}\n",
+            self.trials,
+            if self.mismatches.is_empty() {
+                "all reproduce bit for bit".to_string()
+            } else {
+                format!("{} mismatch(es)", self.mismatches.len())
+            }
+        );
+        s
+    }
+}
+
+impl Exported {
+    /// What was written, in a line.
+    pub fn summary(&self, n: usize, dir: &Path) -> String {
+        format!(
+            "exported trial {n} to {}: {}{}{} frames{}",
+            dir.display(),
+            if self.annotated.is_some() {
+                "annotated.png, "
+            } else {
+                ""
+            },
+            if self.pso_plot.is_some() {
+                "pso.png, "
+            } else {
+                ""
+            },
+            self.frames.len(),
+            if self.gif.is_some() {
+                ", trial.gif"
+            } else {
+                ""
+            }
+        )
+    }
 }
 
 fn same_f32(a: f32, b: f32) -> bool {
@@ -441,22 +495,18 @@ pub struct VerifyInputs {
 pub fn verify(
     rec: &Recording,
     inputs: &VerifyInputs,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn crate::util::Progress,
 ) -> Result<Verification, ReplayError> {
     let bad = |message: String| ReplayError::Bad {
         path: rec.path.clone(),
         message,
     };
-    let meta = rec
-        .metadata
-        .get("graspsim")
-        .ok_or_else(|| bad("no graspsim metadata record: not a graspsim recording".into()))?;
-    let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
+    let meta = rec.run_metadata().map_err(bad)?;
     let mut notes = Vec::new();
-    if get("graspsim_version") != crate::VERSION {
+    if meta.graspsim_version != crate::VERSION {
         notes.push(format!(
             "recorded by graspsim {}, re-run by {}",
-            get("graspsim_version"),
+            meta.graspsim_version,
             crate::VERSION
         ));
     }
@@ -466,9 +516,9 @@ pub fn verify(
         .find(|a| a.name == "suite.toml")
         .map(|a| String::from_utf8_lossy(&a.data).into_owned())
         .ok_or_else(|| bad("the recording carries no suite.toml attachment".into()))?;
-    let suite_path = PathBuf::from(get("suite_path"));
+    let suite_path = PathBuf::from(&meta.suite_path);
     let suite = Suite::from_toml(&suite_text, &suite_path).map_err(|e| bad(e.to_string()))?;
-    if suite.hash != get("suite_sha256") {
+    if suite.hash != meta.suite_sha256 {
         return Err(bad(
             "the attached suite does not match the recorded suite hash".into(),
         ));
@@ -484,32 +534,32 @@ pub fn verify(
             suite_path.display()
         ));
     }
-    let gripper_path = PathBuf::from(get("gripper"));
+    let gripper_path = PathBuf::from(&meta.gripper);
     let gripper_bytes = std::fs::read(&gripper_path).map_err(|e| {
         bad(format!(
             "cannot read the recorded gripper {}: {e}",
             gripper_path.display()
         ))
     })?;
-    if crate::util::sha256_hex(&gripper_bytes) != get("gripper_sha256") {
+    let gripper_now = crate::util::sha256_hex(&gripper_bytes);
+    if gripper_now != meta.gripper_sha256 {
         return Err(bad(format!(
             "recorded with another gripper: {} has changed since (SHA-256 {} then, {} now); \
              the trials cannot be compared",
             gripper_path.display(),
-            get("gripper_sha256"),
-            crate::util::sha256_hex(&gripper_bytes)
+            meta.gripper_sha256,
+            gripper_now
         )));
     }
-    let model = get("model");
-    if !model.is_empty() {
-        let now = std::fs::read(&model)
+    if !meta.model.is_empty() {
+        let now = std::fs::read(&meta.model)
             .map(|b| crate::util::sha256_hex(&b))
             .unwrap_or_default();
-        if now != get("model_sha256") {
+        if now != meta.model_sha256 {
             notes.push(format!(
                 "recorded with another model ({} was SHA-256 {}, now {}): only the physics is re-checked, from the recorded grasps",
-                model,
-                get("model_sha256"),
+                meta.model,
+                meta.model_sha256,
                 if now.is_empty() { "missing".to_string() } else { now }
             ));
         }
@@ -544,10 +594,10 @@ pub fn verify(
                     return out;
                 }
             };
-            let prepared = match crate::label::prepare(&suite, scene, &cache) {
+            let prepared = match crate::pipeline::prepare(&suite, scene, &cache, None) {
                 Ok(p) => p,
                 Err(e) => {
-                    out.push(mism(these[0].0, e));
+                    out.push(mism(these[0].0, e.to_string()));
                     return out;
                 }
             };
@@ -559,9 +609,12 @@ pub fn verify(
                         "the scene settles differently than recorded".into(),
                     ));
                 }
-                let mut world = prepared.world.clone();
-                let now =
-                    crate::trial::run(&mut world, &gripper, &t.grasp_world, &suite.spec.trial);
+                let now = crate::pipeline::execute(
+                    &prepared,
+                    &gripper,
+                    &t.grasp_world,
+                    &suite.spec.trial,
+                );
                 for d in outcome_differences(&t.outcome, &now) {
                     out.push(mism(i, d));
                 }

@@ -1,24 +1,28 @@
-//! The main job: every scene of a suite is settled and rendered, a detector proposes grasps on the
-//! image, the best (or each of the top K, each in a fresh copy of the settled scene) is carried
-//! out in physics, and both the physical outcome and the rectangle metric against the cached
-//! ground truth are reported.
+//! The main job: every scene of a suite goes through the pipeline ([`crate::pipeline`]): prepared,
+//! a detector proposes grasps on its frame, the best (or each of the top K, each in a fresh copy of
+//! the settled scene) is executed, the scene is judged physically and by the rectangle metric
+//! against the cached ground truth, and recorded. Also `try`: one given grasp down the same path.
 
 pub mod report;
 
-use std::path::PathBuf;
-use std::sync::Arc;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::detect::{self, DetectInput, Detector, DetectorSettings};
-use crate::grasp::{rectangle_score, Grasp, RectScore};
+use crate::grasp::{Grasp, GraspPose, RectScore};
 use crate::gripper::Gripper;
-use crate::label::{self, truth::GroundTruth};
-use crate::model::Model;
-use crate::record::{BodyGeometry, SceneRecording, Snapshot, TrialRecord, TrialTape};
-use crate::scene::{MeshCache, Suite};
-use crate::trial::{self, GraspPose, Outcome};
+use crate::label::truth::{GroundTruth, SceneTruth, TruthError};
+use crate::model::LoadedModel;
+use crate::pipeline::record::{family_of, ReadInputError, RunIdentity, SceneContext};
+use crate::pipeline::{self, Executed, FaultedGrasp, PrepareError, Prepared};
+use crate::record::{InOrder, RecordError, Recorder, SceneRecording};
+use crate::scene::world::SettleReport;
+use crate::scene::{MeshCache, Scene, Suite};
+use crate::trial::Outcome;
+use crate::util::Progress;
 pub use report::Report;
 
 #[derive(Debug, Clone)]
@@ -26,14 +30,6 @@ pub struct RunConfig {
     pub detector: String,
     pub top_k: usize,
     pub seed: u64,
-}
-
-/// One executed grasp.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Executed {
-    pub rank: usize,
-    pub grasp: Grasp,
-    pub outcome: Outcome,
 }
 
 /// What happened in one scene.
@@ -48,7 +44,8 @@ pub struct SceneResult {
     pub executed: Vec<Executed>,
     /// Any executed grasp held (the paper's multigrasp count when K > 1).
     pub success: bool,
-    /// The top-ranked rectangle against the ground-truth positives.
+    /// The rectangle metric under the same rule: the best of the executed rectangles against the
+    /// ground-truth positives (for K = 1, the top one).
     pub rectangle: RectScore,
     pub ground_truth_positives: usize,
     pub detect_ms: f32,
@@ -57,29 +54,42 @@ pub struct SceneResult {
     /// not the labelled scene; rapier is deterministic, so this flags a changed simulator).
     pub drifted: bool,
     /// Why the simulation cannot be trusted for this scene (it did not come to rest before the
-    /// trial, or an executed trial faulted); such a scene never counts as a success.
+    /// trial); such a scene never counts as a success.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault: Option<String>,
+    /// Executed grasps that ended in a simulation fault: each is that grasp failing.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faulted_grasps: Vec<FaultedGrasp>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error(transparent)]
-    Truth(#[from] label::truth::TruthError),
+    Truth(#[from] TruthError),
     #[error(transparent)]
     Detect(#[from] detect::DetectError),
-    #[error("scene {scene}: {message}")]
-    Scene { scene: String, message: String },
-}
-
-fn family_of(s: &crate::scene::Scene) -> String {
-    let Some(o) = s.objects.first() else {
-        return "empty".into();
-    };
-    match &o.family {
-        Some(f) => f.clone(),
-        None => s.specs[0].shape.clone(),
-    }
+    #[error("scene {scene}: {source}")]
+    Prepare { scene: String, source: PrepareError },
+    #[error("scene {scene}: {source}")]
+    SceneDetect {
+        scene: String,
+        source: detect::DetectError,
+    },
+    #[error(transparent)]
+    Input(#[from] ReadInputError),
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error(transparent)]
+    Image(#[from] crate::image_io::ImageIoError),
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    #[error("{0}")]
+    BadGrasp(String),
 }
 
 /// What a run gives back: the scenes it finished, in suite order, with their images.
@@ -92,183 +102,166 @@ pub struct RunOutput {
 /// Receives each finished scene's recording with its position in the suite (from any thread).
 pub type RecordSink<'a> = &'a (dyn Fn(usize, SceneRecording) + Sync);
 
+/// What every scene of one run shares.
+struct SuiteRun<'a> {
+    suite: &'a Suite,
+    gripper: &'a Gripper,
+    cache: &'a MeshCache,
+    cfg: &'a RunConfig,
+    truth: &'a GroundTruth,
+    detector_name: String,
+    record: bool,
+}
+
+/// Whether the settled poses differ from those the ground truth was labelled on.
+fn drifted(prepared: &Prepared, truth: &SceneTruth) -> bool {
+    prepared
+        .world
+        .object_poses()
+        .iter()
+        .zip(&truth.settled_poses)
+        .any(|(a, b)| (0..3).any(|k| (a.position_m[k] - b.position_m[k]).abs() > 1e-3))
+}
+
+type SceneDone = (SceneResult, image::RgbImage, Option<SceneRecording>);
+
+impl SuiteRun<'_> {
+    /// One scene through the pipeline: prepare → detect → execute each of the top K → judge →
+    /// record.
+    fn scene(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
+        let prepared =
+            pipeline::prepare(self.suite, scene, self.cache, None).map_err(|source| {
+                RunError::Prepare {
+                    scene: scene.name.clone(),
+                    source,
+                }
+            })?;
+        let truth = self
+            .truth
+            .scene(&scene.name)
+            .expect("GroundTruth::load checked every scene");
+        let input = DetectInput::from_frame(&prepared.frame, crate::label::sample_id(scene.index));
+        let detect_seed = crate::util::mix_seed(self.cfg.seed, scene.index as u64);
+        let k = self.cfg.top_k.max(1);
+        let detection =
+            det.detect(&input, k, detect_seed)
+                .map_err(|source| RunError::SceneDetect {
+                    scene: scene.name.clone(),
+                    source,
+                })?;
+        let started = std::time::Instant::now();
+        let protocol = &self.suite.spec.trial;
+        let mut tapes = Vec::new();
+        let executed: Vec<Executed> = detection
+            .grasps
+            .iter()
+            .take(k)
+            .enumerate()
+            .map(|(rank, g)| {
+                let pose = prepared.camera.grasp_pose(g);
+                let outcome = if self.record {
+                    let (outcome, tape) =
+                        pipeline::execute_taped(&prepared, self.gripper, &pose, protocol);
+                    tapes.push(tape);
+                    outcome
+                } else {
+                    pipeline::execute(&prepared, self.gripper, &pose, protocol)
+                };
+                Executed {
+                    rank,
+                    grasp: *g,
+                    outcome,
+                }
+            })
+            .collect();
+        let trial_ms = started.elapsed().as_secs_f32() * 1000.0;
+        let verdict = pipeline::judge(prepared.not_at_rest(), &executed, &truth.positives);
+        let recording = self.record.then(|| {
+            let ctx = SceneContext {
+                suite: self.suite,
+                scene,
+                prepared: &prepared,
+                detector: &self.detector_name,
+                detect_seed,
+                truth: &truth.positives,
+            };
+            let log = vec![
+                prepared.settle_line(),
+                format!(
+                    "{}: {} rectangle(s) in {:.1} ms, {} evaluated",
+                    self.detector_name,
+                    detection.grasps.len(),
+                    detection.millis,
+                    detection.evaluations
+                ),
+            ];
+            let trials = ctx.trials(&executed, tapes, verdict.success);
+            ctx.recording(Some(&detection), log, trials)
+        });
+        let result = SceneResult {
+            scene: scene.name.clone(),
+            index: scene.index,
+            family: family_of(scene),
+            success: verdict.success,
+            grasps: detection.grasps,
+            executed,
+            rectangle: verdict.rectangle,
+            ground_truth_positives: truth.positives.len(),
+            detect_ms: detection.millis,
+            trial_ms,
+            drifted: drifted(&prepared, truth),
+            fault: verdict.fault,
+            faulted_grasps: verdict.faulted,
+        };
+        Ok((result, prepared.frame.rgb, recording))
+    }
+}
+
 /// Runs the suite on the current rayon pool; results in suite order whatever its size. Scenes not
 /// yet started when [`crate::util::interrupted`] turns true are left out.
 pub fn run_suite(
     suite: &Suite,
     gripper: &Gripper,
-    model: Option<Arc<Model>>,
+    model: Option<Arc<crate::model::Model>>,
     cfg: &RunConfig,
     cache: &MeshCache,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn Progress,
     record: Option<RecordSink>,
 ) -> Result<RunOutput, RunError> {
-    let truth = GroundTruth::load(suite)?;
+    let truth = GroundTruth::load(suite, gripper)?;
     let camera = crate::render::Camera::from(&suite.spec.camera);
     let settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
-    let detector_name = detect::by_name(&cfg.detector, model.clone(), &settings)?.name();
+    let run = SuiteRun {
+        suite,
+        gripper,
+        cache,
+        cfg,
+        truth: &truth,
+        detector_name: detect::by_name(&cfg.detector, model.clone(), &settings)?.name(),
+        record: record.is_some(),
+    };
     progress.set_length(suite.scenes.len() as u64);
     let results: Vec<Result<Option<(SceneResult, image::RgbImage)>, RunError>> = suite
         .scenes
         .par_iter()
         .enumerate()
         .map_init(
-            || detect::by_name(&cfg.detector, model.clone(), &settings),
-            |det, (position, scene)| {
+            || None,
+            |slot: &mut Option<Box<dyn Detector>>, (position, scene)| {
                 if crate::util::interrupted() {
                     return Ok(None);
                 }
-                let scene_err = |message: String| RunError::Scene {
-                    scene: scene.name.clone(),
-                    message,
+                // One detector per worker, made on its first scene.
+                let det = match slot {
+                    Some(d) => d,
+                    None => slot.insert(detect::by_name(&cfg.detector, model.clone(), &settings)?),
                 };
-                let det: &mut Box<dyn Detector> =
-                    det.as_mut().map_err(|e| scene_err(e.to_string()))?;
-                let prepared = label::prepare(suite, scene, cache).map_err(scene_err)?;
-                let gt = truth
-                    .scene(&scene.name)
-                    .expect("checked by GroundTruth::load");
-                let settled = prepared.world.object_poses();
-                let drifted = settled
-                    .iter()
-                    .zip(&gt.settled_poses)
-                    .any(|(a, b)| (0..3).any(|k| (a.position_m[k] - b.position_m[k]).abs() > 1e-3));
-                let frame = &prepared.frame;
-                let input = DetectInput {
-                    id: crate::label::sample_id(scene.index),
-                    rgb: &frame.rgb,
-                    depth: Some((&frame.depth_m, camera.height_m)),
-                    camera: Some(camera),
-                    rgb_path: None,
-                    depth_path: None,
-                };
-                let detect_seed = crate::scene::suite::mix_seed(cfg.seed, scene.index as u64);
-                let detection = det.detect(&input, cfg.top_k.max(1), detect_seed)?;
-                let family = family_of(scene);
-                let t = std::time::Instant::now();
-                let mut tapes = Vec::new();
-                let executed: Vec<Executed> = detection
-                    .grasps
-                    .iter()
-                    .take(cfg.top_k.max(1))
-                    .enumerate()
-                    .map(|(rank, g)| {
-                        let pose = GraspPose::from_rectangle(g, &camera);
-                        let mut world = prepared.world.clone();
-                        let outcome = if record.is_some() {
-                            let (outcome, bodies, snapshots) =
-                                record_trial(&mut world, gripper, &pose, suite);
-                            tapes.push((rank, bodies, snapshots));
-                            outcome
-                        } else {
-                            trial::run(&mut world, gripper, &pose, &suite.spec.trial)
-                        };
-                        Executed {
-                            rank,
-                            grasp: *g,
-                            outcome,
-                        }
-                    })
-                    .collect();
-                let trial_ms = t.elapsed().as_secs_f32() * 1000.0;
-                let rectangle = match detection.grasps.first() {
-                    Some(g) => rectangle_score(g, &gt.positives),
-                    None => rectangle_score(&Grasp::new(0.0, 0.0, 0.0, 1.0, 1.0), &[]),
-                };
-                let fault = if !prepared.settle.at_rest {
-                    Some(format!(
-                        "the scene did not come to rest before the trial (still moving: {})",
-                        prepared.settle.moving.join(", ")
-                    ))
-                } else {
-                    executed
-                        .iter()
-                        .find(|e| e.outcome.reason.is_fault())
-                        .map(|e| {
-                            format!(
-                                "grasp {} ended in a simulation fault: {:?}",
-                                e.rank + 1,
-                                e.outcome.reason
-                            )
-                        })
-                };
-                let success = fault.is_none() && executed.iter().any(|e| e.outcome.success);
-                if let Some(sink) = record {
-                    let trials = tapes
-                        .into_iter()
-                        .map(|(rank, bodies, snapshots)| {
-                            let e = &executed[rank];
-                            TrialTape {
-                                record: TrialRecord {
-                                    suite: suite.spec.name.clone(),
-                                    suite_sha256: suite.hash.clone(),
-                                    scene: scene.name.clone(),
-                                    scene_index: scene.index,
-                                    family: family.clone(),
-                                    detector: detector_name.clone(),
-                                    rank,
-                                    grasp: e.grasp,
-                                    grasp_world: GraspPose::from_rectangle(&e.grasp, &camera),
-                                    outcome: e.outcome.clone(),
-                                    rectangle: rectangle_score(&e.grasp, &gt.positives),
-                                    scene_success: success,
-                                    settled_poses: settled.clone(),
-                                    detect_seed,
-                                },
-                                bodies,
-                                snapshots,
-                            }
-                        })
-                        .collect();
-                    let s = &prepared.settle;
-                    sink(
-                        position,
-                        SceneRecording {
-                            scene: scene.name.clone(),
-                            rgb_png: crate::render::png_bytes_fast(&frame.rgb),
-                            width: frame.rgb.width(),
-                            height: frame.rgb.height(),
-                            depth_m: frame.depth_m.clone(),
-                            detections: detection.grasps.clone(),
-                            truth: gt.positives.clone(),
-                            pso: detection.trace.clone(),
-                            detect_ms: detection.millis,
-                            log: vec![
-                                format!(
-                                    "{} object(s) settled in {:.2} s{}{}",
-                                    prepared.world.objects.len(),
-                                    s.time_s,
-                                    if s.at_rest { "" } else { " (still moving)" },
-                                    if s.assisted { " (damped)" } else { "" },
-                                ),
-                                format!(
-                                    "{}: {} rectangle(s) in {:.1} ms, {} evaluated",
-                                    detector_name,
-                                    detection.grasps.len(),
-                                    detection.millis,
-                                    detection.evaluations
-                                ),
-                            ],
-                            trials,
-                        },
-                    );
+                let (result, rgb, recording) = run.scene(det.as_mut(), scene)?;
+                if let (Some(sink), Some(r)) = (record, recording) {
+                    sink(position, r);
                 }
                 progress.inc(1);
-                let result = SceneResult {
-                    scene: scene.name.clone(),
-                    index: scene.index,
-                    family,
-                    success,
-                    grasps: detection.grasps,
-                    executed,
-                    rectangle,
-                    ground_truth_positives: gt.positives.len(),
-                    detect_ms: detection.millis,
-                    trial_ms,
-                    drifted,
-                    fault,
-                };
-                Ok(Some((result, prepared.frame.rgb)))
+                Ok(Some((result, rgb)))
             },
         )
         .collect();
@@ -285,170 +278,256 @@ pub fn run_suite(
     Ok(out)
 }
 
-/// One trial with the world sampled for `/world` at [`crate::record::WORLD_HZ`] (and at its end).
-pub fn record_trial(
-    world: &mut crate::scene::World,
-    gripper: &Gripper,
-    pose: &GraspPose,
-    suite: &Suite,
-) -> (Outcome, Vec<BodyGeometry>, Vec<Snapshot>) {
-    let dt = world.physics.integration_parameters.dt;
-    let stride = ((1.0 / (crate::record::WORLD_HZ * dt)).floor() as u64).max(1);
-    let t0 = world.time_s;
-    let mut bodies: Vec<BodyGeometry> = Vec::new();
-    let mut snapshots = Vec::new();
-    let mut first_step = None;
-    let outcome = trial::run_observed(world, gripper, pose, &suite.spec.trial, &mut |w, h| {
-        if bodies.is_empty() {
-            bodies = crate::record::world::geometry(w, Some(h));
-        }
-        let s0 = *first_step.get_or_insert(w.steps);
-        if w.steps - s0 >= stride * snapshots.len() as u64 {
-            snapshots.push(crate::record::world::snapshot(w, &bodies, w.time_s - t0));
-        }
-    });
-    // The state the outcome was judged on.
-    if snapshots.last().is_some_and(|s| s.t_s < world.time_s - t0) {
-        snapshots.push(crate::record::world::snapshot(
-            world,
-            &bodies,
-            world.time_s - t0,
-        ));
-    }
-    (outcome, bodies, snapshots)
-}
-
-/// One grasp on one prepared scene with its recording (`try --record`): the trial, the image with
-/// the rectangle, the world through the trial.
-pub fn record_one(
-    suite: &Suite,
-    scene: &crate::scene::Scene,
-    prepared: &label::Prepared,
-    gripper: &Gripper,
-    pose: &GraspPose,
-) -> (Outcome, SceneRecording) {
-    let camera = prepared.camera;
-    let [u, v] = camera.world_to_pixel(pose.x_m, pose.y_m);
-    let rect = Grasp::new(
-        u,
-        v,
-        pose.yaw_deg,
-        camera.m_to_px(0.02),
-        camera.m_to_px(pose.opening_m),
-    );
-    let truth = GroundTruth::load(suite)
-        .ok()
-        .and_then(|t| t.scene(&scene.name).map(|s| s.positives.clone()))
-        .unwrap_or_default();
-    let mut world = prepared.world.clone();
-    let (outcome, bodies, snapshots) = record_trial(&mut world, gripper, pose, suite);
-    let record = TrialRecord {
-        suite: suite.spec.name.clone(),
-        suite_sha256: suite.hash.clone(),
-        scene: scene.name.clone(),
-        scene_index: scene.index,
-        family: family_of(scene),
-        detector: "given".into(),
-        rank: 0,
-        grasp: rect,
-        grasp_world: *pose,
-        outcome: outcome.clone(),
-        rectangle: rectangle_score(&rect, &truth),
-        scene_success: outcome.success,
-        settled_poses: prepared.world.object_poses(),
-        detect_seed: 0,
-    };
-    let frame = &prepared.frame;
-    let recording = SceneRecording {
-        scene: scene.name.clone(),
-        rgb_png: crate::render::png_bytes_fast(&frame.rgb),
-        width: frame.rgb.width(),
-        height: frame.rgb.height(),
-        depth_m: frame.depth_m.clone(),
-        detections: vec![rect],
-        truth,
-        pso: Vec::new(),
-        detect_ms: 0.0,
-        log: Vec::new(),
-        trials: vec![TrialTape {
-            record,
-            bodies,
-            snapshots,
-        }],
-    };
-    (outcome, recording)
-}
-
 /// Where a run records: `DIR/run.mcap` (`run.mcap.part` while it runs).
-pub fn recording_path(dir: &std::path::Path) -> PathBuf {
+pub fn recording_path(dir: &Path) -> PathBuf {
     dir.join("run.mcap")
 }
 
-/// What a recording's metadata record says of the run that made it.
-pub struct RecordingInfo<'a> {
-    pub suite: &'a Suite,
-    pub gripper: &'a Gripper,
-    pub detector: &'a str,
-    pub model: Option<&'a std::path::Path>,
-    pub model_sha256: Option<&'a str>,
-    pub cfg: &'a RunConfig,
-    pub command_line: &'a str,
+/// Where a run writes: `DIR/report.json`, `DIR/contact_sheet.png`.
+pub fn output_paths(dir: &Path) -> (PathBuf, PathBuf) {
+    (dir.join("report.json"), dir.join("contact_sheet.png"))
 }
 
-/// (name, media type, bytes) of a file a recording carries.
-pub type AttachedFile = (String, String, Vec<u8>);
+/// A whole `run`: what to run and where to write.
+pub struct RunJob {
+    pub suite: Suite,
+    pub gripper: Gripper,
+    pub detector: String,
+    /// The model, for detectors that use one.
+    pub model: Option<LoadedModel>,
+    pub top_k: usize,
+    pub seed: u64,
+    pub out_dir: PathBuf,
+    pub record: bool,
+    pub command_line: String,
+}
 
-impl RecordingInfo<'_> {
-    /// The metadata record, and the suite and gripper files as attachments (what `replay
-    /// --verify` rebuilds the scenes from).
-    pub fn metadata(&self) -> Result<(crate::record::RunMetadata, Vec<AttachedFile>), RunError> {
-        let read = |p: &std::path::Path| {
-            std::fs::read(p).map_err(|e| RunError::Scene {
-                scene: "-".into(),
-                message: format!("cannot read {}: {e}", p.display()),
-            })
-        };
-        let suite_bytes = read(&self.suite.path)?;
-        let gripper_bytes = read(&self.gripper.config_path)?;
-        let mut m = crate::record::RunMetadata::new();
-        let mut put = |k: &str, v: String| {
-            m.insert(k.to_string(), v);
-        };
-        put("graspsim_version", crate::VERSION.into());
-        put("git_commit", crate::util::git_commit().unwrap_or_default());
-        put("command_line", self.command_line.into());
-        put("started", crate::util::now_rfc3339());
-        put("suite", self.suite.spec.name.clone());
-        put("suite_path", self.suite.path.display().to_string());
-        put("suite_sha256", self.suite.hash.clone());
-        put("detector", self.detector.into());
-        put(
-            "model",
-            self.model
-                .map(|p| p.display().to_string())
-                .unwrap_or_default(),
+/// What a finished `run` wrote.
+pub struct Finished {
+    pub report: Report,
+    pub report_path: PathBuf,
+    pub contact_sheet_path: PathBuf,
+}
+
+impl Finished {
+    /// Where the outputs are, for the terminal.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "wrote {} and {}\n",
+            self.report_path.display(),
+            self.contact_sheet_path.display()
         );
-        put("model_sha256", self.model_sha256.unwrap_or_default().into());
-        put("gripper", self.gripper.config_path.display().to_string());
-        put("gripper_sha256", crate::util::sha256_hex(&gripper_bytes));
-        put("top_k", self.cfg.top_k.to_string());
-        put("seed", self.cfg.seed.to_string());
-        put(
-            "shard",
-            self.suite.shard.map(|s| s.to_string()).unwrap_or_default(),
-        );
-        let toml = "application/toml".to_string();
-        Ok((
-            m,
-            vec![
-                ("suite.toml".into(), toml.clone(), suite_bytes),
-                ("gripper.toml".into(), toml, gripper_bytes),
-            ],
-        ))
+        if let Some(r) = &self.report.recording {
+            s += &format!("recorded {r} (open it in Foxglove, or `graspsim replay {r} --list`)\n");
+        }
+        s
     }
 }
 
-/// Where a run writes: `DIR/report.json`, `DIR/contact_sheet.png`.
-pub fn output_paths(dir: &std::path::Path) -> (PathBuf, PathBuf) {
-    (dir.join("report.json"), dir.join("contact_sheet.png"))
+impl RunJob {
+    /// Runs the suite, records it (unless told not to), writes `report.json` and the contact
+    /// sheet. An interrupted run reports and records the scenes it finished.
+    pub fn run(&self, cache: &MeshCache, progress: &dyn Progress) -> Result<Finished, RunError> {
+        std::fs::create_dir_all(&self.out_dir).map_err(|source| RunError::Write {
+            path: self.out_dir.clone(),
+            source,
+        })?;
+        let cfg = RunConfig {
+            detector: self.detector.clone(),
+            top_k: self.top_k,
+            seed: self.seed,
+        };
+        let recorder = if self.record {
+            let identity = RunIdentity {
+                suite: &self.suite,
+                gripper: &self.gripper,
+                detector: &self.detector,
+                model: self
+                    .model
+                    .as_ref()
+                    .map(|m| (m.path.as_path(), m.sha256.as_str())),
+                top_k: self.top_k,
+                seed: self.seed,
+                command_line: &self.command_line,
+            };
+            let (metadata, attachments) = identity.metadata()?;
+            let r = Recorder::create(&recording_path(&self.out_dir), &metadata, &attachments)?;
+            Some(Mutex::new(InOrder::new(r)))
+        } else {
+            None
+        };
+        let sink = |position: usize, scene: SceneRecording| {
+            if let Some(r) = &recorder {
+                r.lock()
+                    .expect("the recorder lock is never poisoned")
+                    .push(position, scene);
+            }
+        };
+        let sink_ref: RecordSink = &sink;
+        let output = run_suite(
+            &self.suite,
+            &self.gripper,
+            self.model.as_ref().map(|m| m.model.clone()),
+            &cfg,
+            cache,
+            progress,
+            recorder.is_some().then_some(sink_ref),
+        )?;
+        let (scenes, images): (Vec<_>, Vec<_>) = output.results.into_iter().unzip();
+        let recording = match recorder {
+            Some(r) => {
+                let line = format!(
+                    "run finished: {} scene(s){}",
+                    scenes.len(),
+                    if output.interrupted {
+                        ", interrupted"
+                    } else {
+                        ""
+                    }
+                );
+                let p = r
+                    .into_inner()
+                    .expect("the recorder lock is never poisoned")
+                    .finish(&line)?;
+                Some(p.display().to_string())
+            }
+            None => None,
+        };
+        let report = Report {
+            graspsim_version: crate::VERSION.into(),
+            git_commit: crate::util::git_commit(),
+            command_line: self.command_line.clone(),
+            suite: self.suite.spec.name.clone(),
+            suite_hash: self.suite.hash.clone(),
+            detector: self.detector.clone(),
+            model: self.model.as_ref().map(|m| m.path.display().to_string()),
+            model_sha256: self.model.as_ref().map(|m| m.sha256.clone()),
+            top_k: self.top_k,
+            seed: self.seed,
+            rows: report::rows(&scenes),
+            scenes,
+            interrupted: output.interrupted,
+            recording,
+            shard: self.suite.shard,
+            recordings: Vec::new(),
+        };
+        let (report_path, contact_sheet_path) = output_paths(&self.out_dir);
+        let json = serde_json::to_string_pretty(&report).expect("the report serialises");
+        crate::util::write_atomic(&report_path, json.as_bytes()).map_err(|source| {
+            RunError::Write {
+                path: report_path.clone(),
+                source,
+            }
+        })?;
+        crate::image_io::write_png(
+            &contact_sheet_path,
+            &report::contact_sheet(&report.scenes, &images),
+        )?;
+        Ok(Finished {
+            report,
+            report_path,
+            contact_sheet_path,
+        })
+    }
+}
+
+/// The grasp `try` carries out.
+#[derive(Debug, Clone, Copy)]
+pub enum GivenGrasp {
+    /// An image rectangle, pixels.
+    Rectangle(Grasp),
+    /// A world grasp (no rectangle: none is made up for it).
+    World(GraspPose),
+}
+
+/// What `try` found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Tried {
+    pub scene: String,
+    pub grasp: GraspPose,
+    pub settle: SettleReport,
+    pub outcome: Outcome,
+    /// Why the result cannot be trusted (the scene never came to rest), as `run` would judge it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fault: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<PathBuf>,
+}
+
+/// `try`: one given grasp on one scene, down the same path as `run` (same preparation and settle
+/// checks, same execution, same recording when `record` names a file).
+pub fn try_grasp(
+    suite: &Suite,
+    scene: &Scene,
+    gripper: &Gripper,
+    cache: &MeshCache,
+    given: GivenGrasp,
+    record: Option<(&Path, &str)>,
+) -> Result<Tried, RunError> {
+    let prepared =
+        pipeline::prepare(suite, scene, cache, None).map_err(|source| RunError::Prepare {
+            scene: scene.name.clone(),
+            source,
+        })?;
+    let (rectangle, pose) = match given {
+        GivenGrasp::Rectangle(g) => (Some(g), prepared.camera.grasp_pose(&g)),
+        GivenGrasp::World(p) => (None, p),
+    };
+    if [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m]
+        .iter()
+        .any(|v| !v.is_finite())
+        || pose.opening_m <= 0.0
+    {
+        return Err(RunError::BadGrasp(format!(
+            "the grasp needs finite numbers and a positive opening, got {pose:?}"
+        )));
+    }
+    let protocol = &suite.spec.trial;
+    let fault = prepared.not_at_rest();
+    let (outcome, recording) = match record {
+        None => (pipeline::execute(&prepared, gripper, &pose, protocol), None),
+        Some((path, command_line)) => {
+            let (outcome, tape) = pipeline::execute_taped(&prepared, gripper, &pose, protocol);
+            // The ground truth is shown where there is a current one; a suite without one (or
+            // with a stale one) still records.
+            let truth = GroundTruth::load(suite, gripper)
+                .ok()
+                .and_then(|t| t.scene(&scene.name).map(|s| s.positives.clone()))
+                .unwrap_or_default();
+            let ctx = SceneContext {
+                suite,
+                scene,
+                prepared: &prepared,
+                detector: "given",
+                detect_seed: 0,
+                truth: &truth,
+            };
+            let success = fault.is_none() && outcome.success;
+            let trial = ctx.trial(0, rectangle, pose, &outcome, success, tape);
+            let mut scene_rec = ctx.recording(None, vec![prepared.settle_line()], vec![trial]);
+            scene_rec.detections = rectangle.into_iter().collect();
+            let identity = RunIdentity {
+                suite,
+                gripper,
+                detector: "given",
+                model: None,
+                top_k: 1,
+                seed: 0,
+                command_line,
+            };
+            let (metadata, attachments) = identity.metadata()?;
+            let mut r = Recorder::create(path, &metadata, &attachments)?;
+            r.write_scene(&scene_rec)?;
+            r.finish()?;
+            (outcome, Some(path.to_path_buf()))
+        }
+    };
+    Ok(Tried {
+        scene: scene.name.clone(),
+        grasp: pose,
+        settle: prepared.settle,
+        outcome,
+        fault,
+        recording,
+    })
 }

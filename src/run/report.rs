@@ -23,6 +23,18 @@ pub struct Row {
     pub physics_only: usize,
     /// Scenes whose labelling found no grasp that holds.
     pub without_ground_truth: usize,
+    /// Scenes with at least one ground-truth positive: those a detector can succeed on.
+    #[serde(default)]
+    pub graspable: usize,
+    /// Physical success over the graspable scenes only.
+    #[serde(default)]
+    pub graspable_success_pct: f32,
+    /// The best physical success possible: graspable over all scenes.
+    #[serde(default)]
+    pub ceiling_pct: f32,
+    /// Executed grasps that ended in a simulation fault (each counted as that grasp failing).
+    #[serde(default)]
+    pub faulted_grasps: usize,
     /// Scenes whose simulation faulted (did not settle, blew up, tunnelled, …): never successes.
     #[serde(default)]
     pub faults: usize,
@@ -81,7 +93,19 @@ fn row(family: &str, scenes: &[&SceneResult]) -> Row {
         rectangle_only: count(&|s| !s.success && s.rectangle.pass),
         physics_only: count(&|s| s.success && !s.rectangle.pass),
         without_ground_truth: count(&|s| s.ground_truth_positives == 0),
+        graspable: count(&|s| s.ground_truth_positives > 0),
+        graspable_success_pct: {
+            let g = count(&|s| s.ground_truth_positives > 0);
+            let k = count(&|s| s.success && s.ground_truth_positives > 0);
+            if g == 0 {
+                f32::NAN
+            } else {
+                100.0 * k as f32 / g as f32
+            }
+        },
+        ceiling_pct: pct(count(&|s| s.ground_truth_positives > 0)),
         faults: count(&|s| s.fault.is_some()),
+        faulted_grasps: scenes.iter().map(|s| s.faulted_grasps.len()).sum(),
         mean_detect_ms: mean(&|s| s.detect_ms),
         mean_trial_ms: mean(&|s| s.trial_ms),
     }
@@ -136,6 +160,25 @@ impl Report {
                 r.mean_detect_ms,
                 r.mean_trial_ms
             );
+        }
+        let all = self.overall();
+        s += &format!(
+            "graspable scenes (a ground-truth grasp holds): {} of {}, so {:.1} % is the ceiling; \
+             success over graspable scenes {:.1} %\n",
+            all.graspable, all.scenes, all.ceiling_pct, all.graspable_success_pct
+        );
+        if self.top_k > 1 {
+            s += "rect-acc% counts a scene when any of its executed rectangles passes, as success% counts any that held\n";
+        }
+        for x in &self.scenes {
+            for f in &x.faulted_grasps {
+                s += &format!(
+                    "simulation fault in {}, grasp {}: {:?} (counted as that grasp failing)\n",
+                    x.scene,
+                    f.rank + 1,
+                    f.reason
+                );
+            }
         }
         for x in self.scenes.iter().filter(|x| x.fault.is_some()) {
             s += &format!(
@@ -201,6 +244,11 @@ pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
     sheet
 }
 
+/// Why shard reports cannot be merged.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot merge: {0}")]
+pub struct MergeError(pub String);
+
 /// The regression check's verdict.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Regression {
@@ -213,11 +261,16 @@ pub struct Regression {
 /// One report from the reports of every shard of a run: the scenes in suite order and the rows
 /// recomputed, so that it equals the unsharded run's report (but timings and command lines).
 /// The shards must be runs of the same suite, detector, model, K and seed, one of each index.
-pub fn merge(mut shards: Vec<Report>) -> Result<Report, String> {
-    let first = shards.first().ok_or("no reports to merge")?.clone();
+pub fn merge(mut shards: Vec<Report>) -> Result<Report, MergeError> {
+    let first = shards
+        .first()
+        .ok_or_else(|| MergeError("no reports to merge".into()))?
+        .clone();
     let count = first
         .shard
-        .ok_or("the first report is not a shard's (it has no \"shard\")")?
+        .ok_or_else(|| {
+            MergeError("the first report is not a shard's (it has no \"shard\")".into())
+        })?
         .count;
     for r in &shards {
         let what = match r.shard {
@@ -234,11 +287,11 @@ pub fn merge(mut shards: Vec<Report>) -> Result<Report, String> {
             _ => None,
         };
         if let Some(w) = what {
-            return Err(format!(
-                "cannot merge: the report of {} {w}",
+            return Err(MergeError(format!(
+                "the report of {} {w}",
                 r.shard
                     .map_or("a run".to_string(), |s| format!("shard {s}"))
-            ));
+            )));
         }
     }
     shards.sort_by_key(|r| r.shard.map(|s| s.index));
@@ -246,18 +299,18 @@ pub fn merge(mut shards: Vec<Report>) -> Result<Report, String> {
         let s = r.shard.expect("checked");
         if s.index != i {
             let missing = if s.index > i { i } else { s.index };
-            return Err(if s.index > i {
-                format!("cannot merge: shard {missing}/{count} is missing")
+            return Err(MergeError(if s.index > i {
+                format!("shard {missing}/{count} is missing")
             } else {
-                format!("cannot merge: shard {s} is given twice")
-            });
+                format!("shard {s} is given twice")
+            }));
         }
     }
     if shards.len() != count {
-        return Err(format!(
-            "cannot merge: shard {}/{count} is missing",
+        return Err(MergeError(format!(
+            "shard {}/{count} is missing",
             shards.len()
-        ));
+        )));
     }
     let mut scenes: Vec<SceneResult> = shards.iter().flat_map(|r| r.scenes.clone()).collect();
     scenes.sort_by_key(|s| s.index);
@@ -271,6 +324,39 @@ pub fn merge(mut shards: Vec<Report>) -> Result<Report, String> {
         recordings: shards.iter().filter_map(|r| r.recording.clone()).collect(),
         ..first
     })
+}
+
+impl Regression {
+    /// The comparison with the baseline, for the terminal.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "against the baseline: physical success {:+.1} points\n",
+            -self.drop_points
+        );
+        for n in &self.newly_failing {
+            s += &format!("  newly failing: {n}\n");
+        }
+        s
+    }
+}
+
+/// Reads a `report.json`.
+pub fn read(path: &std::path::Path) -> Result<Report, ReadReportError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ReadReportError {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
+    serde_json::from_str(&text).map_err(|e| ReadReportError {
+        path: path.into(),
+        message: format!("not a graspsim report.json ({e})"),
+    })
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct ReadReportError {
+    pub path: std::path::PathBuf,
+    pub message: String,
 }
 
 pub fn compare(baseline: &Report, now: &Report, max_drop_points: f32) -> Regression {

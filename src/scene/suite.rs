@@ -45,22 +45,39 @@ pub struct Shard {
     pub count: usize,
 }
 
+/// A shard that does not exist, or an environment that names none properly.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ShardError(pub String);
+
+impl From<String> for ShardError {
+    fn from(s: String) -> Self {
+        ShardError(s)
+    }
+}
+
+impl From<&str> for ShardError {
+    fn from(s: &str) -> Self {
+        ShardError(s.into())
+    }
+}
+
 impl Shard {
-    pub fn new(index: usize, count: usize) -> Result<Shard, String> {
+    pub fn new(index: usize, count: usize) -> Result<Shard, ShardError> {
         if count == 0 {
             return Err("a suite splits into at least 1 shard".into());
         }
         if index >= count {
-            return Err(format!(
+            return Err(ShardError(format!(
                 "shard {index} of {count} does not exist: shards are numbered 0 to {}",
                 count - 1
-            ));
+            )));
         }
         Ok(Shard { index, count })
     }
 
     /// `I/N`, 0-based: `0/4` … `3/4`.
-    pub fn parse(s: &str) -> Result<Shard, String> {
+    pub fn parse(s: &str) -> Result<Shard, ShardError> {
         let bad = || format!("--shard takes I/N with 0 <= I < N (like 0/4), got {s:?}");
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
         let i = i.trim().parse().map_err(|_| bad())?;
@@ -72,7 +89,9 @@ impl Shard {
     /// `SLURM_ARRAY_TASK_ID` (less `SLURM_ARRAY_TASK_MIN`) of `SLURM_ARRAY_TASK_COUNT`, or a
     /// Kubernetes Indexed Job's `JOB_COMPLETION_INDEX` of `GRASPSIM_SHARD_COUNT` (Kubernetes
     /// does not tell a pod the completion count: set it in the pod's environment).
-    pub fn from_env_vars(var: impl Fn(&str) -> Option<String>) -> Result<Option<Shard>, String> {
+    pub fn from_env_vars(
+        var: impl Fn(&str) -> Option<String>,
+    ) -> Result<Option<Shard>, ShardError> {
         let num = |k: &str| -> Result<Option<usize>, String> {
             match var(k) {
                 None => Ok(None),
@@ -90,9 +109,11 @@ impl Shard {
             let index = id.checked_sub(min).ok_or_else(|| {
                 format!("SLURM_ARRAY_TASK_ID {id} is below SLURM_ARRAY_TASK_MIN {min}")
             })?;
-            return Shard::new(index, count)
-                .map(Some)
-                .map_err(|e| format!("from Slurm's environment: {e} (use a contiguous --array)"));
+            return Shard::new(index, count).map(Some).map_err(|e| {
+                ShardError(format!(
+                    "from Slurm's environment: {e} (use a contiguous --array)"
+                ))
+            });
         }
         if let Some(index) = num("JOB_COMPLETION_INDEX")? {
             let count = num("GRASPSIM_SHARD_COUNT")?.ok_or(
@@ -100,17 +121,17 @@ impl Shard {
             )?;
             return Shard::new(index, count)
                 .map(Some)
-                .map_err(|e| format!("from the Indexed Job's environment: {e}"));
+                .map_err(|e| ShardError(format!("from the Indexed Job's environment: {e}")));
         }
         Ok(None)
     }
 
-    pub fn from_env() -> Result<Option<Shard>, String> {
+    pub fn from_env() -> Result<Option<Shard>, ShardError> {
         Shard::from_env_vars(|k| std::env::var(k).ok())
     }
 
     /// `--shard` if given, else the environment's, else none.
-    pub fn choose(flag: Option<&str>) -> Result<Option<Shard>, String> {
+    pub fn choose(flag: Option<&str>) -> Result<Option<Shard>, ShardError> {
         match flag {
             Some(s) => Shard::parse(s).map(Some),
             None => Shard::from_env(),
@@ -133,17 +154,33 @@ impl std::fmt::Display for Shard {
     }
 }
 
-/// SplitMix64: derives independent seeds from (suite seed, scene, generator).
-pub fn mix_seed(a: u64, b: u64) -> u64 {
-    let mut z = a ^ b
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(0x6A09_E667_F3BC_C909);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 impl Suite {
+    /// Every file the suite's scenes load besides the suite itself: meshes, object URDFs and the
+    /// meshes those name. What a cached result of the suite depends on.
+    pub fn input_files(&self) -> Vec<PathBuf> {
+        use crate::scene::object::Shape;
+        let mut files = std::collections::BTreeSet::new();
+        for o in self.scenes.iter().flat_map(|s| &s.objects) {
+            match &o.shape {
+                Shape::Mesh { path, .. } => {
+                    files.insert(path.clone());
+                }
+                Shape::Urdf { path, .. } => {
+                    files.insert(path.clone());
+                    if let Ok(robot) = crate::scene::urdf_object::read_robot(path) {
+                        files.extend(crate::scene::urdf_object::referenced_files(
+                            &robot,
+                            path,
+                            &[],
+                        ));
+                    }
+                }
+                _ => {}
+            }
+        }
+        files.into_iter().collect()
+    }
+
     pub fn load(path: &Path) -> Result<Suite, SceneError> {
         let bytes = std::fs::read(path).map_err(|e| SceneError::Io {
             path: path.to_path_buf(),
@@ -209,9 +246,11 @@ impl Suite {
                 return Err(invalid(ctx, "another scene has the same name".into()));
             }
             let mut generated: Vec<(ObjectSpec, Option<String>)> = Vec::new();
-            let scene_seed = mix_seed(spec.seed, si as u64);
+            let scene_seed = crate::util::mix_seed(spec.seed, si as u64);
             for (gi, g) in s.generate.iter().enumerate() {
-                let seed = g.seed.unwrap_or_else(|| mix_seed(scene_seed, gi as u64));
+                let seed = g
+                    .seed
+                    .unwrap_or_else(|| crate::util::mix_seed(scene_seed, gi as u64));
                 let objs = family::generate(&g.family, g.count, seed).ok_or_else(|| {
                     let known: Vec<&str> = family::FAMILIES.iter().map(|f| f.0).collect();
                     invalid(
@@ -231,7 +270,7 @@ impl Suite {
                 &s.objects,
                 cam.center_m,
                 field_radius,
-                mix_seed(scene_seed, u64::MAX),
+                crate::util::mix_seed(scene_seed, u64::MAX),
             );
             let mut specs: Vec<(ObjectSpec, Option<String>)> =
                 s.objects.iter().cloned().map(|o| (o, None)).collect();
@@ -491,12 +530,12 @@ mod shard_tests {
         );
         assert_eq!(Shard::from_env_vars(env(&[])).unwrap(), None);
         let e = Shard::from_env_vars(env(&[("JOB_COMPLETION_INDEX", "2")])).unwrap_err();
-        assert!(e.contains("GRASPSIM_SHARD_COUNT"), "{e}");
+        assert!(e.0.contains("GRASPSIM_SHARD_COUNT"), "{e}");
         let e = Shard::from_env_vars(env(&[
             ("SLURM_ARRAY_TASK_ID", "9"),
             ("SLURM_ARRAY_TASK_COUNT", "4"),
         ]))
         .unwrap_err();
-        assert!(e.contains("does not exist"), "{e}");
+        assert!(e.0.contains("does not exist"), "{e}");
     }
 }

@@ -51,6 +51,31 @@ fn pose_of(o: &urdf_rs::Pose) -> Pose {
     Pose::from_parts(Vector::new(x, y, z), rpy_rotation(r, p, yaw))
 }
 
+/// Every mesh file a URDF's links name (visual and collision) that resolves, in link order.
+pub fn referenced_files(
+    robot: &urdf_rs::Robot,
+    urdf_path: &Path,
+    package_paths: &[PathBuf],
+) -> Vec<PathBuf> {
+    let dir = urdf_path.parent().unwrap_or(Path::new("."));
+    robot
+        .links
+        .iter()
+        .flat_map(|l| {
+            l.collision
+                .iter()
+                .map(|c| &c.geometry)
+                .chain(l.visual.iter().map(|v| &v.geometry))
+        })
+        .filter_map(|g| match g {
+            urdf_rs::Geometry::Mesh { filename, .. } => {
+                resolve_resource(filename, dir, package_paths)
+            }
+            _ => None,
+        })
+        .collect()
+}
+
 /// Reads and parses a URDF, with the parser's message on failure.
 pub fn read_robot(path: &Path) -> Result<urdf_rs::Robot, SceneError> {
     let text =

@@ -3,12 +3,11 @@
 //! are never trained on; SGD with momentum, learning rate decayed in stages (§5.3), augmentation,
 //! balanced classes, best-validation checkpoint.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use candle_core::{Device, Tensor, Var, D};
 use candle_nn::Optimizer;
-use indicatif::ProgressBar;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -16,7 +15,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::cornell::{Dataset, Split, SplitKind};
 use crate::grasp::Grasp;
-use crate::model::{Arch, Channels, Model, ModelError, PatchSource, PATCH};
+use crate::model::{Arch, Channels, Model, ModelCard, ModelError, PatchSource, PATCH};
+use crate::util::Progress;
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -364,7 +364,7 @@ pub fn train(
     data_dir: &Path,
     cfg: &TrainConfig,
     checkpoint: Option<&Path>,
-    progress: &ProgressBar,
+    progress: &dyn Progress,
     on_epoch: &mut OnEpoch,
 ) -> Result<Trained, TrainError> {
     let ds = Dataset::open(data_dir)?;
@@ -437,7 +437,7 @@ pub fn train(
             best = c.best.map(|(a, e)| (a, e, c.best_weights.clone()));
             history = c.state.history;
             first_epoch = c.state.epochs_done + 1;
-            progress.set_position(((first_epoch - 1) * batches_per_epoch) as u64);
+            progress.inc(((first_epoch - 1) * batches_per_epoch) as u64);
         }
     }
     for epoch in first_epoch..=cfg.epochs {
@@ -702,4 +702,113 @@ pub fn curves_png(history: &[EpochStats], title: &str) -> image::RgbImage {
             },
         ],
     )
+}
+
+/// What [`train_to_file`] wrote.
+pub struct Written {
+    pub best_epoch: usize,
+    pub epochs: usize,
+    pub val_accuracy: f32,
+    pub train_accuracy: f32,
+    pub weights: PathBuf,
+    pub curves_csv: PathBuf,
+    pub curves_png: PathBuf,
+}
+
+/// `graspsim train`: trains on `data_dir` and writes the weights to `out` (a `.safetensors`
+/// path) with its card (`NAME.json`), the curves (`NAME.curves.csv`, rewritten every epoch so a
+/// long run can be watched, and `NAME.curves.png`). Every epoch's state is kept beside the output
+/// (`NAME.checkpoint`); a stopped training resumes from it and the checkpoint is removed at the
+/// end. Runs on the current rayon pool.
+pub fn train_to_file(
+    data_dir: &Path,
+    out: &Path,
+    cfg: &TrainConfig,
+    progress: &dyn Progress,
+) -> Result<Written, TrainError> {
+    if cfg.epochs == 0 || cfg.batch_size < 2 {
+        return Err(TrainError::Data(
+            "--epochs must be at least 1 and --batch-size at least 2".into(),
+        ));
+    }
+    if out.extension().and_then(|e| e.to_str()) != Some("safetensors") {
+        return Err(TrainError::Data(format!(
+            "--out must name a .safetensors file, got {}",
+            out.display()
+        )));
+    }
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| TrainError::Data(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    let stem = out.with_extension("");
+    let csv_path = stem.with_extension("curves.csv");
+    let checkpoint = stem.with_extension("checkpoint");
+    let mut first = true;
+    let trained = train(
+        data_dir,
+        cfg,
+        Some(&checkpoint),
+        progress,
+        &mut |history, best| {
+            let Some(e) = history.last() else {
+                return Ok(());
+            };
+            if first && history.len() > 1 {
+                progress.say(format!(
+                    "resumed after epoch {} from {}.json",
+                    history.len() - 1,
+                    checkpoint.display()
+                ));
+            }
+            first = false;
+            let mark = if best { "  best" } else { "" };
+            progress.say(format!("{}{mark}", e.line()));
+            crate::util::write_atomic(&csv_path, curves_csv(history).as_bytes())
+                .map_err(|e| TrainError::Data(format!("cannot write {}: {e}", csv_path.display())))
+        },
+    )?;
+    let best = &trained.history[trained.best_epoch - 1];
+    let (reference, fast) = trained.model.throughput();
+    let info = serde_json::json!({
+        "data": data_dir.display().to_string(),
+        "train_images_positives_negatives": trained.train_set,
+        "val_images_positives_negatives": trained.val_set,
+        "epochs": cfg.epochs,
+        "best_epoch": trained.best_epoch,
+        "train_accuracy": best.train_accuracy,
+        "val_accuracy": best.val_accuracy,
+        "val_positive_accuracy": best.val_positive_accuracy,
+        "val_negative_accuracy": best.val_negative_accuracy,
+        "train_seconds": trained.history.iter().map(|e| e.seconds).sum::<f32>(),
+        "config": cfg,
+        "patches_per_s_reference_batch256": reference,
+        "patches_per_s_fast_batch256": fast,
+        "date": crate::util::now_rfc3339(),
+        "git_commit": crate::util::git_commit(),
+        "graspsim_version": crate::VERSION,
+    });
+    let card = ModelCard {
+        arch: cfg.arch,
+        channels: cfg.channels,
+        parameters: trained.model.parameter_count(),
+        training: match info {
+            serde_json::Value::Object(m) => m,
+            _ => Default::default(),
+        },
+    };
+    trained.model.save(out, &card)?;
+    remove_checkpoint(&checkpoint);
+    let png = stem.with_extension("curves.png");
+    crate::image_io::write_png(&png, &curves_png(&trained.history, cfg.arch.name()))
+        .map_err(|e| TrainError::Data(e.to_string()))?;
+    Ok(Written {
+        best_epoch: trained.best_epoch,
+        epochs: cfg.epochs,
+        val_accuracy: best.val_accuracy,
+        train_accuracy: best.train_accuracy,
+        weights: out.to_path_buf(),
+        curves_csv: csv_path,
+        curves_png: png,
+    })
 }

@@ -9,40 +9,11 @@ use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::grasp::Grasp;
 use crate::gripper::{Gripper, GripperHandles};
-use crate::render::Camera;
 use crate::scene::spec::TrialSpec;
 use crate::scene::world::{ObjectPose, World};
 
-/// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
-/// the jaws open before closing.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-pub struct GraspPose {
-    pub x_m: f32,
-    pub y_m: f32,
-    pub yaw_deg: f32,
-    pub opening_m: f32,
-    /// Fingertip height above the table at the grasp; `None`: from the height rule (the trial's
-    /// jaw and palm probe). Given when another simulator must run exactly the same grasp.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fingertip_z_m: Option<f32>,
-}
-
-impl GraspPose {
-    /// The world grasp of an image rectangle: centre through the camera mapping, θ as yaw (the
-    /// camera keeps anticlockwise angles anticlockwise), opening `w` in metres.
-    pub fn from_rectangle(g: &Grasp, camera: &Camera) -> GraspPose {
-        let [x, y] = camera.pixel_to_world(g.x, g.y);
-        GraspPose {
-            x_m: x,
-            y_m: y,
-            yaw_deg: g.theta_deg,
-            opening_m: camera.px_to_m(g.w),
-            fingertip_z_m: None,
-        }
-    }
-}
+pub use crate::grasp::GraspPose;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]

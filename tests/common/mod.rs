@@ -50,10 +50,10 @@ pub fn label_ground_truth(
         &MeshCache::default(),
         &dir.join("labels"),
         &settings,
-        &indicatif::ProgressBar::hidden(),
+        &graspsim::util::Silent,
     )
     .unwrap();
-    GroundTruth::from_records(suite, &settings, &labelled.records)
+    GroundTruth::from_records(suite, g, &settings, &labelled.records)
         .save(&dir.join("gt.json"))
         .unwrap();
 }

@@ -1,0 +1,439 @@
+//! The command line's flags: every command and flag defined once, with its help text. The
+//! binary's own module (the library never sees clap).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use graspsim::gripper::Gripper;
+use graspsim::model::LoadedModel;
+use graspsim::scene::{MeshCache, Suite};
+
+use graspsim::cornell::SplitKind;
+
+#[derive(Parser)]
+#[command(
+    name = "graspsim",
+    version,
+    about = "Validate robotic grasps in simulation"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Args)]
+pub struct GripperArgs {
+    /// Gripper config (default: the suite's, else robots/parallel_jaw.toml).
+    #[arg(long)]
+    pub gripper: Option<PathBuf>,
+    /// Extra folders for the URDF's package:// URIs.
+    #[arg(long)]
+    pub package_path: Vec<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct Jobs {
+    /// Worker threads (default: one per core). Results do not depend on it (but timings).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(Args)]
+pub struct DetectorArgs {
+    /// pso-cnn, grid-cnn, antipodal, random, or external:<command>.
+    #[arg(long, default_value = "pso-cnn")]
+    pub detector: String,
+    /// CNN weights for pso-cnn and grid-cnn (the card NAME.json beside them names the network).
+    #[arg(long, default_value = "models/graspingnet.safetensors")]
+    pub model: PathBuf,
+}
+
+#[derive(Args)]
+pub struct ShardArg {
+    /// Shard I of N (0-based: 0/4 … 3/4). Default: from SLURM_ARRAY_TASK_ID/_COUNT or
+    /// JOB_COMPLETION_INDEX + GRASPSIM_SHARD_COUNT when set.
+    #[arg(long)]
+    pub shard: Option<String>,
+}
+
+#[derive(Args)]
+pub struct Baseline {
+    /// A previous report.json: exit with status 4 if physical success dropped by more than
+    /// --max-drop points, listing the scenes that went from success to failure.
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    #[arg(long, default_value_t = 2.0)]
+    pub max_drop: f32,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// List a suite's scenes and their objects.
+    Scenes(ScenesArgs),
+    /// Settle one scene and write rgb.png, depth.png, mask.png and camera.json.
+    Render(RenderArgs),
+    /// Score predicted grasps against a Cornell-format dataset with the rectangle metric.
+    Eval(EvalArgs),
+    /// Settle a scene and carry out one grasp in physics, as `run` does; prints JSON.
+    Try(TryArgs),
+    /// Run many world-frame grasps on single objects: one JSON line per object in (its spec,
+    /// pose and grasps), one per grasp out (outcome, reason, figures, settled pose, wall ms).
+    Trials(TrialsArgs),
+    /// Label a suite by physics: execute many candidate grasps per scene, keep the ones that held
+    /// as positives; writes a Cornell-format folder (resumable).
+    Label(LabelArgs),
+    /// Train a grasp-identification CNN on a Cornell-format dataset (from `label`, or Cornell's).
+    Train(TrainArgs),
+    /// Detect grasps on an RGB image, or on every image of a folder (a Cornell-format dataset:
+    /// the JSON is then the predictions file `eval` reads).
+    Detect(DetectArgs),
+    /// The main job: run a suite end to end (detect, execute, judge, record to MCAP, report).
+    Run(RunArgs),
+    /// Look into a recording: list its trials, export one as pictures, or re-run them all.
+    Replay(ReplayArgs),
+    /// Combine the reports of a sharded run into one, equal to the unsharded run's.
+    Merge(MergeArgs),
+    /// What every stage costs here, with 1 and 2 workers, against the goals (run from the
+    /// repository root: it uses scenes/default.toml and the bundled model).
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+pub struct ScenesArgs {
+    pub suite: PathBuf,
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    pub suite: PathBuf,
+    /// Scene name or index (default: the first).
+    #[arg(long)]
+    pub scene: Option<String>,
+    #[arg(long, default_value = "logs/render")]
+    pub out: PathBuf,
+    /// Seed for domain randomisation (default: the suite's seed mixed with the scene index).
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Dataset folder (pcdNNNNr.png, pcdNNNNcpos.txt, ...).
+    pub data_dir: PathBuf,
+    /// Predictions, one JSON line per image, grasps best first.
+    #[arg(long)]
+    pub predictions: PathBuf,
+    /// Also report whether any of the top K grasps is correct (the paper's multigrasp).
+    #[arg(long, default_value_t = 5)]
+    pub top_k: usize,
+    /// Evaluate only the test fold of an image-wise or object-wise split.
+    #[arg(long, value_enum)]
+    pub split: Option<SplitKind>,
+    #[arg(long, default_value_t = 5)]
+    pub folds: usize,
+    #[arg(long, default_value_t = 0)]
+    pub fold: usize,
+    /// Write per-image results as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct TryArgs {
+    pub suite: PathBuf,
+    /// Scene name or index.
+    #[arg(long)]
+    pub scene: String,
+    /// An image rectangle: u,v,theta_deg,h,w (pixels, degrees).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "world",
+        required_unless_present = "world"
+    )]
+    pub grasp: Option<Vec<f32>>,
+    /// A world grasp: x,y,yaw_deg,opening_m.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub world: Option<Vec<f32>>,
+    #[command(flatten)]
+    pub gripper: GripperArgs,
+    /// Record the trial to MCAP.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct TrialsArgs {
+    /// One JSON object per line: `{"id", "object": {…} | "family" + "seed", "pose"?,
+    /// "settle": "in_place"|"drop", "grasps": [{"x_m", "y_m", "yaw_deg", "opening_m",
+    /// "fingertip_z_m"?, "kind"?}]}`; paths relative to the file.
+    pub input: PathBuf,
+    /// Output JSON lines (default: standard output). Written whole or not at all.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Take the table, physics and trial protocol from this suite (default: the defaults).
+    #[arg(long)]
+    pub suite: Option<PathBuf>,
+    #[command(flatten)]
+    pub gripper: GripperArgs,
+    #[command(flatten)]
+    pub jobs: Jobs,
+    /// Also write each object's collision geometry as DIR/ID.json for another simulator.
+    #[arg(long)]
+    pub geometry: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct LabelArgs {
+    pub suite: PathBuf,
+    /// Output folder; one labelled before with the same suite and settings is resumed.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Candidate grasps executed per scene.
+    #[arg(long, default_value_t = 96)]
+    pub candidates: usize,
+    /// Seed of the candidate draw (default: the suite's seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Also write the suite's cached ground truth (its `ground_truth` file). Needs every
+    /// scene: label shards without it, then run the same command unsharded with it.
+    #[arg(long)]
+    pub update_ground_truth: bool,
+    #[command(flatten)]
+    pub shard: ShardArg,
+    #[command(flatten)]
+    pub gripper: GripperArgs,
+    #[command(flatten)]
+    pub jobs: Jobs,
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    pub data_dir: PathBuf,
+    /// Network (§3 of the paper).
+    #[arg(long, value_enum, default_value = "graspingnet")]
+    pub arch: graspsim::model::Arch,
+    /// Weights file to write; the card (NAME.json) and curves (NAME.curves.csv/.png) go beside.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 30)]
+    pub epochs: usize,
+    /// Multiply the learning rate by 0.1 every this many epochs (the paper: 60).
+    #[arg(long, default_value_t = 10)]
+    pub decay_every: usize,
+    #[arg(long, default_value_t = 0.01)]
+    pub learning_rate: f64,
+    #[arg(long, default_value_t = 64)]
+    pub batch_size: usize,
+    /// Patches per class per epoch at most.
+    #[arg(long, default_value_t = 20000)]
+    pub max_per_class: usize,
+    /// Add height above the table (from depth) as a fourth input channel.
+    #[arg(long)]
+    pub depth: bool,
+    /// Turn off augmentation (translation, rotation, scaling, flips, brightness).
+    #[arg(long)]
+    pub no_augment: bool,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub jobs: Jobs,
+}
+
+#[derive(Args)]
+#[command(group(clap::ArgGroup::new("action").required(true).args(["list", "export", "verify"])))]
+pub struct ReplayArgs {
+    /// A recording written by `run` or `try --record` (a killed run's .part file too).
+    pub file: PathBuf,
+    /// One line per trial: scene, detector, outcome, reason, IoU, rectangle pass, times.
+    #[arg(long)]
+    pub list: bool,
+    /// With --list or --verify: JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// The trial to export (its number in --list).
+    #[arg(long, requires = "export")]
+    pub trial: Option<usize>,
+    /// Export trial --trial N as pictures into this folder: annotated.png, pso.png,
+    /// frames/frame_NNNN.png (side and top views) and trial.gif.
+    #[arg(long, requires = "trial")]
+    pub export: Option<PathBuf>,
+    /// Re-run every trial from what the file records and compare outcomes and final poses
+    /// bit for bit; exit 5 on any mismatch.
+    #[arg(long)]
+    pub verify: bool,
+    #[command(flatten)]
+    pub jobs: Jobs,
+    /// Extra folders for the gripper URDF's package:// URIs.
+    #[arg(long)]
+    pub package_path: Vec<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct MergeArgs {
+    /// Every shard's report.json (OUT/shard-*/report.json).
+    #[arg(required = true)]
+    pub reports: Vec<PathBuf>,
+    /// Where to write the merged report.json.
+    #[arg(long, default_value = "logs/run")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub baseline: Baseline,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Fewer scenes and repetitions (about 20 s instead of a minute or two).
+    #[arg(long)]
+    pub quick: bool,
+    /// JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct DetectArgs {
+    /// An image (PNG), e.g. a Cornell pcdNNNNr.png, or a folder of them.
+    pub input: PathBuf,
+    /// Depth for a single image (16-bit PNG in 0.1 mm, or a float TIFF in metres); for a
+    /// folder, `--depth` alone uses each image's pcdNNNNd file.
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    pub depth: Option<PathBuf>,
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    /// Rectangles per image, best first (multigrasp).
+    #[arg(long, default_value_t = 5)]
+    pub top_k: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Crop a square this size at the image centre first (§5.2: 300 for Cornell's 640×480) …
+    #[arg(long)]
+    pub crop: Option<u32>,
+    /// … and resize it to this.
+    #[arg(long, default_value_t = 224)]
+    pub resize: u32,
+    /// The widest opening the gripper has, in pixels of the detector's input.
+    #[arg(long, default_value_t = 80.0)]
+    pub max_opening_px: f32,
+    /// camera.json of the image (from `render`), for depth and external detectors.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Write the predictions (JSON lines) here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw the rectangles on the image (single image only).
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
+    /// Plot the swarm's best score per iteration (pso-cnn, single image only).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    #[command(flatten)]
+    pub jobs: Jobs,
+}
+
+#[derive(Args)]
+pub struct RunArgs {
+    #[arg(default_value = "scenes/default.toml")]
+    pub suite: PathBuf,
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    /// Execute each of the top K grasps in a fresh copy of the settled scene; the scene succeeds
+    /// if any holds, and its rectangle passes if any passes (the paper's multigrasp count).
+    #[arg(long, default_value_t = 1)]
+    pub top_k: usize,
+    /// Output folder (report.json, contact_sheet.png, run.mcap).
+    #[arg(long, default_value = "logs/run")]
+    pub out: PathBuf,
+    /// Do not write the MCAP recording.
+    #[arg(long)]
+    pub no_record: bool,
+    /// With --shard I/N the run writes into OUT/shard-00I-of-00N/; `graspsim merge` combines them.
+    #[command(flatten)]
+    pub shard: ShardArg,
+    #[command(flatten)]
+    pub jobs: Jobs,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub baseline: Baseline,
+    #[command(flatten)]
+    pub gripper: GripperArgs,
+}
+
+impl TrainArgs {
+    pub fn config(&self) -> graspsim::train::TrainConfig {
+        use graspsim::model::Channels;
+        graspsim::train::TrainConfig {
+            arch: self.arch,
+            epochs: self.epochs,
+            batch_size: self.batch_size,
+            learning_rate: self.learning_rate,
+            decay_every: self.decay_every,
+            max_per_class: self.max_per_class,
+            seed: self.seed,
+            channels: if self.depth {
+                Channels::Rgbd
+            } else {
+                Channels::Rgb
+            },
+            augment: !self.no_augment,
+            ..Default::default()
+        }
+    }
+}
+
+impl TryArgs {
+    /// The grasp of `--grasp` or `--world`.
+    pub fn given(&self) -> Result<graspsim::run::GivenGrasp, String> {
+        use graspsim::run::GivenGrasp;
+        let usage =
+            "--grasp takes 5 numbers u,v,theta_deg,h,w and --world 4 numbers x,y,yaw_deg,opening_m";
+        match (&self.grasp, &self.world) {
+            (Some(g), _) if g.len() == 5 => Ok(GivenGrasp::Rectangle(graspsim::grasp::Grasp::new(
+                g[0], g[1], g[2], g[3], g[4],
+            ))),
+            (None, Some(v)) if v.len() == 4 => Ok(GivenGrasp::World(graspsim::grasp::GraspPose {
+                x_m: v[0],
+                y_m: v[1],
+                yaw_deg: v[2],
+                opening_m: v[3],
+                fingertip_z_m: None,
+            })),
+            _ => Err(usage.into()),
+        }
+    }
+}
+
+impl Jobs {
+    pub fn pool(&self) -> Result<rayon::ThreadPool> {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(self.jobs.unwrap_or(0))
+            .build()
+            .context("cannot start worker threads")
+    }
+}
+
+impl GripperArgs {
+    /// `--gripper`, else the suite's, else the bundled one.
+    pub fn load(&self, suite: Option<&Suite>, cache: &MeshCache) -> Result<Gripper> {
+        let default = suite.map_or_else(
+            || PathBuf::from("robots/parallel_jaw.toml"),
+            Suite::gripper_path,
+        );
+        let path = self.gripper.as_ref().unwrap_or(&default);
+        Ok(Gripper::load(path, &self.package_path, cache)?)
+    }
+}
+
+impl DetectorArgs {
+    /// The model, for a detector that needs one.
+    pub fn model(&self) -> Result<Option<LoadedModel>> {
+        Ok(if graspsim::detect::needs_model(&self.detector) {
+            Some(LoadedModel::read(&self.model)?)
+        } else {
+            None
+        })
+    }
+}

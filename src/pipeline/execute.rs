@@ -1,0 +1,73 @@
+//! Stage 4 for one grasp: carried out on a fresh copy of the prepared (settled) world, so that
+//! every grasp of a scene meets the same scene.
+
+use serde::{Deserialize, Serialize};
+
+use super::Prepared;
+use crate::grasp::{Grasp, GraspPose};
+use crate::gripper::Gripper;
+use crate::record::{BodyGeometry, Snapshot};
+use crate::scene::spec::TrialSpec;
+use crate::trial::{self, Outcome};
+
+/// One executed grasp of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Executed {
+    /// 0 for the detector's best.
+    pub rank: usize,
+    pub grasp: Grasp,
+    pub outcome: Outcome,
+}
+
+/// The world through one trial, sampled for `/world` at [`crate::record::WORLD_HZ`].
+#[derive(Debug, Clone)]
+pub struct Tape {
+    pub bodies: Vec<BodyGeometry>,
+    pub snapshots: Vec<Snapshot>,
+}
+
+/// Carries `pose` out on a copy of the prepared world.
+pub fn execute(
+    prepared: &Prepared,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    protocol: &TrialSpec,
+) -> Outcome {
+    let mut world = prepared.world.clone();
+    trial::run(&mut world, gripper, pose, protocol)
+}
+
+/// As [`execute`], with the world sampled at [`crate::record::WORLD_HZ`] of simulated time and at
+/// the state the outcome was judged on. The outcome is the same as without the tape (the
+/// observer only reads).
+pub fn execute_taped(
+    prepared: &Prepared,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    protocol: &TrialSpec,
+) -> (Outcome, Tape) {
+    let mut world = prepared.world.clone();
+    let dt = world.physics.integration_parameters.dt;
+    let stride = ((1.0 / (crate::record::WORLD_HZ * dt)).floor() as u64).max(1);
+    let t0 = world.time_s;
+    let mut bodies: Vec<BodyGeometry> = Vec::new();
+    let mut snapshots = Vec::new();
+    let mut first_step = None;
+    let outcome = trial::run_observed(&mut world, gripper, pose, protocol, &mut |w, h| {
+        if bodies.is_empty() {
+            bodies = crate::record::world::geometry(w, Some(h));
+        }
+        let s0 = *first_step.get_or_insert(w.steps);
+        if w.steps - s0 >= stride * snapshots.len() as u64 {
+            snapshots.push(crate::record::world::snapshot(w, &bodies, w.time_s - t0));
+        }
+    });
+    if snapshots.last().is_some_and(|s| s.t_s < world.time_s - t0) {
+        snapshots.push(crate::record::world::snapshot(
+            &world,
+            &bodies,
+            world.time_s - t0,
+        ));
+    }
+    (outcome, Tape { bodies, snapshots })
+}
