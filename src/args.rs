@@ -128,7 +128,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 5)]
     pub top_k: usize,
     /// Evaluate only the test fold of an image-wise or object-wise split.
-    #[arg(long, value_enum)]
+    /// image (images shuffled into folds) or object (an object's images in one fold).
+    #[arg(long)]
     pub split: Option<SplitKind>,
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
@@ -212,8 +213,8 @@ pub struct LabelArgs {
 #[derive(Args)]
 pub struct TrainArgs {
     pub data_dir: PathBuf,
-    /// Network (§3 of the paper).
-    #[arg(long, value_enum, default_value = "graspingnet")]
+    /// Network (§3 of the paper): alexnet-s, graspingnet-v1 or graspingnet.
+    #[arg(long, default_value = "graspingnet")]
     pub arch: graspsim::model::Arch,
     /// Weights file to write; the card (NAME.json) and curves (NAME.curves.csv/.png) go beside.
     #[arg(long)]

@@ -379,7 +379,7 @@ fn recording() -> &'static Vec<u8> {
             family: "box".into(),
             detector: "given".into(),
             rank: 0,
-            grasp: rect,
+            grasp: Some(rect),
             grasp_world: graspsim::trial::GraspPose {
                 x_m: 0.0,
                 y_m: 0.0,
@@ -388,7 +388,7 @@ fn recording() -> &'static Vec<u8> {
                 fingertip_z_m: None,
             },
             outcome,
-            rectangle: graspsim::grasp::rectangle_score(&rect, &[rect]),
+            rectangle: Some(graspsim::grasp::rectangle_score(&rect, &[rect])),
             scene_success: true,
             settled_poses: world.object_poses(),
             detect_seed: 1,

@@ -357,13 +357,24 @@ impl Dataset {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SplitKind {
     /// Images shuffled into folds.
     Image,
     /// All images of one object in the same fold.
     Object,
+}
+
+impl std::str::FromStr for SplitKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<SplitKind, String> {
+        match s {
+            "image" => Ok(SplitKind::Image),
+            "object" => Ok(SplitKind::Object),
+            _ => Err(format!("unknown split {s:?}: use image or object")),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

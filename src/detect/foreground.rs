@@ -1,4 +1,4 @@
-//! Where the object is, from what a real camera gives (DESIGN.md's fairness rule): height above
+//! Where the object is, from what a real camera gives (docs/architecture.md's fairness rule): height above
 //! the table from depth when there is depth, else colour distance from the table, whose colour is
 //! estimated from the image border (the paper's grey-level histogram serves the same end).
 

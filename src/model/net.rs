@@ -9,21 +9,32 @@ use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 
 /// Which network.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Arch {
     /// Simplified AlexNet: 3 conv + 3 max-pool + 2 fully connected.
-    #[value(name = "alexnet-s")]
     AlexnetS,
     /// First GraspingNet: conv 3/5/7 (32/64/128), BatchNorm before ReLU, no pooling, 2 FC.
-    #[value(name = "graspingnet-v1")]
     GraspingnetV1,
     /// Final GraspingNet: 8 conv-BN-ReLU, global average pooling, 1×1 expand and reduce.
-    #[value(name = "graspingnet")]
     Graspingnet,
 }
 
+impl std::str::FromStr for Arch {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Arch, String> {
+        Arch::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                format!("unknown network {s:?}: use alexnet-s, graspingnet-v1 or graspingnet")
+            })
+    }
+}
+
 impl Arch {
+    pub const ALL: [Arch; 3] = [Arch::AlexnetS, Arch::GraspingnetV1, Arch::Graspingnet];
+
     pub fn name(self) -> &'static str {
         match self {
             Arch::AlexnetS => "alexnet-s",

@@ -34,7 +34,7 @@ pub struct Frame {
     /// camera gives it (the table top reads `camera.height_m`); 0 where a ray hit nothing.
     pub depth_m: Vec<f32>,
     /// Instance ids, row-major: 0 for the table or background, k for the world's object k − 1.
-    /// For labelling and evaluation only: detectors never see it (DESIGN.md, fairness rule).
+    /// For labelling and evaluation only: detectors never see it (docs/architecture.md, the fairness rule).
     pub mask: Vec<u32>,
 }
 

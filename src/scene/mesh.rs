@@ -29,14 +29,14 @@ pub enum MeshCollision {
 }
 
 impl MeshCollision {
-    pub fn parse(s: &str) -> Result<MeshCollision, String> {
+    pub fn parse(s: &str) -> Result<MeshCollision, super::object::SpecError> {
         match s {
             "vhacd" => Ok(MeshCollision::Vhacd),
             "hull" => Ok(MeshCollision::Hull),
             "parts" => Ok(MeshCollision::Parts),
-            other => Err(format!(
+            other => Err(super::object::SpecError(format!(
                 "unknown `collision` {other:?}: use \"vhacd\", \"hull\" or \"parts\""
-            )),
+            ))),
         }
     }
 }

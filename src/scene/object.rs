@@ -116,10 +116,24 @@ fn need<T: Clone>(v: &Option<T>, field: &str, shape: &str) -> Result<T, String> 
         .ok_or_else(|| format!("shape `{shape}` needs `{field}`"))
 }
 
+/// What is wrong with an object's spec, in words; the caller adds which suite, scene and object
+/// it concerns.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct SpecError(pub String);
+
 impl ObjectDef {
-    /// Validates `spec`; relative paths resolve against `base_dir`. The error is a plain message;
-    /// the caller adds which suite, scene and object it concerns.
+    /// Validates `spec`; relative paths resolve against `base_dir`.
     pub fn from_spec(
+        spec: &ObjectSpec,
+        base_dir: &Path,
+        default_name: &str,
+        family: Option<&str>,
+    ) -> Result<ObjectDef, SpecError> {
+        ObjectDef::check(spec, base_dir, default_name, family).map_err(SpecError)
+    }
+
+    fn check(
         spec: &ObjectSpec,
         base_dir: &Path,
         default_name: &str,
@@ -182,7 +196,8 @@ impl ObjectDef {
                 if !path.is_file() {
                     return Err(format!("{s} file not found: {}", path.display()));
                 }
-                let collision = MeshCollision::parse(spec.collision.as_deref().unwrap_or("vhacd"))?;
+                let collision = MeshCollision::parse(spec.collision.as_deref().unwrap_or("vhacd"))
+                    .map_err(|e| e.0)?;
                 if s == "urdf" {
                     Shape::Urdf { path, collision }
                 } else {

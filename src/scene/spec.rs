@@ -198,7 +198,7 @@ impl Default for RenderSpec {
     }
 }
 
-/// The grasp trial's protocol (DESIGN.md, "The grasp trial").
+/// The grasp trial's protocol (docs/scenes.md, `[trial]`).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrialSpec {

@@ -289,7 +289,7 @@ impl Suite {
             let mut objects = Vec::with_capacity(specs.len());
             for (oi, (o, fam)) in specs.iter().enumerate() {
                 let def = ObjectDef::from_spec(o, &dir, &format!("object-{oi}"), fam.as_deref())
-                    .map_err(|m| invalid(format!("{ctx}, object {oi}"), m))?;
+                    .map_err(|m| invalid(format!("{ctx}, object {oi}"), m.0))?;
                 objects.push(def);
             }
             scenes.push(Scene {
