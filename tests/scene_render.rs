@@ -120,7 +120,8 @@ fn markers_appear_where_camera_json_predicts_and_depth_is_exact() {
         "depth {depth}"
     );
     // The 16-bit depth PNG keeps it to its 0.1 mm step.
-    let (w, h, back) = graspsim::image_io::read_depth_png(&dir.path().join("out/depth.png")).unwrap();
+    let (w, h, back) =
+        graspsim::image_io::read_depth_png(&dir.path().join("out/depth.png")).unwrap();
     assert_eq!((w, h), (200, 150));
     assert!((back[frame.index(u, v)] - depth).abs() <= 0.00005 + 1e-6);
 }

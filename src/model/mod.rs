@@ -59,6 +59,7 @@ pub struct LoadedModel {
 
 impl LoadedModel {
     pub fn read(path: &Path) -> Result<LoadedModel, ModelError> {
+        let model = std::sync::Arc::new(Model::load(path)?);
         let bytes = std::fs::read(path).map_err(|e| ModelError::File {
             path: path.into(),
             message: format!("cannot read the model: {e}"),
@@ -66,7 +67,7 @@ impl LoadedModel {
         Ok(LoadedModel {
             path: path.into(),
             sha256: crate::util::sha256_hex(&bytes),
-            model: std::sync::Arc::new(Model::load(path)?),
+            model,
         })
     }
 }

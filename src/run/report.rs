@@ -26,9 +26,9 @@ pub struct Row {
     /// Scenes with at least one ground-truth positive: those a detector can succeed on.
     #[serde(default)]
     pub graspable: usize,
-    /// Physical success over the graspable scenes only.
+    /// Physical success over the graspable scenes only (none when there are none).
     #[serde(default)]
-    pub graspable_success_pct: f32,
+    pub graspable_success_pct: Option<f32>,
     /// The best physical success possible: graspable over all scenes.
     #[serde(default)]
     pub ceiling_pct: f32,
@@ -97,11 +97,7 @@ fn row(family: &str, scenes: &[&SceneResult]) -> Row {
         graspable_success_pct: {
             let g = count(&|s| s.ground_truth_positives > 0);
             let k = count(&|s| s.success && s.ground_truth_positives > 0);
-            if g == 0 {
-                f32::NAN
-            } else {
-                100.0 * k as f32 / g as f32
-            }
+            (g > 0).then(|| 100.0 * k as f32 / g as f32)
         },
         ceiling_pct: pct(count(&|s| s.ground_truth_positives > 0)),
         faults: count(&|s| s.fault.is_some()),
@@ -164,8 +160,12 @@ impl Report {
         let all = self.overall();
         s += &format!(
             "graspable scenes (a ground-truth grasp holds): {} of {}, so {:.1} % is the ceiling; \
-             success over graspable scenes {:.1} %\n",
-            all.graspable, all.scenes, all.ceiling_pct, all.graspable_success_pct
+             success over graspable scenes {}\n",
+            all.graspable,
+            all.scenes,
+            all.ceiling_pct,
+            all.graspable_success_pct
+                .map_or("-".into(), |p| format!("{p:.1} %"))
         );
         if self.top_k > 1 {
             s += "rect-acc% counts a scene when any of its executed rectangles passes, as success% counts any that held\n";
