@@ -13,19 +13,12 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 fn bench(c: &mut Criterion) {
     let suite = Suite::load(std::path::Path::new("scenes/default.toml")).unwrap();
     let prepared =
-        graspsim::label::prepare(&suite, &suite.scenes[0], &MeshCache::default()).unwrap();
+        graspsim::pipeline::prepare(&suite, &suite.scenes[0], &MeshCache::default(), None).unwrap();
     let model =
         Arc::new(Model::load(std::path::Path::new("models/graspingnet.safetensors")).unwrap());
     let camera = prepared.camera;
     let settings = DetectorSettings::new(camera.m_to_px(0.08));
-    let input = DetectInput {
-        id: "bench".into(),
-        rgb: &prepared.frame.rgb,
-        depth: Some((&prepared.frame.depth_m, camera.height_m)),
-        camera: Some(camera),
-        rgb_path: None,
-        depth_path: None,
-    };
+    let input = DetectInput::from_frame(&prepared.frame, "bench".into());
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

@@ -147,14 +147,7 @@ fn a_cornell_sized_image_is_cropped_resized_and_mapped_back() {
     assert_eq!(loaded.rgb.dimensions(), (224, 224));
     assert_eq!(loaded.origin, (170.0, 90.0));
     let mut a = detect::by_name("antipodal", None, &DetectorSettings::new(80.0)).unwrap();
-    let input = DetectInput {
-        id: "pcd0100r".into(),
-        rgb: &loaded.rgb,
-        depth: None,
-        camera: None,
-        rgb_path: None,
-        depth_path: None,
-    };
+    let input = loaded.input("pcd0100r".into(), None, &path, None);
     let g = loaded.to_file_pixels(&a.detect(&input, 1, 0).unwrap().grasps[0]);
     assert!(
         (g.x - 329.5).abs() < 2.0 && (g.y - 249.5).abs() < 2.0,
