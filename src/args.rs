@@ -438,3 +438,13 @@ impl DetectorArgs {
         })
     }
 }
+
+impl EvalArgs {
+    pub fn split(&self) -> Option<graspsim::cornell::Split> {
+        self.split.map(|kind| graspsim::cornell::Split {
+            kind,
+            folds: self.folds,
+            fold: self.fold,
+        })
+    }
+}

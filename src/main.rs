@@ -9,7 +9,6 @@ use anyhow::{Context, Result};
 use clap::Parser;
 
 use args::{Cli, Command, DetectArgs, RunArgs};
-use graspsim::cornell::Split;
 use graspsim::run::{report, Report};
 use graspsim::scene::suite::{describe, Shard};
 use graspsim::scene::{MeshCache, Suite};
@@ -63,12 +62,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             println!("scene {name:?}: {line}; wrote {out}/{{rgb,depth,mask}}.png and camera.json");
         }
         Command::Eval(a) => {
-            let split = a.split.map(|kind| Split {
-                kind,
-                folds: a.folds,
-                fold: a.fold,
-            });
-            let report = graspsim::eval::evaluate(&a.data_dir, &a.predictions, a.top_k, split)?;
+            let report = graspsim::eval::evaluate(&a.data_dir, &a.predictions, a.top_k, a.split())?;
             print!("{}", report.summary());
             if let Some(path) = &a.json {
                 write_out(path, &serde_json::to_string_pretty(&report)?)?;
@@ -100,12 +94,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     util::Progress::inc(&bar, 1)
                 })?;
             drop(bar);
-            let held = results.iter().filter(|r| r.success).count();
-            eprintln!(
-                "{} grasps on {} objects: {held} held",
-                results.len(),
-                b.lines.len()
-            );
+            let (held, n) = (results.iter().filter(|r| r.success).count(), b.lines.len());
+            eprintln!("{} grasps on {n} objects: {held} held", results.len());
             let text = batch::to_json_lines(&results);
             match &a.out {
                 Some(p) => write_out(p, &text)?,
@@ -307,10 +297,17 @@ fn detect_command(a: DetectArgs) -> Result<()> {
         crop: a.crop,
         resize: a.resize,
     };
+    let req = batch::Request {
+        camera: camera.as_ref(),
+        pre,
+        k: a.top_k,
+        seed: a.seed,
+    };
     let bar = TerminalBar::new("images");
-    let (found, detection) = a.jobs.pool()?.install(|| {
-        batch::detect_target(target, camera.as_ref(), pre, a.top_k, a.seed, &make, &bar)
-    })?;
+    let (found, detection) = a
+        .jobs
+        .pool()?
+        .install(|| batch::detect_target(target, req, &make, &bar))?;
     drop(bar);
     let lines: String = found.iter().map(batch::ImageDetection::json_line).collect();
     match &a.json {

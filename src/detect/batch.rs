@@ -234,17 +234,26 @@ pub fn folder_images(dir: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>, Batc
         .collect())
 }
 
+/// How to detect on files: the camera (if known), §5.2's preprocessing, how many rectangles, and
+/// the seed.
+#[derive(Debug, Clone, Copy)]
+pub struct Request<'a> {
+    pub camera: Option<&'a Camera>,
+    pub pre: Preprocess,
+    pub k: usize,
+    pub seed: u64,
+}
+
+/// Makes a detector (one per worker).
+pub type MakeDetector<'a> = &'a (dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync);
+
 /// Runs one detector per worker over `images`; results in input order, whatever the thread
-/// count (each image's seed is `seed` mixed with its index).
-#[allow(clippy::too_many_arguments)] // the folder run's settings, each used once
+/// count (each image's seed is the request's seed mixed with its index).
 pub fn detect_all(
     images: &[(PathBuf, Option<PathBuf>)],
     use_depth: bool,
-    camera: Option<&Camera>,
-    pre: Preprocess,
-    k: usize,
-    seed: u64,
-    make: &(dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync),
+    req: Request,
+    make: MakeDetector,
     progress: &dyn crate::util::Progress,
 ) -> Result<Vec<ImageDetection>, BatchError> {
     progress.set_length(images.len() as u64);
@@ -259,15 +268,11 @@ pub fn detect_all(
                     None => slot.insert(make()?),
                 };
                 let depth_path = depth_path.as_deref().filter(|_| use_depth);
-                let (found, _) = detect_file(
-                    rgb_path,
-                    depth_path,
-                    camera,
-                    pre,
-                    k,
-                    crate::util::mix_seed(seed, i as u64),
-                    det.as_mut(),
-                )?;
+                let one = Request {
+                    seed: crate::util::mix_seed(req.seed, i as u64),
+                    ..req
+                };
+                let (found, _) = detect_file(rgb_path, depth_path, one, det.as_mut())?;
                 progress.inc(1);
                 Ok(found)
             },
@@ -281,29 +286,26 @@ pub fn detect_all(
 pub fn detect_file(
     rgb_path: &Path,
     depth_path: Option<&Path>,
-    camera: Option<&Camera>,
-    pre: Preprocess,
-    k: usize,
-    seed: u64,
+    req: Request,
     det: &mut dyn Detector,
 ) -> Result<(ImageDetection, Detection), BatchError> {
-    let loaded = load(rgb_path, depth_path, camera, pre)?;
+    let loaded = load(rgb_path, depth_path, req.camera, req.pre)?;
     let name = rgb_path
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
     let input = loaded.input(
         name.trim_end_matches(".png").to_string(),
-        camera.copied(),
+        req.camera.copied(),
         rgb_path,
         depth_path,
     );
-    let d: Detection = det
-        .detect(&input, k, seed)
-        .map_err(|source| BatchError::Detect {
-            image: name.clone(),
-            source,
-        })?;
+    let d: Detection =
+        det.detect(&input, req.k, req.seed)
+            .map_err(|source| BatchError::Detect {
+                image: name.clone(),
+                source,
+            })?;
     let found = ImageDetection {
         image: name,
         grasps: d.grasps.iter().map(|g| loaded.to_file_pixels(g)).collect(),
@@ -375,25 +377,21 @@ pub enum Target<'a> {
 
 /// `detect` on an image or a folder: the prediction lines, and for a single image the detection
 /// itself (its swarm trace). Folders run on the current rayon pool, one detector per worker.
-#[allow(clippy::too_many_arguments)] // the command's settings, each used once
 pub fn detect_target(
     target: Target,
-    camera: Option<&Camera>,
-    pre: Preprocess,
-    k: usize,
-    seed: u64,
-    make: &(dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync),
+    req: Request,
+    make: MakeDetector,
     progress: &dyn crate::util::Progress,
 ) -> Result<(Vec<ImageDetection>, Option<Detection>), BatchError> {
     match target {
         Target::Folder { dir, use_depth } => {
             let images = folder_images(dir)?;
-            let found = detect_all(&images, use_depth, camera, pre, k, seed, make, progress)?;
+            let found = detect_all(&images, use_depth, req, make, progress)?;
             Ok((found, None))
         }
         Target::Image { rgb, depth } => {
             let mut det = make()?;
-            let (one, d) = detect_file(rgb, depth, camera, pre, k, seed, det.as_mut())?;
+            let (one, d) = detect_file(rgb, depth, req, det.as_mut())?;
             Ok((vec![one], Some(d)))
         }
     }

@@ -68,19 +68,7 @@ mod tests {
     use crate::trial::Outcome;
 
     fn executed(rank: usize, reason: Reason, x: f32) -> Executed {
-        let outcome = Outcome {
-            success: reason == Reason::Held,
-            reason,
-            object: None,
-            closing_width_m: 0.0,
-            peak_grip_force_n: 0.0,
-            slip_mm: 0.0,
-            lift_m: 0.0,
-            grasp_height_m: 0.0,
-            sim_time_s: 0.0,
-            wall_ms: 0.0,
-            final_poses: Vec::new(),
-        };
+        let outcome = Outcome::ended(reason);
         Executed {
             rank,
             grasp: Grasp::new(x, 50.0, 0.0, 20.0, 40.0),

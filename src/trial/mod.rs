@@ -127,6 +127,26 @@ pub struct Outcome {
     pub final_poses: Vec<ObjectPose>,
 }
 
+impl Outcome {
+    /// A trial that ended for `reason` before any figure was measured (a success only when the
+    /// reason is `held`).
+    pub fn ended(reason: Reason) -> Outcome {
+        Outcome {
+            success: reason == Reason::Held,
+            reason,
+            object: None,
+            closing_width_m: 0.0,
+            peak_grip_force_n: 0.0,
+            slip_mm: 0.0,
+            lift_m: 0.0,
+            grasp_height_m: 0.0,
+            sim_time_s: 0.0,
+            wall_ms: 0.0,
+            final_poses: Vec::new(),
+        }
+    }
+}
+
 /// Runs a trial in `world` (settled, without a gripper); the gripper is added to it.
 pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &TrialSpec) -> Outcome {
     run_observed(world, gripper, grasp, spec, &mut |_, _| {})
@@ -158,19 +178,7 @@ pub fn run_observed(
     let initial: Vec<Pose> = (0..world.objects.len())
         .map(|i| world.object_pose(i))
         .collect();
-    let mut outcome = Outcome {
-        success: false,
-        reason: Reason::Empty,
-        object: None,
-        closing_width_m: 0.0,
-        peak_grip_force_n: 0.0,
-        slip_mm: 0.0,
-        lift_m: 0.0,
-        grasp_height_m: 0.0,
-        sim_time_s: 0.0,
-        wall_ms: 0.0,
-        final_poses: Vec::new(),
-    };
+    let mut outcome = Outcome::ended(Reason::Empty);
     let finish = |world: &World, mut o: Outcome| {
         o.sim_time_s = world.time_s - t0;
         o.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
