@@ -9,6 +9,11 @@ use serde::{Deserialize, Serialize};
 /// The name of the metadata record.
 pub const NAME: &str = "graspsim";
 
+/// A metadata record that is not graspsim's, or lacks a field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct MetadataError(pub String);
+
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RunMetadata {
     pub graspsim_version: String,
@@ -51,16 +56,16 @@ impl RunMetadata {
     }
 
     /// Reads the map back; a key missing or a number that does not parse names itself.
-    pub fn from_map(m: &BTreeMap<String, String>) -> Result<RunMetadata, String> {
+    pub fn from_map(m: &BTreeMap<String, String>) -> Result<RunMetadata, MetadataError> {
         let get = |k: &str| {
             m.get(k)
                 .cloned()
-                .ok_or_else(|| format!("the metadata record lacks {k:?}"))
+                .ok_or_else(|| MetadataError(format!("the metadata record lacks {k:?}")))
         };
-        let num = |k: &str| -> Result<u64, String> {
+        let num = |k: &str| -> Result<u64, MetadataError> {
             get(k)?
                 .parse()
-                .map_err(|_| format!("the metadata's {k:?} is not a number"))
+                .map_err(|_| MetadataError(format!("the metadata's {k:?} is not a number")))
         };
         Ok(RunMetadata {
             graspsim_version: get("graspsim_version")?,
@@ -103,6 +108,7 @@ mod tests {
         broken.remove("gripper_sha256");
         assert!(RunMetadata::from_map(&broken)
             .unwrap_err()
+            .0
             .contains("gripper_sha256"));
     }
 }

@@ -52,11 +52,12 @@ pub struct Recording {
 
 impl Recording {
     /// The `graspsim` metadata record, typed.
-    pub fn run_metadata(&self) -> Result<super::RunMetadata, String> {
-        let m = self
-            .metadata
-            .get(super::metadata::NAME)
-            .ok_or("no graspsim metadata record: not a graspsim recording")?;
+    pub fn run_metadata(&self) -> Result<super::RunMetadata, super::metadata::MetadataError> {
+        let m = self.metadata.get(super::metadata::NAME).ok_or_else(|| {
+            super::metadata::MetadataError(
+                "no graspsim metadata record: not a graspsim recording".into(),
+            )
+        })?;
         super::RunMetadata::from_map(m)
     }
 

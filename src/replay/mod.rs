@@ -501,7 +501,7 @@ pub fn verify(
         path: rec.path.clone(),
         message,
     };
-    let meta = rec.run_metadata().map_err(bad)?;
+    let meta = rec.run_metadata().map_err(|e| bad(e.to_string()))?;
     let mut notes = Vec::new();
     if meta.graspsim_version != crate::VERSION {
         notes.push(format!(
