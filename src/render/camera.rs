@@ -136,3 +136,30 @@ impl CameraFile {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rectangle_becomes_a_world_grasp_and_back() {
+        let camera = Camera {
+            width_px: 224,
+            height_px: 224,
+            m_per_px: 0.001,
+            center_m: [0.01, -0.02],
+            height_m: 1.0,
+        };
+        let g = Grasp::new(40.0, 150.0, 35.0, 20.0, 60.0);
+        let pose = camera.grasp_pose(&g);
+        assert!((pose.opening_m - 0.06).abs() < 1e-6);
+        assert_eq!(pose.yaw_deg, 35.0);
+        // Image v grows downwards, world y upwards.
+        assert!(pose.y_m < camera.center_m[1]);
+        let back = camera.rectangle(&pose, 0.02);
+        for (a, b) in [(back.x, g.x), (back.y, g.y), (back.w, g.w), (back.h, g.h)] {
+            assert!((a - b).abs() < 1e-3, "{back:?} vs {g:?}");
+        }
+        assert_eq!(back.theta_deg, g.theta_deg);
+    }
+}
