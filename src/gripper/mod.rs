@@ -43,12 +43,13 @@ pub struct GripperConfig {
     pub palm_link: String,
     /// Two prismatic finger joints, or one whose partner `<mimic>`s it in the URDF.
     pub finger_joints: Vec<String>,
-    /// Grip force limit per finger.
-    #[serde(default = "default_force")]
-    pub max_force_n: f32,
-    /// Speed at which the motors' target closes.
-    #[serde(default = "default_speed")]
-    pub closing_speed_mps: f32,
+    /// Grip force limit per finger (default: the finger joint's URDF `effort`, else 40 N).
+    #[serde(default)]
+    pub max_force_n: Option<f32>,
+    /// Speed at which the motors' target closes (default: the joint's URDF `velocity`, else
+    /// 0.1 m/s).
+    #[serde(default)]
+    pub closing_speed_mps: Option<f32>,
     #[serde(default = "default_stiffness")]
     pub motor_stiffness: f32,
     #[serde(default = "default_damping")]
@@ -58,14 +59,22 @@ pub struct GripperConfig {
     /// Folders to search for `package://` URIs besides the URDF's own folder and its parents.
     #[serde(default)]
     pub package_paths: Vec<String>,
+    /// The direction, in the palm link's frame, from the palm towards the fingertips (default:
+    /// from where the finger geometry lies relative to the palm link).
+    #[serde(default)]
+    pub approach_axis: Option<[f32; 3]>,
+    /// The line, in the palm link's frame, the fingers close along (default: the first finger
+    /// joint's axis).
+    #[serde(default)]
+    pub closing_axis: Option<[f32; 3]>,
+    /// Each finger joint's value when the hand is open (default: the limit at which that finger
+    /// is farther from the TCP).
+    #[serde(default)]
+    pub open_q: Option<[f32; 2]>,
 }
 
-fn default_force() -> f32 {
-    40.0
-}
-fn default_speed() -> f32 {
-    0.1
-}
+const DEFAULT_FORCE_N: f32 = 40.0;
+const DEFAULT_SPEED_MPS: f32 = 0.1;
 fn default_stiffness() -> f32 {
     5000.0
 }
@@ -73,7 +82,7 @@ fn default_damping() -> f32 {
     50.0
 }
 
-/// One finger: a body on a prismatic joint. `q` = 0 is open, `q_max` closed.
+/// One finger: a body on a prismatic joint.
 #[derive(Debug, Clone)]
 pub struct FingerSpec {
     pub joint: String,
@@ -81,17 +90,30 @@ pub struct FingerSpec {
     pub frame: Pose,
     /// The joint's travel: [lower, upper] from the URDF limits.
     pub limits: [f32; 2],
-    /// +1 if increasing q closes the finger towards the TCP, −1 if it opens it.
-    pub closing_sign: f32,
+    /// The joint values at which the finger is open and closed (one limit each).
+    pub open_q: f32,
+    pub closed_q: f32,
     pub shapes: Vec<(Pose, SharedShape)>,
     pub mass_kg: f32,
 }
 
 /// A gripper ready to be put in worlds.
+///
+/// Whatever the URDF's conventions, the gripper is held in one canonical palm frame: the fingers
+/// close along its x axis and point down its −z axis (the approach), so that a trial lowers the
+/// palm along −Z and turns it about Z. [`Gripper::to_canonical`] is the rotation from the palm
+/// link's own frame to that one.
 #[derive(Debug, Clone)]
 pub struct Gripper {
     pub config: GripperConfig,
     pub config_path: PathBuf,
+    /// The palm link's frame to the canonical palm frame.
+    pub to_canonical: Rotation,
+    /// The approach and closing axes as read (or given), in the palm link's frame.
+    pub approach_axis_link: Vector,
+    pub closing_axis_link: Vector,
+    pub max_force_n: f32,
+    pub closing_speed_mps: f32,
     pub palm_shapes: Vec<(Pose, SharedShape)>,
     pub fingers: [FingerSpec; 2],
     pub tcp: Vector,
@@ -141,8 +163,8 @@ impl Gripper {
         let mut packages: Vec<PathBuf> = config.package_paths.iter().map(|p| dir.join(p)).collect();
         packages.extend(extra_package_paths.iter().cloned());
         for (v, what) in [
-            (config.max_force_n, "max_force_n"),
-            (config.closing_speed_mps, "closing_speed_mps"),
+            (config.max_force_n.unwrap_or(1.0), "max_force_n"),
+            (config.closing_speed_mps.unwrap_or(1.0), "closing_speed_mps"),
             (config.motor_stiffness, "motor_stiffness"),
             (config.motor_damping, "motor_damping"),
         ] {
@@ -344,13 +366,6 @@ impl Gripper {
                     format!("finger joint {name:?} has no travel (limits {lo}..{hi}): zero stroke"),
                 ));
             }
-            let world_axis = frame.rotation * Vector::X;
-            let to_tcp = tcp - origin.translation;
-            let closing_sign = if world_axis.dot(to_tcp) >= 0.0 {
-                1.0
-            } else {
-                -1.0
-            };
             let mut shapes = collect_body(&j.child.link)?;
             // Shapes are in the child link's frame; the finger body sits at the joint origin.
             if shapes.is_empty() {
@@ -368,7 +383,8 @@ impl Gripper {
                 joint: name.clone(),
                 frame,
                 limits: [lo, hi],
-                closing_sign,
+                open_q: lo,
+                closed_q: hi,
                 shapes,
                 mass_kg: if mass.is_finite() && mass > 0.0 {
                     mass
@@ -383,8 +399,23 @@ impl Gripper {
                 format!("palm link {:?} has no collision geometry", config.palm_link),
             ));
         }
-        let [f0, f1]: [FingerSpec; 2] = fingers.try_into().expect("two fingers");
+        let joint0 = joint_by_name[finger_names[0].as_str()];
+        let (effort, velocity) = (joint0.limit.effort as f32, joint0.limit.velocity as f32);
+        let from_urdf = |v: f32, default: f32| if v.is_finite() && v > 0.0 { v } else { default };
+        let max_force_n = config
+            .max_force_n
+            .unwrap_or_else(|| from_urdf(effort, DEFAULT_FORCE_N));
+        let closing_speed_mps = config
+            .closing_speed_mps
+            .unwrap_or_else(|| from_urdf(velocity, DEFAULT_SPEED_MPS));
+        let [mut f0, mut f1]: [FingerSpec; 2] = fingers.try_into().expect("two fingers");
+        let axes = conventions(&config, config_path, [&mut f0, &mut f1], tcp)?;
         let mut g = Gripper {
+            to_canonical: axes.to_canonical,
+            approach_axis_link: axes.approach,
+            closing_axis_link: axes.closing,
+            max_force_n,
+            closing_speed_mps,
             config,
             config_path: config_path.into(),
             palm_shapes,
@@ -394,6 +425,7 @@ impl Gripper {
             friction: 1.0,
             files: Vec::new(),
         };
+        g.canonicalise();
         g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
         if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {
             return Err(config_err(
@@ -404,25 +436,26 @@ impl Gripper {
         Ok(g)
     }
 
-    /// Finger `i`'s joint values (fully open, fully closed).
-    fn open_closed_q(&self, i: usize) -> (f32, f32) {
-        let f = &self.fingers[i];
-        let [lo, hi] = f.limits;
-        if f.closing_sign > 0.0 {
-            (lo, hi)
-        } else {
-            (hi, lo)
+    /// Re-expresses the palm's shapes, the finger frames and the TCP in the canonical palm frame.
+    fn canonicalise(&mut self) {
+        let r = Pose::from_rotation(self.to_canonical);
+        for (p, _) in self.palm_shapes.iter_mut() {
+            *p = r * *p;
         }
+        for f in self.fingers.iter_mut() {
+            f.frame = r * f.frame;
+        }
+        self.tcp = self.to_canonical * self.tcp;
     }
 
     /// The joint value at which finger `i` is fully open.
     pub fn open_q(&self, i: usize) -> f32 {
-        self.open_closed_q(i).0
+        self.fingers[i].open_q
     }
 
     /// The joint value at which finger `i` is fully closed.
     pub fn closed_q(&self, i: usize) -> f32 {
-        self.open_closed_q(i).1
+        self.fingers[i].closed_q
     }
 
     /// The gap between the two fingers' inner faces along the closing axis, at joint values `q`.
@@ -500,7 +533,7 @@ impl Gripper {
                     self.config.motor_stiffness,
                     self.config.motor_damping,
                 )
-                .motor_max_force(JointAxis::LinX, self.config.max_force_n)
+                .motor_max_force(JointAxis::LinX, self.max_force_n)
                 .contacts_enabled(false)
                 .build();
             joints.push(world.physics.insert_impulse_joint(palm, body, joint));
@@ -571,4 +604,154 @@ impl Gripper {
         }
         self.tcp.z - min_z
     }
+}
+
+/// The axes a hand's URDF implies, and the rotation to the canonical palm frame.
+struct Axes {
+    approach: Vector,
+    closing: Vector,
+    to_canonical: Rotation,
+}
+
+/// The centre of a finger's collision geometry (palm link frame) at joint value `q`.
+fn finger_centre(f: &FingerSpec, q: f32) -> Vector {
+    let body = f.frame * Pose::from_translation(Vector::X * q);
+    let mut sum = Vector::ZERO;
+    for (p, s) in &f.shapes {
+        let aabb = s.compute_aabb(&(body * *p));
+        sum += (aabb.mins + aabb.maxs) / 2.0;
+    }
+    sum / f.shapes.len().max(1) as f32
+}
+
+fn unit(v: [f32; 3], what: &str, path: &Path) -> Result<Vector, GripperError> {
+    let v = Vector::from(v);
+    if v.is_finite() && v.length() > 1e-6 {
+        Ok(v.normalize())
+    } else {
+        Err(config_err(path, format!("`{what}` must be a non-zero vector")))
+    }
+}
+
+/// Reads a hand's conventions from its geometry (or the config, where given): which limit of
+/// each finger joint is open, the closing axis, the approach axis; sets each finger's open and
+/// closed values.
+fn conventions(
+    config: &GripperConfig,
+    path: &Path,
+    fingers: [&mut FingerSpec; 2],
+    tcp: Vector,
+) -> Result<Axes, GripperError> {
+    let axis = |f: &FingerSpec| (f.frame.rotation * Vector::X).normalize();
+    let (a0, a1) = (axis(fingers[0]), axis(fingers[1]));
+    if a0.dot(a1).abs() < 0.99 {
+        return Err(config_err(
+            path,
+            format!(
+                "the finger joints {:?} and {:?} move along different lines ({a0:?} and {a1:?}): \
+                 the fingers do not face each other",
+                fingers[0].joint, fingers[1].joint
+            ),
+        ));
+    }
+    let closing = match config.closing_axis {
+        Some(v) => unit(v, "closing_axis", path)?,
+        None => a0,
+    };
+    // Open is the limit at which the finger is farther from the TCP along the closing line.
+    let along = |f: &FingerSpec, q: f32| (finger_centre(f, q) - tcp).dot(closing);
+    let mut fingers = fingers;
+    for (i, f) in fingers.iter_mut().enumerate() {
+        let [lo, hi] = f.limits;
+        let (open, closed) = match config.open_q {
+            Some(q) if q[i] == lo => (lo, hi),
+            Some(q) if q[i] == hi => (hi, lo),
+            Some(q) => {
+                return Err(config_err(
+                    path,
+                    format!(
+                        "open_q[{i}] = {} is neither limit of {:?} ({lo} or {hi})",
+                        q[i], f.joint
+                    ),
+                ))
+            }
+            None => {
+                let (d_lo, d_hi) = (along(f, lo).abs(), along(f, hi).abs());
+                if (d_lo - d_hi).abs() < 1e-5 {
+                    return Err(config_err(
+                        path,
+                        format!(
+                            "finger joint {:?}: the finger is as far from the TCP at both limits \
+                             ({lo} and {hi}), so which is open cannot be told: its joint does not \
+                             move it across the closing line; give open_q",
+                            f.joint
+                        ),
+                    ));
+                }
+                if d_lo > d_hi {
+                    (lo, hi)
+                } else {
+                    (hi, lo)
+                }
+            }
+        };
+        f.open_q = open;
+        f.closed_q = closed;
+    }
+    // Open fingers on both sides of the TCP: they face each other.
+    let s0 = along(fingers[0], fingers[0].open_q);
+    let s1 = along(fingers[1], fingers[1].open_q);
+    if s0 * s1 >= 0.0 {
+        return Err(config_err(
+            path,
+            format!(
+                "the open fingers {:?} and {:?} lie on the same side of the TCP along the closing \
+                 axis: they do not face each other (check tcp_m and the joint origins)",
+                fingers[0].joint, fingers[1].joint
+            ),
+        ));
+    }
+    let approach = match config.approach_axis {
+        Some(v) => unit(v, "approach_axis", path)?,
+        None => {
+            // From the palm link's origin towards the fingers, across the closing line.
+            let mid = (finger_centre(fingers[0], fingers[0].open_q)
+                + finger_centre(fingers[1], fingers[1].open_q))
+                / 2.0;
+            let d = mid - closing * mid.dot(closing);
+            if !(d.length() > 1e-4) {
+                return Err(config_err(
+                    path,
+                    "the fingers lie level with the palm link's origin, so which way they point \
+                     cannot be told: give approach_axis",
+                ));
+            }
+            d.normalize()
+        }
+    };
+    if approach.dot(closing).abs() > 0.99 {
+        return Err(config_err(
+            path,
+            "approach_axis and closing_axis are parallel: the approach must cross the closing line",
+        ));
+    }
+    // The canonical frame: closing along +x (the sign nearer the link's own x, else y), approach
+    // along -z.
+    let mut c = closing;
+    if c.x < -1e-6 || (c.x.abs() <= 1e-6 && c.y < 0.0) {
+        c = -c;
+    }
+    let a = (approach - c * approach.dot(c)).normalize();
+    let to_canonical = if (c - Vector::X).length() < 1e-6 && (a + Vector::Z).length() < 1e-6 {
+        Rotation::IDENTITY
+    } else {
+        let b = c.cross(a);
+        let canonical_to_link = rapier3d::glamx::Mat3::from_cols(c, b, -a);
+        Rotation::from_mat3(&canonical_to_link.transpose())
+    };
+    Ok(Axes {
+        approach,
+        closing,
+        to_canonical,
+    })
 }

@@ -259,7 +259,7 @@ pub fn run_observed(
     // Close: ramp the target at the closing speed, then let the grip settle.
     let travel = gripper.travel_m(0).max(1e-6);
     let n = steps(
-        (1.0 - closure_open) * travel / gripper.config.closing_speed_mps,
+        (1.0 - closure_open) * travel / gripper.closing_speed_mps,
         dt,
     );
     for k in 1..=n {
