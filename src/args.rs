@@ -92,6 +92,9 @@ pub enum Command {
     Run(RunArgs),
     /// Look into a recording: list its trials, export one as pictures, or re-run them all.
     Replay(ReplayArgs),
+    /// What graspsim reads from a hand's config and URDF (palm, fingers, which limit is open, the
+    /// axes, stroke, force, speed, TCP, masses), and a picture of it open and closed.
+    Gripper(GripperCmdArgs),
     /// Combine the reports of a sharded run into one, equal to the unsharded run's.
     Merge(MergeArgs),
     /// What every stage costs here, with 1 and 2 workers, against the goals (run from the
@@ -270,6 +273,18 @@ pub struct ReplayArgs {
     /// Extra folders for the gripper URDF's package:// URIs.
     #[arg(long)]
     pub package_path: Vec<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct GripperCmdArgs {
+    /// The hand's config (TOML), e.g. robots/panda_hand.toml.
+    pub config: PathBuf,
+    /// Extra folders for the URDF's package:// URIs.
+    #[arg(long)]
+    pub package_path: Vec<PathBuf>,
+    /// Where to write the picture (side and below, open and closed).
+    #[arg(long, default_value = "logs/gripper.png")]
+    pub picture: PathBuf,
 }
 
 #[derive(Args)]

@@ -25,6 +25,19 @@ fn write_out(path: &Path, text: &str) -> Result<()> {
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// `value` as pretty JSON when `json`, else its text.
+fn json_or<T: serde::Serialize>(
+    json: bool,
+    value: &T,
+    text: impl FnOnce() -> String,
+) -> Result<String> {
+    Ok(if json {
+        serde_json::to_string_pretty(value)? + "\n"
+    } else {
+        text()
+    })
+}
+
 fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }
@@ -128,12 +141,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             if a.list {
                 let rows = replay::list(&rec)?;
-                let text = if a.json {
-                    serde_json::to_string_pretty(&rows)? + "\n"
-                } else {
-                    replay::list_table(&rows)
-                };
-                print!("{text}");
+                print!("{}", json_or(a.json, &rows, || replay::list_table(&rows))?);
             }
             if let (Some(n), Some(dir)) = (a.trial, &a.export) {
                 println!("{}", replay::export(&rec, n, dir)?.summary(n, dir));
@@ -148,18 +156,16 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     .pool()?
                     .install(|| replay::verify(&rec, &inputs, &bar))?;
                 drop(bar);
-                print!(
-                    "{}",
-                    if a.json {
-                        serde_json::to_string_pretty(&v)? + "\n"
-                    } else {
-                        v.summary()
-                    }
-                );
+                print!("{}", json_or(a.json, &v, || v.summary())?);
                 if !v.mismatches.is_empty() {
                     return Ok(ExitCode::from(5));
                 }
             }
+        }
+        Command::Gripper(a) => {
+            let g = graspsim::gripper::Gripper::load(&a.config, &a.package_path, &cache)?;
+            graspsim::image_io::write_png(&a.picture, &g.picture())?;
+            print!("{}wrote {}\n", g.describe(), a.picture.display());
         }
         Command::Merge(a) => {
             let shards = a
@@ -201,14 +207,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 "bench runs from the repository root (it needs scenes/default.toml, robots/ and models/)",
             )?;
             let r = graspsim::bench::bench(&inputs, a.quick, &|m| eprintln!("bench: {m}"))?;
-            print!(
-                "{}",
-                if a.json {
-                    serde_json::to_string_pretty(&r)? + "\n"
-                } else {
-                    r.table()
-                }
-            );
+            print!("{}", json_or(a.json, &r, || r.table())?);
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -20,6 +20,8 @@ use crate::scene::urdf_object::{geometry_shapes, read_robot};
 use crate::scene::world::{user_data, ColliderRole, World};
 use crate::scene::SceneError;
 
+mod picture;
+
 #[derive(Debug, thiserror::Error)]
 pub enum GripperError {
     #[error("cannot read {}: {source}", path.display())]
@@ -629,7 +631,10 @@ fn unit(v: [f32; 3], what: &str, path: &Path) -> Result<Vector, GripperError> {
     if v.is_finite() && v.length() > 1e-6 {
         Ok(v.normalize())
     } else {
-        Err(config_err(path, format!("`{what}` must be a non-zero vector")))
+        Err(config_err(
+            path,
+            format!("`{what}` must be a non-zero vector"),
+        ))
     }
 }
 

@@ -1,0 +1,220 @@
+//! What `graspsim gripper` shows of a hand: what was read from its files, in words, and a
+//! picture of it open and closed, from the side and from below, with the TCP and the axes.
+
+use image::RgbImage;
+use rapier3d::math::{Pose, Vector};
+
+use super::Gripper;
+use crate::draw;
+
+impl Gripper {
+    /// The conventions and figures read from the config and the URDF.
+    pub fn describe(&self) -> String {
+        let v = |a: Vector| format!("({:+.3}, {:+.3}, {:+.3})", a.x, a.y, a.z);
+        let mut s = format!(
+            "{}: palm link {:?} ({} collision shape(s)), URDF {}\n",
+            self.config_path.display(),
+            self.config.palm_link,
+            self.palm_shapes.len(),
+            self.files
+                .first()
+                .map_or("-".into(), |p| p.display().to_string())
+        );
+        s += &format!(
+            "approach axis (palm link frame): {}{}\nclosing axis (palm link frame): {}{}\n",
+            v(self.approach_axis_link),
+            if self.config.approach_axis.is_some() {
+                " (given)"
+            } else {
+                " (from the finger geometry)"
+            },
+            v(self.closing_axis_link),
+            if self.config.closing_axis.is_some() {
+                " (given)"
+            } else {
+                " (from the finger joints)"
+            },
+        );
+        for (i, f) in self.fingers.iter().enumerate() {
+            s += &format!(
+                "finger {i}: joint {:?}, limits {} .. {}, open at q = {}, closed at q = {}, \
+                 {:.3} kg, {} shape(s){}\n",
+                f.joint,
+                f.limits[0],
+                f.limits[1],
+                f.open_q,
+                f.closed_q,
+                f.mass_kg,
+                f.shapes.len(),
+                if self.config.open_q.is_some() {
+                    " (open_q given)"
+                } else {
+                    ""
+                }
+            );
+        }
+        let closed = self.opening_at([self.closed_q(0), self.closed_q(1)]);
+        s += &format!(
+            "stroke: the gap between the pads goes from {:.1} mm (open) to {:.1} mm (closed)\n",
+            self.max_opening_m * 1000.0,
+            closed * 1000.0
+        );
+        s += &format!(
+            "force {:.1} N per finger{}, closing speed {:.3} m/s{}\n",
+            self.max_force_n,
+            if self.config.max_force_n.is_some() {
+                ""
+            } else {
+                " (the URDF's effort)"
+            },
+            self.closing_speed_mps,
+            if self.config.closing_speed_mps.is_some() {
+                ""
+            } else {
+                " (the URDF's velocity)"
+            },
+        );
+        s += &format!(
+            "TCP {} in the palm link frame; fingertips {:.1} mm beyond it, {:.1} mm beyond the palm\n",
+            v(Vector::from(self.config.tcp_m)),
+            self.fingertip_below_tcp_m() * 1000.0,
+            self.reach_m() * 1000.0,
+        );
+        s
+    }
+
+    /// The hand open (top row) and closed (bottom row), from the side (closing axis across, the
+    /// approach down) and from below; the TCP in red, the closing axis in blue, the approach in
+    /// green, with the scale written in.
+    pub fn picture(&self) -> RgbImage {
+        const PANEL: u32 = 320;
+        let states = [
+            ("open", [self.open_q(0), self.open_q(1)]),
+            ("closed", [self.closed_q(0), self.closed_q(1)]),
+        ];
+        // Every box of both states, to fit one scale to all panels.
+        let boxes = |q: [f32; 2]| {
+            let mut out: Vec<(bool, [Vector; 2])> = self
+                .palm_shapes
+                .iter()
+                .map(|(p, s)| {
+                    let b = s.compute_aabb(p);
+                    (false, [b.mins, b.maxs])
+                })
+                .collect();
+            for (i, f) in self.fingers.iter().enumerate() {
+                let body = f.frame * Pose::from_translation(Vector::X * q[i]);
+                for (p, s) in &f.shapes {
+                    let b = s.compute_aabb(&(body * *p));
+                    out.push((true, [b.mins, b.maxs]));
+                }
+            }
+            out
+        };
+        let all: Vec<_> = states.iter().flat_map(|(_, q)| boxes(*q)).collect();
+        let (mut lo, mut hi) = (self.tcp, self.tcp);
+        for (_, b) in &all {
+            lo = lo.min(b[0]);
+            hi = hi.max(b[1]);
+        }
+        let centre = (lo + hi) / 2.0;
+        let span = ((hi - lo) / 2.0).max_element().max(0.01);
+        let scale = (PANEL as f32 * 0.42) / span;
+        let mut img = RgbImage::from_pixel(2 * PANEL, 2 * PANEL, draw::WHITE);
+        for (row, (name, q)) in states.iter().enumerate() {
+            for col in 0..2 {
+                let (ox, oy) = (col as f32 * PANEL as f32, row as f32 * PANEL as f32);
+                // Side: x across, z up. Below: x across, y up.
+                let to_px = |p: Vector| {
+                    let d = p - centre;
+                    let up = if col == 0 { d.z } else { d.y };
+                    [
+                        ox + PANEL as f32 / 2.0 + d.x * scale,
+                        oy + PANEL as f32 / 2.0 - up * scale,
+                    ]
+                };
+                for (finger, b) in boxes(*q) {
+                    let (lo, hi) = (b[0], b[1]);
+                    let corners = if col == 0 {
+                        [
+                            Vector::new(lo.x, 0.0, lo.z),
+                            Vector::new(hi.x, 0.0, lo.z),
+                            Vector::new(hi.x, 0.0, hi.z),
+                            Vector::new(lo.x, 0.0, hi.z),
+                        ]
+                    } else {
+                        [
+                            Vector::new(lo.x, lo.y, 0.0),
+                            Vector::new(hi.x, lo.y, 0.0),
+                            Vector::new(hi.x, hi.y, 0.0),
+                            Vector::new(lo.x, hi.y, 0.0),
+                        ]
+                    };
+                    let c = if finger { draw::BLUE } else { draw::GREY };
+                    for k in 0..4 {
+                        draw::thick_line(
+                            &mut img,
+                            to_px(corners[k]),
+                            to_px(corners[(k + 1) % 4]),
+                            c,
+                            2,
+                        );
+                    }
+                }
+                let t = to_px(self.tcp);
+                draw::thick_line(
+                    &mut img,
+                    [t[0] - 6.0, t[1]],
+                    [t[0] + 6.0, t[1]],
+                    draw::RED,
+                    2,
+                );
+                draw::thick_line(
+                    &mut img,
+                    [t[0], t[1] - 6.0],
+                    [t[0], t[1] + 6.0],
+                    draw::RED,
+                    2,
+                );
+                let arrow = 0.3 * span;
+                draw::thick_line(
+                    &mut img,
+                    t,
+                    to_px(self.tcp + Vector::X * arrow),
+                    draw::BLUE,
+                    1,
+                );
+                if col == 0 {
+                    draw::thick_line(
+                        &mut img,
+                        t,
+                        to_px(self.tcp - Vector::Z * arrow),
+                        draw::GREEN,
+                        1,
+                    );
+                }
+                let view = if col == 0 { "side" } else { "from below" };
+                draw::text(
+                    &mut img,
+                    ox as i32 + 6,
+                    oy as i32 + 6,
+                    &format!("{name}, {view}"),
+                    draw::BLACK,
+                    1,
+                );
+            }
+        }
+        draw::text(
+            &mut img,
+            6,
+            2 * PANEL as i32 - 14,
+            &format!(
+                "{:.0} px per 10 cm; TCP red, closing blue, approach green",
+                scale * 0.1
+            ),
+            draw::BLACK,
+            1,
+        );
+        img
+    }
+}
