@@ -73,6 +73,10 @@ pub struct GripperConfig {
     /// is farther from the TCP).
     #[serde(default)]
     pub open_q: Option<[f32; 2]>,
+    /// How mesh collision geometry collides: "hull" (one convex hull per mesh file, as PyBullet
+    /// treats a URDF's meshes; the default), "parts" (one per object of the file) or "vhacd".
+    #[serde(default)]
+    pub mesh_collision: Option<String>,
 }
 
 const DEFAULT_FORCE_N: f32 = 40.0;
@@ -257,6 +261,10 @@ impl Gripper {
                 m
             });
         let finger_set: HashSet<&str> = finger_names.iter().map(String::as_str).collect();
+        let mesh_collision = match config.mesh_collision.as_deref() {
+            None => MeshCollision::Hull,
+            Some(m) => MeshCollision::parse(m).map_err(|e| config_err(config_path, e.0))?,
+        };
         let collect_body = |root: &str| -> Result<Vec<(Pose, SharedShape)>, GripperError> {
             let mut shapes = Vec::new();
             let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
@@ -276,13 +284,8 @@ impl Gripper {
                     )
                 })?;
                 for c in &link.collision {
-                    let (parts, _) = geometry_shapes(
-                        &c.geometry,
-                        urdf_path,
-                        packages,
-                        MeshCollision::Vhacd,
-                        cache,
-                    )?;
+                    let (parts, _) =
+                        geometry_shapes(&c.geometry, urdf_path, packages, mesh_collision, cache)?;
                     let p = pose * urdf_pose(&c.origin);
                     shapes.extend(parts.into_iter().map(|s| (p, s)));
                 }

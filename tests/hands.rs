@@ -1,0 +1,268 @@
+//! Any parallel-jaw hand from its own URDF: the bundled hand, a Panda-style one (q = 0 closed,
+//! fingers along ±y, +z approach, mesh collision, arm links above) and a Robotiq-2F-85-style one
+//! (85 mm stroke, force and speed from the URDF) hold a 5 cm cube at 5 cm, cannot hold a 12 cm
+//! one, replay bit for bit, and the Panda-style file in other conventions does the same.
+
+mod common;
+use common::repo;
+
+use std::path::{Path, PathBuf};
+
+use graspsim::grasp::GraspPose;
+use graspsim::gripper::Gripper;
+use graspsim::record::read::Recording;
+use graspsim::run::{try_grasp, GivenGrasp, Tried};
+use graspsim::scene::{MeshCache, Suite};
+
+const CUBES: &str = r#"name = "cubes"
+seed = 1
+[[scenes]]
+name = "cube-5cm"
+[[scenes.objects]]
+shape = "box"
+size_m = [0.05, 0.05, 0.05]
+mass_kg = 0.1
+[[scenes]]
+name = "cube-12cm"
+[[scenes.objects]]
+shape = "box"
+size_m = [0.12, 0.12, 0.12]
+mass_kg = 0.3
+"#;
+
+fn suite(d: &Path) -> Suite {
+    std::fs::write(d.join("cubes.toml"), CUBES).unwrap();
+    Suite::load(&d.join("cubes.toml")).unwrap()
+}
+
+fn hand(config: &Path) -> Gripper {
+    Gripper::load(config, &[repo("robots")], &MeshCache::default())
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn grasp(s: &Suite, g: &Gripper, scene: &str, opening_m: f32, record: Option<&Path>) -> Tried {
+    let pose = GraspPose {
+        x_m: 0.0,
+        y_m: 0.0,
+        yaw_deg: 0.0,
+        opening_m: opening_m.min(g.max_opening_m),
+        fingertip_z_m: None,
+    };
+    let scene = s.scene(scene).unwrap();
+    let rec = record.map(|p| (p, "test"));
+    try_grasp(
+        s,
+        scene,
+        g,
+        &MeshCache::default(),
+        GivenGrasp::World(pose),
+        rec,
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The cube tests every hand must pass; returns the closing width on the 5 cm cube.
+fn holds_the_small_cube_not_the_large(g: &Gripper, d: &Path) -> f32 {
+    let s = suite(d);
+    let name = g.config_path.display().to_string();
+    let path = d.join("small.mcap");
+    let small = grasp(&s, g, "cube-5cm", 0.075, Some(&path));
+    assert!(small.outcome.success, "{name}: {:?}", small.outcome);
+    let w = small.outcome.closing_width_m;
+    assert!(
+        (w - 0.05).abs() <= 0.002,
+        "{name}: closed at {w} m on a 5 cm cube"
+    );
+    let large = grasp(&s, g, "cube-12cm", 0.13, None);
+    assert!(
+        !large.outcome.success,
+        "{name}: held a 12 cm cube: {:?}",
+        large.outcome
+    );
+    // The recorded trial re-runs bit for bit.
+    let rec = Recording::open(&path).unwrap();
+    let inputs = graspsim::replay::VerifyInputs {
+        package_path: vec![repo("robots")],
+    };
+    let v = graspsim::replay::verify(&rec, &inputs, &graspsim::util::Silent).unwrap();
+    assert_eq!(v.trials, 1);
+    assert!(v.mismatches.is_empty(), "{name}: {:?}", v.mismatches);
+    w
+}
+
+#[test]
+fn the_bundled_panda_style_and_robotiq_style_hands_hold_a_5_cm_cube_and_not_a_12_cm_one() {
+    for config in ["parallel_jaw", "panda_hand", "robotiq_2f85"] {
+        let dir = tempfile::tempdir().unwrap();
+        let g = hand(&repo(&format!("robots/{config}.toml")));
+        holds_the_small_cube_not_the_large(&g, dir.path());
+    }
+}
+
+#[test]
+fn conventions_are_read_from_the_files() {
+    let panda = hand(&repo("robots/panda_hand.toml"));
+    // q = 0 is closed: the open limit is the upper one.
+    assert_eq!((panda.open_q(0), panda.closed_q(0)), (0.04, 0.0));
+    assert!((panda.approach_axis_link - glam_z()).length() < 1e-6);
+    assert!((panda.closing_axis_link.y.abs() - 1.0).abs() < 1e-6);
+    assert!((panda.max_opening_m - 0.08).abs() < 1e-4);
+    assert_eq!(panda.closing_speed_mps, 0.2, "the URDF's velocity");
+    let robotiq = hand(&repo("robots/robotiq_2f85.toml"));
+    assert!((robotiq.max_opening_m - 0.085).abs() < 1e-4);
+    assert_eq!(robotiq.max_force_n, 60.0, "the URDF's effort");
+    // The bundled hand is already canonical: nothing is turned.
+    let own = hand(&repo("robots/parallel_jaw.toml"));
+    assert_eq!(own.to_canonical, rapier3d::math::Rotation::IDENTITY);
+}
+
+fn glam_z() -> rapier3d::math::Vector {
+    rapier3d::math::Vector::Z
+}
+
+/// The Panda-style file with its finger joints reversed (q = 0 open) and the hand hung from a
+/// flange turned 90° about x (approach along the flange's −y, closing along its z).
+fn other_conventions(d: &Path) -> PathBuf {
+    let urdf = std::fs::read_to_string(repo("robots/panda_hand.urdf")).unwrap();
+    let reversed = urdf
+        .replace(
+            r#"<origin xyz="0 0 0.0584" rpy="0 0 0"/><axis xyz="0 1 0"/>"#,
+            r#"<origin xyz="0 0.04 0.0584" rpy="0 0 0"/><axis xyz="0 -1 0"/>"#,
+        )
+        .replace(
+            r#"<origin xyz="0 0 0.0584" rpy="0 0 0"/><axis xyz="0 -1 0"/>"#,
+            r#"<origin xyz="0 -0.04 0.0584" rpy="0 0 0"/><axis xyz="0 1 0"/>"#,
+        )
+        .replace(
+            r#"<parent link="panda_link8"/><child link="panda_hand"/><origin xyz="0 0 0" rpy="0 0 -0.7853982"/>"#,
+            r#"<parent link="flange"/><child link="panda_hand"/><origin xyz="0 0 0" rpy="1.5707963 0 0"/>"#,
+        )
+        .replace(
+            r#"<link name="panda_link8"/>"#,
+            r#"<link name="panda_link8"/>
+  <link name="flange"/>
+  <joint name="flange_joint" type="fixed"><parent link="panda_link8"/><child link="flange"/></joint>"#,
+        );
+    assert_ne!(reversed, urdf);
+    assert_eq!(
+        reversed.matches("0.04 0.0584\"").count(),
+        2,
+        "both joints reversed"
+    );
+    std::fs::write(d.join("panda_turned.urdf"), reversed).unwrap();
+    let toml = "urdf = \"panda_turned.urdf\"\npalm_link = \"flange\"\n\
+                finger_joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\n\
+                max_force_n = 20.0\ntcp_m = [0.0, -0.105, 0.0]\n";
+    std::fs::write(d.join("panda_turned.toml"), toml).unwrap();
+    d.join("panda_turned.toml")
+}
+
+#[test]
+fn the_panda_style_hand_in_other_conventions_gives_the_same_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let turned = hand(&other_conventions(d));
+    assert_eq!((turned.open_q(0), turned.closed_q(0)), (0.0, 0.04));
+    assert!((turned.approach_axis_link + rapier3d::math::Vector::Y).length() < 1e-5);
+    let w_turned = holds_the_small_cube_not_the_large(&turned, d);
+    let w_panda = holds_the_small_cube_not_the_large(&hand(&repo("robots/panda_hand.toml")), d);
+    assert!(
+        (w_turned - w_panda).abs() < 0.001,
+        "closing width {w_turned} against {w_panda}"
+    );
+}
+
+#[test]
+fn hand_files_that_disagree_with_their_config_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let urdf = std::fs::read_to_string(repo("robots/panda_hand.urdf")).unwrap();
+    let base = "urdf = \"h.urdf\"\npalm_link = \"panda_hand\"\n\
+                finger_joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\n\
+                tcp_m = [0.0, 0.0, 0.105]\n";
+    let cases: Vec<(&str, String, String, &str)> = vec![
+        (
+            "no such palm link",
+            urdf.clone(),
+            base.replace("palm_link = \"panda_hand\"", "palm_link = \"hand\""),
+            "is not a link",
+        ),
+        (
+            "no such joint",
+            urdf.clone(),
+            base.replace("panda_finger_joint2\"]", "finger_joint2\"]"),
+            "is not a joint",
+        ),
+        (
+            "a revolute finger",
+            urdf.replacen(
+                r#"name="panda_finger_joint1" type="prismatic""#,
+                r#"name="panda_finger_joint1" type="revolute""#,
+                1,
+            ),
+            base.to_string(),
+            "must be prismatic",
+        ),
+        (
+            "zero stroke",
+            urdf.replace(r#"upper="0.04""#, r#"upper="0.0""#),
+            base.to_string(),
+            "zero stroke",
+        ),
+        (
+            "fingers moving along the approach",
+            urdf.replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 0 1"/>"#),
+            base.to_string(),
+            "different lines",
+        ),
+        (
+            "fingers on one side",
+            urdf.replace(r#"<axis xyz="0 -1 0"/>"#, r#"<axis xyz="0 1 0"/>"#),
+            base.to_string(),
+            "do not face each other",
+        ),
+        (
+            "an open_q that is no limit",
+            urdf.clone(),
+            format!("{base}open_q = [0.02, 0.04]\n"),
+            "neither limit",
+        ),
+        (
+            "a zero approach axis",
+            urdf.clone(),
+            format!("{base}approach_axis = [0.0, 0.0, 0.0]\n"),
+            "non-zero vector",
+        ),
+    ];
+    for (what, u, t, needle) in cases {
+        std::fs::write(d.join("h.urdf"), &u).unwrap();
+        std::fs::write(d.join("h.toml"), &t).unwrap();
+        let r = Gripper::load(&d.join("h.toml"), &[repo("robots")], &MeshCache::default());
+        let e = match r {
+            Ok(_) => panic!("{what}: loaded"),
+            Err(e) => e.to_string(),
+        };
+        assert!(e.contains(needle), "{what}: {e}");
+        assert!(
+            e.contains("h.toml") || e.contains("h.urdf"),
+            "{what}: names no file: {e}"
+        );
+    }
+}
+
+#[test]
+fn ground_truth_labelled_with_one_hand_is_refused_for_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let with_gt = CUBES.replace("seed = 1\n", "seed = 1\nground_truth = \"gt.json\"\n");
+    std::fs::write(d.join("cubes.toml"), with_gt).unwrap();
+    let s = Suite::load(&d.join("cubes.toml")).unwrap();
+    let own = hand(&repo("robots/parallel_jaw.toml"));
+    common::label_ground_truth(&s, &own, d, 2);
+    let gt = graspsim::label::truth::GroundTruth::load;
+    assert!(gt(&s, &own).is_ok());
+    let e = gt(&s, &hand(&repo("robots/panda_hand.toml")))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("another gripper"), "{e}");
+}
