@@ -279,41 +279,43 @@ fn fuzz_object_urdfs() {
 
 #[test]
 fn fuzz_gripper_configs() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let toml: &'static str = Box::leak(
-        std::fs::read_to_string(common::repo("robots/parallel_jaw.toml"))
-            .unwrap()
-            .into_boxed_str(),
-    );
-    let urdf: &'static str = Box::leak(
-        std::fs::read_to_string(common::repo("robots/parallel_jaw.urdf"))
-            .unwrap()
-            .into_boxed_str(),
-    );
-    let load = |t: &str, u: &str| {
-        std::fs::write(d.join("parallel_jaw.toml"), t).unwrap();
-        std::fs::write(d.join("parallel_jaw.urdf"), u).unwrap();
-        let _ = graspsim::gripper::Gripper::load(
-            &d.join("parallel_jaw.toml"),
-            &[],
-            &graspsim::scene::MeshCache {
-                dir: Some(d.join("cache")),
-            },
-        );
-    };
-    runner("gripper-toml")
-        .run(&text_or_mutation(toml), |t| {
-            load(&t, urdf);
-            Ok(())
-        })
-        .unwrap();
-    runner("gripper-urdf")
-        .run(&text_or_mutation(urdf), |u| {
-            load(toml, &u);
-            Ok(())
-        })
-        .unwrap();
+    // The bundled hand and the Panda-style one (mesh collision through package://, q = 0 closed,
+    // +z approach) and the Robotiq-style one (force and speed from the URDF).
+    for hand in ["parallel_jaw", "panda_hand", "robotiq_2f85"] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let read = |ext: &str| -> &'static str {
+            Box::leak(
+                std::fs::read_to_string(common::repo(&format!("robots/{hand}.{ext}")))
+                    .unwrap()
+                    .into_boxed_str(),
+            )
+        };
+        let (toml, urdf) = (read("toml"), read("urdf"));
+        let load = |t: &str, u: &str| {
+            std::fs::write(d.join(format!("{hand}.toml")), t).unwrap();
+            std::fs::write(d.join(format!("{hand}.urdf")), u).unwrap();
+            let _ = graspsim::gripper::Gripper::load(
+                &d.join(format!("{hand}.toml")),
+                &[common::repo("robots")],
+                &graspsim::scene::MeshCache {
+                    dir: Some(d.join("cache")),
+                },
+            );
+        };
+        runner(&format!("gripper-toml-{hand}"))
+            .run(&text_or_mutation(toml), |t| {
+                load(&t, urdf);
+                Ok(())
+            })
+            .unwrap();
+        runner(&format!("gripper-urdf-{hand}"))
+            .run(&text_or_mutation(urdf), |u| {
+                load(toml, &u);
+                Ok(())
+            })
+            .unwrap();
+    }
 }
 
 const CPOS: &str =
