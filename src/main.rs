@@ -165,7 +165,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Gripper(a) => {
             let g = graspsim::gripper::Gripper::load(&a.config, &a.package_path, &cache)?;
             graspsim::image_io::write_png(&a.picture, &g.picture())?;
-            print!("{}wrote {}\n", g.describe(), a.picture.display());
+            println!("{}wrote {}", g.describe(), a.picture.display());
         }
         Command::Merge(a) => {
             let shards = a

@@ -228,6 +228,12 @@ fn hand_files_that_disagree_with_their_config_are_clear_errors() {
             "neither limit",
         ),
         (
+            "open_q the wrong way round",
+            urdf.clone(),
+            format!("{base}open_q = [0.0, 0.0]\n"),
+            "do not open",
+        ),
+        (
             "a zero approach axis",
             urdf.clone(),
             format!("{base}approach_axis = [0.0, 0.0, 0.0]\n"),

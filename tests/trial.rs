@@ -351,7 +351,7 @@ fn a_cube_squeezed_at_the_force_limit_stays_on_the_table_and_the_fingers_keep_th
     let dir = tempfile::tempdir().unwrap();
     let s = suite(dir.path(), CUBE);
     let g = gripper();
-    assert_eq!(g.config.max_force_n, 40.0);
+    assert_eq!(g.max_force_n, 40.0);
     let mut w = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
     assert!(w.settle(&s.spec.physics).at_rest);
     let rest = lowest_z(&w);
@@ -374,7 +374,7 @@ fn a_cube_squeezed_at_the_force_limit_stays_on_the_table_and_the_fingers_keep_th
     assert_eq!(o.reason, Reason::Held, "{o:?}");
     assert!(deepest > -0.001, "sank {deepest} m into the table");
     assert!(
-        o.peak_grip_force_n <= 1.5 * g.config.max_force_n,
+        o.peak_grip_force_n <= 1.5 * g.max_force_n,
         "peak finger force {} N",
         o.peak_grip_force_n
     );

@@ -438,6 +438,18 @@ impl Gripper {
                 "the fingers do not open: zero stroke".to_string(),
             ));
         }
+        let closed = g.opening_at([g.closed_q(0), g.closed_q(1)]);
+        if closed >= g.max_opening_m || !closed.is_finite() {
+            return Err(config_err(
+                config_path,
+                format!(
+                    "the gap between the fingers does not shrink from open ({:.1} mm) to closed \
+                     ({:.1} mm): check open_q and the joint axes",
+                    g.max_opening_m * 1000.0,
+                    closed * 1000.0
+                ),
+            ));
+        }
         Ok(g)
     }
 
@@ -727,7 +739,7 @@ fn conventions(
                 + finger_centre(fingers[1], fingers[1].open_q))
                 / 2.0;
             let d = mid - closing * mid.dot(closing);
-            if !(d.length() > 1e-4) {
+            if d.length() <= 1e-4 || !d.is_finite() {
                 return Err(config_err(
                     path,
                     "the fingers lie level with the palm link's origin, so which way they point \
