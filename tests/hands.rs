@@ -231,7 +231,7 @@ fn hand_files_that_disagree_with_their_config_are_clear_errors() {
             "open_q the wrong way round",
             urdf.clone(),
             format!("{base}open_q = [0.0, 0.0]\n"),
-            "do not open",
+            "does not shrink",
         ),
         (
             "a zero approach axis",
@@ -271,4 +271,40 @@ fn ground_truth_labelled_with_one_hand_is_refused_for_another() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("another gripper"), "{e}");
+}
+
+#[test]
+fn the_gripper_command_prints_what_it_read_and_draws_the_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let config = repo("robots/panda_hand.toml");
+    let out = common::graspsim(
+        &["gripper", config.to_str().unwrap(), "--picture", "hand.png"],
+        d,
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for needle in [
+        "palm link \"panda_hand\"",
+        "open at q = 0.04, closed at q = 0",
+        "approach axis (palm link frame): (+0.000, +0.000, +1.000) (from the finger geometry)",
+        "from 80.0 mm (open) to 0.0 mm (closed)",
+        "closing speed 0.200 m/s (the URDF's velocity)",
+    ] {
+        assert!(text.contains(needle), "lacks {needle:?}:\n{text}");
+    }
+    let img = image::open(d.join("hand.png")).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (640, 640));
+    // Something is drawn in each of the four panels.
+    for (px, py) in [(0, 0), (320, 0), (0, 320), (320, 320)] {
+        let inked = (px..px + 320)
+            .flat_map(|x| (py + 20..py + 300).map(move |y| (x, y)))
+            .filter(|&(x, y)| img.get_pixel(x, y).0 != [255, 255, 255])
+            .count();
+        assert!(inked > 100, "panel at ({px}, {py}) is empty");
+    }
 }
