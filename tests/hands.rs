@@ -73,6 +73,12 @@ fn holds_the_small_cube_not_the_large(g: &Gripper, d: &Path) -> f32 {
         (w - 0.05).abs() <= 0.002,
         "{name}: closed at {w} m on a 5 cm cube"
     );
+    let peak = small.outcome.peak_grip_force_n;
+    assert!(
+        peak <= 1.5 * g.max_force_n,
+        "{name}: a finger pushed {peak} N against a {} N limit",
+        g.max_force_n
+    );
     let large = grasp(&s, g, "cube-12cm", 0.13, None);
     assert!(
         !large.outcome.success,
