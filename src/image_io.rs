@@ -156,3 +156,42 @@ pub fn depth_tiff_bytes(
         })?;
     Ok(buf.into_inner())
 }
+
+/// The depth of the table in a top-down depth image, for when the camera's height is not known:
+/// the median of a 4-pixel border (mostly table), ignoring missing returns; 1 m when there is none.
+pub fn border_depth(width: u32, height: u32, depth_m: &[f32]) -> f32 {
+    let mut border: Vec<f32> = (0..(width * height) as usize)
+        .filter(|i| {
+            let (u, v) = (*i as u32 % width, *i as u32 / width);
+            u < 4 || v < 4 || u + 4 >= width || v + 4 >= height
+        })
+        .filter_map(|i| depth_m.get(i).copied())
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .collect();
+    border.sort_by(f32::total_cmp);
+    border.get(border.len() / 2).copied().unwrap_or(1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_depth_is_the_border_median_whatever_stands_in_the_middle() {
+        let (w, h) = (32u32, 32u32);
+        let d: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                if (10..22).contains(&u) && (10..22).contains(&v) {
+                    0.55
+                } else if u == 0 && v == 0 {
+                    0.0
+                } else {
+                    0.7
+                }
+            })
+            .collect();
+        assert_eq!(border_depth(w, h, &d), 0.7);
+        assert_eq!(border_depth(w, h, &[]), 1.0);
+    }
+}

@@ -103,6 +103,8 @@ fn labels_read_back_repeat_over_thread_counts_and_hold_again() {
     assert_eq!(ds.samples.len(), 2);
     for (sample, rec) in ds.samples.iter().zip(&a.records) {
         assert_eq!(sample.group.as_deref(), Some(rec.scene.as_str()));
+        // The camera's height travels with the sample (training turns depth into height with it).
+        assert_eq!(sample.camera_height_m, Some(rec.camera.height_m));
         assert_eq!(sample.positives.len(), rec.positives.len());
         let failures = rec.candidates.iter().filter(|c| !c.outcome.success).count();
         assert_eq!(sample.negatives.len(), failures);

@@ -153,6 +153,9 @@ pub struct Sample {
     pub depth_path: Option<PathBuf>,
     /// The object (or scene family) this image shows, for object-wise splits.
     pub group: Option<String>,
+    /// The camera's height above the table, where the sample records it (ours do; Cornell's
+    /// depth is relative to no known camera).
+    pub camera_height_m: Option<f32>,
     pub number: u32,
 }
 
@@ -170,11 +173,20 @@ impl Sample {
     }
 }
 
-/// What `label` stores beside a scene; `group` drives object-wise splits.
+/// What `label` stores beside a scene; `group` drives object-wise splits, the camera's height
+/// turns depth into height above the table.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct SceneInfo {
     #[serde(default)]
     pub group: Option<String>,
+    #[serde(default)]
+    pub camera: Option<CameraHeight>,
+}
+
+/// The part of a scene's camera that depth needs.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct CameraHeight {
+    pub height_m: f32,
 }
 
 /// A Cornell-format folder.
@@ -256,19 +268,17 @@ impl Dataset {
                 .map(|s| dir.join(format!("{id}{s}")))
                 .find(|p| p.is_file());
             let info_path = dir.join(format!("{id}.scene.json"));
-            let group = if info_path.is_file() {
+            let info = if info_path.is_file() {
                 let text = std::fs::read_to_string(&info_path).map_err(|e| CornellError::Io {
                     path: info_path.clone(),
                     source: e,
                 })?;
-                serde_json::from_str::<SceneInfo>(&text)
-                    .map_err(|e| CornellError::Invalid {
-                        path: info_path.clone(),
-                        message: format!("malformed JSON: {e}"),
-                    })?
-                    .group
+                serde_json::from_str::<SceneInfo>(&text).map_err(|e| CornellError::Invalid {
+                    path: info_path.clone(),
+                    message: format!("malformed JSON: {e}"),
+                })?
             } else {
-                None
+                SceneInfo::default()
             };
             samples.push(Sample {
                 rgb_path: dir.join(&image),
@@ -277,7 +287,8 @@ impl Dataset {
                 positives,
                 negatives,
                 depth_path,
-                group,
+                group: info.group,
+                camera_height_m: info.camera.map(|c| c.height_m),
                 number,
             });
         }

@@ -68,12 +68,6 @@ impl Loaded {
     }
 }
 
-fn median(mut xs: Vec<f32>) -> f32 {
-    xs.retain(|v| v.is_finite());
-    xs.sort_by(f32::total_cmp);
-    xs.get(xs.len() / 2).copied().unwrap_or(1.0)
-}
-
 pub fn load(
     rgb_path: &Path,
     depth_path: Option<&Path>,
@@ -101,16 +95,7 @@ pub fn load(
     let (w, h) = rgb.dimensions();
     let camera_height_m = match (camera, &depth) {
         (Some(c), _) => c.height_m,
-        (None, Some(d)) => {
-            let border: Vec<f32> = (0..(w * h) as usize)
-                .filter(|i| {
-                    let (u, v) = (*i as u32 % w, *i as u32 / w);
-                    u < 4 || v < 4 || u + 4 >= w || v + 4 >= h
-                })
-                .map(|i| d[i])
-                .collect();
-            median(border)
-        }
+        (None, Some(d)) => crate::image_io::border_depth(w, h, d),
         (None, None) => 1.0,
     };
     // Without a crop the image is used as it is; `resize` applies to crops only.

@@ -248,10 +248,17 @@ impl PatchSet {
             } else {
                 None
             };
-            // Cornell's depth is not relative to a known camera; ours is, at 1 m.
+            // Height above the table needs the camera's height: ours record it; for Cornell's,
+            // whose depth is relative to no known camera, the table is read off the border.
+            let camera_height = |w: u32, h: u32, d: &[f32]| {
+                s.camera_height_m
+                    .unwrap_or_else(|| crate::image_io::border_depth(w, h, d))
+            };
             let src = PatchSource::new(
                 &rgb,
-                depth.as_ref().map(|(_, _, d)| (d.as_slice(), 1.0)),
+                depth
+                    .as_ref()
+                    .map(|(w, h, d)| (d.as_slice(), camera_height(*w, *h, d))),
                 channels,
             );
             sources.push(src);
