@@ -23,6 +23,21 @@ pub struct Foreground {
 const MIN_HEIGHT_M: f32 = 0.004;
 
 impl Foreground {
+    /// The centres of the foreground's pixels.
+    pub fn pixel_centres(&self) -> Vec<[f32; 2]> {
+        self.mask
+            .iter()
+            .enumerate()
+            .filter(|(_, &m)| m != 0)
+            .map(|(i, _)| {
+                [
+                    (i as u32 % self.width) as f32,
+                    (i as u32 / self.width) as f32,
+                ]
+            })
+            .collect()
+    }
+
     /// From depth (metres from a camera `camera_height_m` above the table), if given; else from
     /// colour.
     pub fn estimate(rgb: &RgbImage, depth: Option<(&[f32], f32)>) -> Foreground {
@@ -119,32 +134,6 @@ pub fn blobs(labels: &[u32], width: u32) -> Vec<Blob> {
             }
         })
         .collect()
-}
-
-/// Where `pixels` lie along the direction `theta_deg` through `centre`, counting only those within
-/// `half_band` of that line (the strip the jaws sweep): the lowest and highest coordinate, or
-/// `None` when the strip holds none.
-pub fn band_extent(
-    pixels: &[[f32; 2]],
-    centre: [f32; 2],
-    theta_deg: f32,
-    half_band: f32,
-) -> Option<(f32, f32)> {
-    let t = theta_deg.to_radians();
-    let (d, n) = ([t.cos(), -t.sin()], [t.sin(), t.cos()]);
-    let mut range: Option<(f32, f32)> = None;
-    for p in pixels {
-        let (du, dv) = (p[0] - centre[0], p[1] - centre[1]);
-        if (du * n[0] + dv * n[1]).abs() <= half_band {
-            let s = du * d[0] + dv * d[1];
-            range = Some(match range {
-                None => (s, s),
-                Some((lo, hi)) => (lo.min(s), hi.max(s)),
-            });
-        }
-    }
-    // Pixels are squares: the silhouette reaches half a pixel past the outermost centres.
-    range.map(|(lo, hi)| (lo - 0.5, hi + 0.5))
 }
 
 /// Pixels whose colour is far from the table's. The table colour is the per-channel median of a

@@ -97,6 +97,9 @@ pub struct DetectorSettings {
     pub distinct_angle_deg: f32,
     /// Seconds an external detector may take per image.
     pub external_timeout_s: f32,
+    /// New swarm particles open across the object under their jaws (else from its overall
+    /// extent, as before).
+    pub pso_openings_across: bool,
 }
 
 impl DetectorSettings {
@@ -107,6 +110,7 @@ impl DetectorSettings {
             distinct_px: 10.0,
             distinct_angle_deg: 25.0,
             external_timeout_s: 30.0,
+            pso_openings_across: true,
         }
     }
 
@@ -192,6 +196,11 @@ fn search_space(input: &DetectInput, fg: &Foreground, settings: &DetectorSetting
         centre: fg.centroid,
         extent_px: fg.extent_px,
         max_opening_px: settings.max_opening_px,
+        foreground: if settings.pso_openings_across {
+            fg.pixel_centres()
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -339,7 +348,7 @@ impl Detector for Antipodal {
                 let theta = b.major_axis_deg + 90.0 + turn;
                 let h = 20.0;
                 if let Some((lo, hi)) =
-                    foreground::band_extent(&b.pixels, b.centroid, theta, h / 2.0)
+                    crate::grasp::band_extent(&b.pixels, b.centroid, theta, h / 2.0)
                 {
                     let t = theta.to_radians();
                     let mid = (lo + hi) / 2.0;

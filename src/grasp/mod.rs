@@ -139,6 +139,32 @@ impl Grasp {
     }
 }
 
+/// Where `pixels` lie along the direction `theta_deg` through `centre`, counting only those within
+/// `half_band` of that line (the strip the jaws sweep): the lowest and highest coordinate, or
+/// `None` when the strip holds none.
+pub fn band_extent(
+    pixels: &[[f32; 2]],
+    centre: [f32; 2],
+    theta_deg: f32,
+    half_band: f32,
+) -> Option<(f32, f32)> {
+    let t = theta_deg.to_radians();
+    let (d, n) = ([t.cos(), -t.sin()], [t.sin(), t.cos()]);
+    let mut range: Option<(f32, f32)> = None;
+    for p in pixels {
+        let (du, dv) = (p[0] - centre[0], p[1] - centre[1]);
+        if (du * n[0] + dv * n[1]).abs() <= half_band {
+            let s = du * d[0] + dv * d[1];
+            range = Some(match range {
+                None => (s, s),
+                Some((lo, hi)) => (lo.min(s), hi.max(s)),
+            });
+        }
+    }
+    // Pixels are squares: the silhouette reaches half a pixel past the outermost centres.
+    range.map(|(lo, hi)| (lo - 0.5, hi + 0.5))
+}
+
 /// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
 /// the jaws open before closing.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]

@@ -5,7 +5,8 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::detect::foreground::{band_extent, Blob};
+use crate::detect::foreground::Blob;
+use crate::grasp::band_extent;
 use crate::grasp::Grasp;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

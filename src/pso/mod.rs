@@ -63,7 +63,7 @@ impl Default for PsoConfig {
 }
 
 /// Where the search happens: the image, and the estimated object (from the image alone).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SearchSpace {
     pub width: f32,
     pub height: f32,
@@ -73,6 +73,11 @@ pub struct SearchSpace {
     pub extent_px: f32,
     /// The gripper's stroke in pixels: no opening exceeds it.
     pub max_opening_px: f32,
+    /// The foreground's pixel centres: a new particle's opening is the object's extent across
+    /// its axis under its jaws (plus a margin), centred on it, as the labels' antipodal
+    /// candidates are. Empty: openings from `extent_px` alone.
+    #[serde(skip)]
+    pub foreground: Vec<[f32; 2]>,
 }
 
 /// One iteration of the swarm, for records and plots (the paper's Fig. 9).
@@ -142,14 +147,28 @@ fn in_image(g: &Grasp, s: &SearchSpace) -> bool {
     g.x >= 0.0 && g.y >= 0.0 && g.x <= s.width - 1.0 && g.y <= s.height - 1.0
 }
 
-/// A new particle on and around the object, sized from its extent.
+/// A new particle on and around the object. With the foreground known it opens just wider than
+/// the object under its jaws, across its own axis, and sits at the middle of that extent; else
+/// it is sized from the object's overall extent.
 fn spawn(s: &SearchSpace, cfg: &PsoConfig, rng: &mut ChaCha8Rng) -> Grasp {
     let e = s.extent_px.max(4.0);
     let x = (s.centre[0] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.width - 1.0);
     let y = (s.centre[1] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.height - 1.0);
-    let w = rng.random_range(0.6..1.4) * e;
     let h = rng.random_range(cfg.jaw_px[0]..cfg.jaw_px[1].max(cfg.jaw_px[0] + 1e-3));
-    let mut g = Grasp::new(x, y, rng.random_range(-90.0..90.0), h, w);
+    let theta = rng.random_range(-90.0..90.0);
+    let margin = rng.random_range(0.1..0.35) * e.min(60.0);
+    let across = (!s.foreground.is_empty())
+        .then(|| crate::grasp::band_extent(&s.foreground, [x, y], theta, h / 2.0))
+        .flatten();
+    let mut g = match across {
+        Some((lo, hi)) => {
+            let t = f32::to_radians(theta);
+            let mid = (lo + hi) / 2.0;
+            let (cx, cy) = (x + mid * t.cos(), y - mid * t.sin());
+            Grasp::new(cx, cy, theta, h, hi - lo + margin)
+        }
+        None => Grasp::new(x, y, theta, h, rng.random_range(0.6..1.4) * e),
+    };
     constrain(&mut g, cfg, s.max_opening_px);
     g
 }
@@ -324,7 +343,52 @@ mod tests {
             centre: [112.0, 112.0],
             extent_px: 60.0,
             max_opening_px: 80.0,
+            foreground: Vec::new(),
         }
+    }
+
+    #[test]
+    fn new_particles_open_across_the_object_under_their_jaws_not_by_its_largest_side() {
+        // A 120 × 25 px bar at 45°: its bounding box is 103 px, but across it is 25 px.
+        let (c, t) = ([112.0f32, 112.0f32], 45f32.to_radians());
+        let mut foreground = Vec::new();
+        for v in 0..224 {
+            for u in 0..224 {
+                let (du, dv) = (u as f32 - c[0], v as f32 - c[1]);
+                let along = du * t.cos() - dv * t.sin();
+                let across = du * t.sin() + dv * t.cos();
+                if along.abs() <= 60.0 && across.abs() <= 12.5 {
+                    foreground.push([u as f32, v as f32]);
+                }
+            }
+        }
+        let s = SearchSpace {
+            extent_px: 103.0,
+            foreground,
+            ..space()
+        };
+        let cfg = PsoConfig::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let swarm: Vec<Grasp> = (0..300).map(|_| spawn(&s, &cfg, &mut rng)).collect();
+        let narrow = swarm.iter().filter(|g| g.w <= 60.0).count();
+        // Sized from the 103 px side, none would open under 61 px.
+        assert!(narrow > 120, "{narrow} of 300 open at most 60 px");
+        // Across the bar (within 20° of its normal) they open what the jaws' band covers of it,
+        // plus the margin.
+        let tilt = 20f32.to_radians();
+        for g in swarm
+            .iter()
+            .filter(|g| angle_diff_deg(g.theta_deg, -45.0) < 20.0)
+        {
+            let covered = 25.0 / tilt.cos() + g.h * tilt.tan() + 1.0;
+            assert!(g.w < covered + 22.0, "{g:?}");
+        }
+        let without = SearchSpace {
+            foreground: Vec::new(),
+            ..s.clone()
+        };
+        let old: Vec<Grasp> = (0..300).map(|_| spawn(&without, &cfg, &mut rng)).collect();
+        assert_eq!(old.iter().filter(|g| g.w <= 60.0).count(), 0);
     }
 
     /// Smooth bumps in (x, y, θ, w): the global peak (1.0) at (120, 100, 40°, w 50), local
