@@ -280,7 +280,6 @@ fn detect_command(a: DetectArgs) -> Result<()> {
     let model = a.detector.model()?.map(|m| m.model);
     let settings = detect::DetectorSettings::new(a.max_opening_px);
     let make = || detect::by_name(&a.detector.detector, model.clone(), &settings);
-    make()?; // an unknown name fails before any image is read
     let target = if a.input.is_dir() {
         Target::Folder {
             dir: &a.input,

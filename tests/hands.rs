@@ -110,7 +110,7 @@ fn conventions_are_read_from_the_files() {
     let panda = hand(&repo("robots/panda_hand.toml"));
     // q = 0 is closed: the open limit is the upper one.
     assert_eq!((panda.open_q(0), panda.closed_q(0)), (0.04, 0.0));
-    assert!((panda.approach_axis_link - glam_z()).length() < 1e-6);
+    assert!((panda.approach_axis_link - rapier3d::math::Vector::Z).length() < 1e-6);
     assert!((panda.closing_axis_link.y.abs() - 1.0).abs() < 1e-6);
     assert!((panda.max_opening_m - 0.08).abs() < 1e-4);
     assert_eq!(panda.closing_speed_mps, 0.2, "the URDF's velocity");
@@ -120,10 +120,6 @@ fn conventions_are_read_from_the_files() {
     // The bundled hand is already canonical: nothing is turned.
     let own = hand(&repo("robots/parallel_jaw.toml"));
     assert_eq!(own.to_canonical, rapier3d::math::Rotation::IDENTITY);
-}
-
-fn glam_z() -> rapier3d::math::Vector {
-    rapier3d::math::Vector::Z
 }
 
 /// The Panda-style file with its finger joints reversed (q = 0 open) and the hand hung from a
