@@ -169,6 +169,21 @@ fn a_finished_folder_is_resumed_and_an_interrupted_sample_is_not_read() {
     .expect("mismatched settings are an error")
     .to_string();
     assert!(e.contains("other settings"), "{e}");
+    // So is other physics, a code default included: the labels would describe another experiment.
+    let mut other = s.clone();
+    other.spec.physics.solver_iterations += 1;
+    let e = label::label_suite(
+        &other,
+        &gripper(),
+        &MeshCache::default(),
+        &out,
+        &settings,
+        &bar,
+    )
+    .err()
+    .expect("other physics is an error")
+    .to_string();
+    assert!(e.contains("physics"), "{e}");
 
     // A scene whose scene.json is missing (the run stopped while writing it) is not a sample,
     // and the next run labels it again.

@@ -27,6 +27,7 @@ use crate::scene::{MeshCache, SceneError, Suite};
 use crate::trial::{Outcome, Reason};
 use crate::util::mix_seed;
 pub use sample::{Candidate, CandidateKind};
+use truth::Inputs;
 
 pub use cornell::MANIFEST;
 /// Statistics over the whole folder, rewritten at the end of every `label` run.
@@ -183,7 +184,10 @@ pub fn label_scene(
 struct Manifest {
     suite: String,
     suite_path: PathBuf,
-    suite_hash: String,
+    /// The suite, gripper, files and resolved settings (physics defaults included): a folder
+    /// labelled under other physics is not resumed.
+    #[serde(default)]
+    inputs: Option<Inputs>,
     settings: LabelSettings,
     scenes: usize,
 }
@@ -390,7 +394,7 @@ pub fn label_suite(
     let manifest = Manifest {
         suite: suite.spec.name.clone(),
         suite_path: suite.path.clone(),
-        suite_hash: suite.hash.clone(),
+        inputs: Some(Inputs::of(suite, gripper)),
         settings: settings.clone(),
         scenes: suite.scenes.len(),
     };
@@ -400,12 +404,23 @@ pub fn label_suite(
             path: manifest_path.clone(),
             message: format!("not a graspsim label manifest ({e}); use an empty folder"),
         })?;
-        if old.suite_hash != manifest.suite_hash || old.settings != manifest.settings {
+        let now = manifest.inputs.as_ref().expect("set above");
+        let why = match &old.inputs {
+            None => {
+                Some("it was labelled by an older graspsim that did not record its inputs".into())
+            }
+            Some(inputs) => inputs.difference(now),
+        }
+        .or_else(|| {
+            (old.settings != manifest.settings)
+                .then(|| "other settings (candidates, jaws, margins or seed)".into())
+        });
+        if let Some(why) = why {
             return Err(LabelError::Mismatch {
                 path: manifest_path,
                 message: format!(
-                    "this folder was labelled from {} (suite {}) with other settings or another \
-                     version of the suite; resume it with the same ones or use another --out",
+                    "this folder was labelled from {} (suite {}) and cannot be resumed: {why}; \
+                     use another --out or remove the folder",
                     old.suite_path.display(),
                     old.suite
                 ),

@@ -104,9 +104,13 @@ fn widest_quad(n: usize, vertex: impl Fn(usize) -> Vector, normal: Vector) -> Ve
     best.0.to_vec()
 }
 
-/// parry's dispatcher, with [`WideFaces`] for polyhedra.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ContactDispatcher;
+/// parry's dispatcher, with [`WideFaces`] for polyhedra and exact depths for polyhedron–box pairs.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactDispatcher {
+    /// Polyhedron–box manifolds that claim a penetration deeper than this are checked against
+    /// the separating axes (`[physics] exact_contact_check_m`).
+    pub exact_check_m: Real,
+}
 
 /// The feature map a shape is given to parry's manifold code with: [`WideFaces`] for polyhedra,
 /// parry's own for cuboids (their faces have four vertices already). A value, not a box: this
@@ -320,9 +324,91 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
                 manifold,
             )?,
         }
-        check_penetration(pos12, g1, g2, prediction, manifold);
+        if !exact_polyhedron_cuboid(pos12, g1, g2, prediction, self.exact_check_m, manifold) {
+            check_penetration(pos12, g1, g2, prediction, manifold);
+        }
         Ok(())
     }
+}
+
+/// How much deeper than the separating axes allow a manifold may claim to be before it is rebuilt.
+const DEPTH_TOLERANCE_M: Real = 0.0002;
+
+/// A polyhedron against a box: a manifold that claims penetration is checked against the exact
+/// separation ([`sat`](super::sat)) and, where parry's depth is off, rebuilt from the two shapes'
+/// support features along the separating axis. False when the pair is not a polyhedron and a
+/// box (then [`check_penetration`] takes it).
+fn exact_polyhedron_cuboid(
+    pos12: &Pose,
+    g1: &dyn Shape,
+    g2: &dyn Shape,
+    prediction: Real,
+    check_beyond: Real,
+    manifold: &mut ContactManifold<ContactManifoldData, ContactData>,
+) -> bool {
+    let deepest = manifold
+        .points
+        .iter()
+        .map(|p| p.dist)
+        .fold(Real::MAX, Real::min);
+    let pair = match (
+        g1.as_convex_polyhedron(),
+        g1.as_cuboid(),
+        g2.as_convex_polyhedron(),
+        g2.as_cuboid(),
+    ) {
+        (Some(p), _, _, Some(b)) => Some((p, b, false)),
+        (_, Some(b), Some(p), _) => Some((p, b, true)),
+        _ => None,
+    };
+    let Some((poly, cuboid, flipped)) = pair else {
+        return false;
+    };
+    // Resting and gripping contacts sit within a fraction of a millimetre; checking only deeper
+    // claims keeps the cost of the check off every resting contact (measured: a check of every
+    // penetrating manifold halved the trial rate for +1.5 points of agreement). parry's distance
+    // query is no better judge for these pairs (it said 0 where the shapes were 0.5 mm apart),
+    // so shallower claims stand.
+    if deepest >= -check_beyond {
+        return true;
+    }
+    let (separation, n1) = if flipped {
+        let s = super::sat::polyhedron_cuboid(poly, cuboid.half_extents, &pos12.inverse());
+        (s.gap, -(pos12.rotation * s.axis))
+    } else {
+        let s = super::sat::polyhedron_cuboid(poly, cuboid.half_extents, pos12);
+        (s.gap, s.axis)
+    };
+    if deepest >= separation - DEPTH_TOLERANCE_M {
+        return true;
+    }
+    manifold.points.clear();
+    if separation > prediction {
+        return true;
+    }
+    let (Some((m1, _)), Some((m2, _))) = (polygonal(g1), polygonal(g2)) else {
+        return true;
+    };
+    let n2 = pos12.rotation.inverse() * -n1;
+    let mut f1 = PolygonalFeature::default();
+    let mut f2 = PolygonalFeature::default();
+    m1.local_support_feature(n1, &mut f1);
+    m2.local_support_feature(n2, &mut f2);
+    PolygonalFeature::contacts(pos12, &pos12.inverse(), n1, n2, &f1, &f2, manifold, false);
+    if manifold.points.is_empty() {
+        let p1 = m1.local_support_point(n1);
+        let p2 = m2.local_support_point(n2);
+        manifold.points.push(TrackedContact::new(
+            p1,
+            p2,
+            PackedFeatureId::UNKNOWN,
+            PackedFeatureId::UNKNOWN,
+            separation,
+        ));
+    }
+    manifold.local_n1 = n1;
+    manifold.local_n2 = n2;
+    true
 }
 
 /// Shapes at least this far apart by parry's distance query are apart, whatever the manifold says.
@@ -406,5 +492,90 @@ mod tests {
         let p = widest_quad(5, |i| v(i * 32 / 5), Vector::Z);
         assert_eq!(p.len(), 4);
         assert_eq!(widest_quad(3, v, Vector::Z), vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn a_false_deep_manifold_on_a_thin_hull_is_rebuilt_from_the_separating_axes() {
+        // A VHACD part of scenes/objects/bottle.obj and the parallel-jaw finger pad, as a
+        // cross-check trial had them: the separating axes put them 0.5 mm apart, parry's manifold
+        // 17 mm inside each other (the finger was then thrown into the bottle).
+        let points: Vec<Vector> = [
+            [0.02189, -0.01746, 0.004],
+            [0.021777777, -0.017572222, 0.004],
+            [0.027379347, 0.0055238097, 0.075],
+            [0.027379347, 0.0055238097, 0.004],
+            [0.021777777, -0.017370079, 0.00371225],
+            [0.021777777, -0.017572222, 0.075],
+            [0.021777777, -0.017370366, 0.07553781],
+            [0.024205457, 0.0055238097, 0.08690208],
+            [0.025379883, 0.0055238097, 0.0],
+            [0.026, 0.0, 0.0],
+            [0.028, 0.0, 0.004],
+            [0.02430248, -0.008698412, 0.08260262],
+            [0.021777777, 0.0055238097, 0.09184916],
+            [0.021777777, 0.004969801, 0.09207977],
+            [0.023335466, 0.0055238097, 0.09],
+            [0.02523, -0.01215, 0.075],
+            [0.02189, -0.01746, 0.075],
+            [0.02523, -0.01215, 0.004],
+            [0.021777777, 0.0055238097, 0.0],
+            [0.0234, 0.00534, 0.09],
+            [0.028, 0.0, 0.075],
+            [0.021777777, 0.0, 0.09277778],
+            [0.021777777, -0.004969801, 0.09207977],
+            [0.024, 0.0, 0.09],
+            [0.0234, -0.00534, 0.09],
+            [0.0273, -0.00623, 0.075],
+            [0.021777777, -0.009960601, 0.09],
+            [0.021777777, -0.010486048, 0.08934442],
+            [0.02535, -0.00579, 0.0],
+            [0.0273, -0.00623, 0.004],
+            [0.02343, -0.01128, 0.0],
+            [0.021777777, -0.013907567, 0.0],
+            [0.021777777, -0.015010413, 0.0011818585],
+        ]
+        .iter()
+        .map(|p: &[f32; 3]| Vector::new(p[0], p[1], p[2]))
+        .collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&points).unwrap();
+        let pad = rapier3d::parry::shape::Cuboid::new(Vector::new(0.005, 0.01, 0.025));
+        let pos12 = Pose::from_parts(
+            Vector::new(0.02967401, 0.0040597515, 0.11306341),
+            rapier3d::math::Rotation::from_xyzw(
+                -1.0495041e-5,
+                -6.7533797e-6,
+                0.06787001,
+                0.99769413,
+            ),
+        );
+        let deepest = |m: &ContactManifold<ContactManifoldData, ContactData>| {
+            m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
+        };
+        let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
+        assert!((sat.gap - 0.0005).abs() < 1e-4, "{sat:?}");
+
+        let mut ours = ContactManifold::new();
+        // parry starts from the normal of the step before (the pad's face, along +x).
+        ours.local_n1 = Vector::new(1.0, 0.02, 0.01).normalize();
+        let mut theirs = ours.clone();
+        DefaultQueryDispatcher
+            .contact_manifold_convex_convex(&pos12, &hull, &pad, None, None, 0.002, &mut theirs)
+            .unwrap();
+        assert!(
+            deepest(&theirs) < -0.003,
+            "parry alone: {:?}",
+            theirs.points
+        );
+        ContactDispatcher {
+            exact_check_m: 0.0005,
+        }
+        .contact_manifold_convex_convex(&pos12, &hull, &pad, None, None, 0.002, &mut ours)
+        .unwrap();
+        assert!(deepest(&ours) > -0.0002, "{:?}", ours.points);
+        assert!(
+            ours.points.iter().all(|p| p.dist < 0.0025),
+            "{:?}",
+            ours.points
+        );
     }
 }

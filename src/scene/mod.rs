@@ -5,6 +5,7 @@ pub mod contact;
 pub mod family;
 pub mod mesh;
 pub mod object;
+mod sat;
 pub mod spec;
 pub mod suite;
 pub mod urdf_object;

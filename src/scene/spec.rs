@@ -108,6 +108,12 @@ pub struct PhysicsSpec {
     /// objects apart when a finger met an interior hull of a decomposed mesh (finger contact
     /// forces up to 1.7 kN under a 40 N motor); 0.2 m/s: +2 points of agreement.
     pub max_corrective_velocity_mps: f32,
+    /// A polyhedron–box manifold (finger pad or table against an object's hull) that claims a
+    /// penetration deeper than this is checked against the exact separating-axis depth and
+    /// rebuilt along that axis where parry's is wrong (measured: EPA put a finger 17–38 mm
+    /// inside thin VHACD parts it was 0.5 mm away from; +2.4 points of agreement at 8
+    /// iterations; 0 checks every penetrating manifold, at half the trial rate).
+    pub exact_contact_check_m: f32,
     /// Merge manifolds of one pair that share a normal (rapier's default, a speed-up on compounds).
     pub contact_clustering: bool,
     /// Warm-start joint impulses like contacts.
@@ -139,7 +145,7 @@ impl Default for PhysicsSpec {
     fn default() -> Self {
         Self {
             dt_s: 1.0 / 240.0,
-            solver_iterations: 8,
+            solver_iterations: 12,
             pgs_iterations: 1,
             stabilization_iterations: 1,
             contact_natural_frequency: 1000.0,
@@ -148,6 +154,7 @@ impl Default for PhysicsSpec {
             static_contact_damping_ratio: 10.0,
             prediction_distance_m: 0.002,
             max_corrective_velocity_mps: 0.2,
+            exact_contact_check_m: 0.0005,
             contact_clustering: true,
             warmstart_joints: false,
             friction_model: FrictionModelSpec::Simplified,

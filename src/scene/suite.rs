@@ -422,10 +422,13 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         ));
     }
     let non_negative = |v: f32| v.is_finite() && v >= 0.0;
-    if !(non_negative(p.drop_height_m) && non_negative(p.settle_quiet_s)) {
+    if !(non_negative(p.drop_height_m)
+        && non_negative(p.settle_quiet_s)
+        && non_negative(p.exact_contact_check_m))
+    {
         return Err((
             "physics".into(),
-            "drop_height_m and settle_quiet_s must be ≥ 0".into(),
+            "drop_height_m, settle_quiet_s and exact_contact_check_m must be ≥ 0".into(),
         ));
     }
     let r = &s.render;

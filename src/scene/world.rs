@@ -206,7 +206,9 @@ impl World {
     pub fn with_table(table: &TableSpec, physics: &PhysicsSpec) -> World {
         let mut pw = PhysicsWorld {
             gravity: Vector::new(0.0, 0.0, -9.81),
-            narrow_phase: NarrowPhase::with_query_dispatcher(super::contact::ContactDispatcher),
+            narrow_phase: NarrowPhase::with_query_dispatcher(super::contact::ContactDispatcher {
+                exact_check_m: physics.exact_contact_check_m,
+            }),
             ..PhysicsWorld::default()
         };
         pw.integration_parameters = integration_parameters(physics);
