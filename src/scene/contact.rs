@@ -104,7 +104,7 @@ fn widest_quad(n: usize, vertex: impl Fn(usize) -> Vector, normal: Vector) -> Ve
     best.0.to_vec()
 }
 
-/// parry's dispatcher, with [`WideFaces`] for polyhedra and exact depths for polyhedron–box pairs.
+/// parry's dispatcher, with [`WideFaces`] for polyhedra and exact polyhedron–box depths.
 #[derive(Debug, Clone, Copy)]
 pub struct ContactDispatcher {
     /// Polyhedron–box manifolds that claim a penetration deeper than this are checked against
@@ -366,9 +366,9 @@ fn exact_polyhedron_cuboid(
     };
     // Resting and gripping contacts sit within a fraction of a millimetre; checking only deeper
     // claims keeps the cost of the check off every resting contact (measured: a check of every
-    // penetrating manifold halved the trial rate for +1.5 points of agreement). parry's distance
-    // query is no better judge for these pairs (it said 0 where the shapes were 0.5 mm apart),
-    // so shallower claims stand.
+    // penetrating manifold cost a fifth of the trial rate for +1.5 points of agreement).
+    // parry's distance query is no better judge for these pairs (it said 0 where the shapes
+    // were 0.5 mm apart), so shallower claims stand.
     if deepest >= -check_beyond {
         return true;
     }
