@@ -577,5 +577,40 @@ mod tests {
             "{:?}",
             ours.points
         );
+
+        // The same pair the other way round (the pad first), as rapier may hand it over, with
+        // parry's false claim planted: the rebuilt manifold is the same one, seen from the pad.
+        let mut flipped = ContactManifold::new();
+        flipped.points.push(TrackedContact::new(
+            Vector::ZERO,
+            Vector::ZERO,
+            PackedFeatureId::UNKNOWN,
+            PackedFeatureId::UNKNOWN,
+            -0.017,
+        ));
+        assert!(exact_polyhedron_cuboid(
+            &pos12.inverse(),
+            &pad,
+            &hull,
+            0.002,
+            0.0005,
+            &mut flipped
+        ));
+        assert!(deepest(&flipped) > -0.0002, "{:?}", flipped.points);
+        let mut planted = ContactManifold::new();
+        planted.points = flipped.points.clone();
+        planted.points.iter_mut().for_each(|p| p.dist = -0.017);
+        assert!(exact_polyhedron_cuboid(
+            &pos12,
+            &hull,
+            &pad,
+            0.002,
+            0.0005,
+            &mut planted
+        ));
+        assert!(
+            (flipped.local_n1 - planted.local_n2).length() < 1e-4,
+            "{flipped:?} {planted:?}"
+        );
     }
 }
