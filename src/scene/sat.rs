@@ -3,12 +3,14 @@
 //! parry 0.31 finds the normal and depth of penetrating convex pairs with EPA, and between a
 //! finger pad and the thin hulls of a decomposed mesh it is often far off: measured on a bottle's
 //! VHACD parts, manifolds 17–38 mm deep along a diagonal where the separating axes put the
-//! shapes 0.5 mm apart or at most 1.2 mm into each other. The solver pushed the finger into the
+//! shapes 0.5 mm apart or at most 1.6 mm into each other. The solver pushed the finger into the
 //! object with hundreds of newtons (665 N under a 40 N motor) and the trial ended in a
 //! `penetration` fault or a slip where PyBullet held. A polyhedron and a box have few candidate
 //! axes — the polyhedron's faces, the box's three, and each polyhedron edge against each box edge
-//! direction — and every projection is cheap (a face's offset is known, a box's extent is
-//! analytic), so the exact answer costs about as much as one EPA run.
+//! direction. A box's extent along any axis is analytic and a vertex bounds the polyhedron's, so
+//! the vertices are scanned only for axes that could be the deepest; still, checking every
+//! penetrating manifold cost a fifth of the trial rate, which is why the dispatcher checks only
+//! deep claims.
 
 use rapier3d::math::{Pose, Real, Vector};
 use rapier3d::parry::shape::ConvexPolyhedron;
