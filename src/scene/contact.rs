@@ -302,6 +302,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
     ) -> Result<(), Unsupported> {
         let both_boxes =
             g1.shape_type() == ShapeType::Cuboid && g2.shape_type() == ShapeType::Cuboid;
+        let before = (!manifold.points.is_empty()).then_some(manifold.local_n1);
         match (polygonal(g1), polygonal(g2)) {
             (Some((m1, r1)), Some((m2, r2))) if !both_boxes => contact_manifold_pfm_pfm(
                 pos12,
@@ -324,7 +325,18 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
                 manifold,
             )?,
         }
-        if !exact_polyhedron_cuboid(pos12, g1, g2, prediction, self.exact_check_m, manifold) {
+        // A touching pair whose contact normal swings far in one step, or whose contact vanishes,
+        // is checked too: parry's warm-started search can land on a wrong axis that claims the
+        // shapes apart (measured: a finger gripping a polyhedron's 0.4 mm-deep sloped face got a
+        // normal mirrored about the face, 2.3 mm apart, and the object was thrown out of the grip).
+        let jumped = before.is_some_and(|n| {
+            manifold.points.is_empty() || n.dot(manifold.local_n1) < NORMAL_JUMP_COS
+        });
+        let check = ExactCheck {
+            deeper_than: self.exact_check_m,
+            jumped,
+        };
+        if !exact_polyhedron_cuboid(pos12, g1, g2, prediction, check, manifold) {
             check_penetration(pos12, g1, g2, prediction, manifold);
         }
         Ok(())
@@ -333,6 +345,18 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
 
 /// How much deeper than the separating axes allow a manifold may claim to be before it is rebuilt.
 const DEPTH_TOLERANCE_M: Real = 0.0002;
+
+/// cos 30°: a contact normal turning further than this in one step is checked.
+const NORMAL_JUMP_COS: Real = 0.866;
+
+/// Which polyhedron–box manifolds [`exact_polyhedron_cuboid`] checks.
+#[derive(Debug, Clone, Copy)]
+struct ExactCheck {
+    /// Those claiming a penetration deeper than this.
+    deeper_than: Real,
+    /// This one whatever it claims (its normal jumped, or its contact vanished).
+    jumped: bool,
+}
 
 /// A polyhedron against a box: a manifold that claims penetration is checked against the exact
 /// separation ([`sat`](super::sat)) and, where parry's depth is off, rebuilt from the two shapes'
@@ -343,7 +367,7 @@ fn exact_polyhedron_cuboid(
     g1: &dyn Shape,
     g2: &dyn Shape,
     prediction: Real,
-    check_beyond: Real,
+    check: ExactCheck,
     manifold: &mut ContactManifold<ContactManifoldData, ContactData>,
 ) -> bool {
     let deepest = manifold
@@ -369,7 +393,7 @@ fn exact_polyhedron_cuboid(
     // penetrating manifold cost a fifth of the trial rate for +1.5 points of agreement).
     // parry's distance query is no better judge for these pairs (it said 0 where the shapes
     // were 0.5 mm apart), so shallower claims stand.
-    if deepest >= -check_beyond {
+    if deepest >= -check.deeper_than && !check.jumped {
         return true;
     }
     let (separation, n1) = if flipped {
@@ -379,7 +403,8 @@ fn exact_polyhedron_cuboid(
         let s = super::sat::polyhedron_cuboid(poly, cuboid.half_extents, pos12);
         (s.gap, s.axis)
     };
-    if deepest >= separation - DEPTH_TOLERANCE_M {
+    let too_shallow = check.jumped && deepest.min(prediction) > separation + DEPTH_TOLERANCE_M;
+    if deepest >= separation - DEPTH_TOLERANCE_M && !too_shallow {
         return true;
     }
     manifold.points.clear();
@@ -475,6 +500,11 @@ fn is_plain(shape: &dyn Shape) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const DEEP_CLAIMS: ExactCheck = ExactCheck {
+        deeper_than: 0.0005,
+        jumped: false,
+    };
 
     #[test]
     fn a_polygon_cap_touches_through_its_widest_quad() {
@@ -593,7 +623,7 @@ mod tests {
             &pad,
             &hull,
             0.002,
-            0.0005,
+            DEEP_CLAIMS,
             &mut flipped
         ));
         assert!(deepest(&flipped) > -0.0002, "{:?}", flipped.points);
@@ -605,12 +635,92 @@ mod tests {
             &hull,
             &pad,
             0.002,
-            0.0005,
+            DEEP_CLAIMS,
             &mut planted
         ));
         assert!(
             (flipped.local_n1 - planted.local_n2).length() < 1e-4,
             "{flipped:?} {planted:?}"
         );
+    }
+
+    #[test]
+    fn a_false_separation_after_a_normal_jump_is_rebuilt_from_the_separating_axes() {
+        // A 4 cm octahedron pressed 0.4 mm into a finger pad's face; the manifold claims the
+        // shapes 2.3 mm apart along a mirrored normal, as parry's search once did mid-grip.
+        let s = 0.02;
+        let points: Vec<Vector> = [
+            [s, 0.0, 0.0],
+            [-s, 0.0, 0.0],
+            [0.0, s, 0.0],
+            [0.0, -s, 0.0],
+            [0.0, 0.0, s],
+            [0.0, 0.0, -s],
+        ]
+        .iter()
+        .map(|p: &[f32; 3]| Vector::new(p[0], p[1], p[2]))
+        .collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&points).unwrap();
+        let pad = rapier3d::parry::shape::Cuboid::new(Vector::new(0.005, 0.01, 0.025));
+        // The pad's -x face 0.4 mm inside the octahedron's +x vertex.
+        let pos12 = Pose::from_translation(Vector::new(s + 0.005 - 0.0004, 0.0, 0.0));
+        let claim = || {
+            let mut m = ContactManifold::<ContactManifoldData, ContactData>::new();
+            m.local_n1 = Vector::new(0.87, 0.16, -0.46).normalize();
+            m.local_n2 = -m.local_n1;
+            m.points.push(TrackedContact::new(
+                Vector::new(s, 0.0, 0.0),
+                Vector::new(-0.005, 0.0, 0.0),
+                PackedFeatureId::UNKNOWN,
+                PackedFeatureId::UNKNOWN,
+                0.0023,
+            ));
+            m
+        };
+        let deepest = |m: &ContactManifold<ContactManifoldData, ContactData>| {
+            m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
+        };
+        // Unless the normal jumped, a claim of separation stands (checking all costs too much).
+        let mut kept = claim();
+        assert!(exact_polyhedron_cuboid(
+            &pos12,
+            &hull,
+            &pad,
+            0.002,
+            DEEP_CLAIMS,
+            &mut kept
+        ));
+        assert_eq!(deepest(&kept), 0.0023);
+        let mut rebuilt = claim();
+        let jumped = ExactCheck {
+            jumped: true,
+            ..DEEP_CLAIMS
+        };
+        assert!(exact_polyhedron_cuboid(
+            &pos12,
+            &hull,
+            &pad,
+            0.002,
+            jumped,
+            &mut rebuilt
+        ));
+        assert!(
+            (deepest(&rebuilt) + 0.0004).abs() < 1e-4,
+            "{:?}",
+            rebuilt.points
+        );
+        assert!(rebuilt.local_n1.x > 0.99, "{:?}", rebuilt.local_n1);
+        // A contact that vanished while the shapes still touch comes back too.
+        let mut vanished = claim();
+        vanished.points.clear();
+        assert!(exact_polyhedron_cuboid(
+            &pos12,
+            &hull,
+            &pad,
+            0.002,
+            jumped,
+            &mut vanished
+        ));
+        assert!((deepest(&vanished) + 0.0004).abs() < 1e-4);
     }
 }
