@@ -449,3 +449,39 @@ fn the_palm_is_kept_clear_of_a_tall_part_beside_the_jaws() {
         "palm bottom at {palm_bottom}, post top at 0.09: {o:?}"
     );
 }
+
+#[test]
+fn the_grip_force_read_on_a_many_sided_hull_is_the_motor_limit() {
+    // A standing 32-sided cylinder from the cross-check, gripped across its middle: the fingers
+    // push at their 40 N limit. rapier's manifold holds more points than the solver uses, and the
+    // ones left out keep an old impulse; summing them read 60 N here.
+    let line = r#"{"id": "cylinders-6", "family": "cylinders", "seed": 9006, "friction": 1.0,
+        "pose": {"position_m": [0.0, 0.0, 0.05396], "orientation": [0.0, 0.0, 0.50666, 0.86215]},
+        "settle": "in_place",
+        "grasps": [{"x_m": 0.0, "y_m": 0.0, "yaw_deg": -48.06, "opening_m": 0.08}]}"#;
+    let line = line.replace('\n', " ");
+    let batch = graspsim::trial::batch::Batch::parse(&line, Path::new("t.jsonl")).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let g = gripper();
+    let results = graspsim::trial::batch::run_batch(
+        &batch,
+        &Default::default(),
+        &g,
+        &MeshCache::default(),
+        &pool,
+        None,
+        &|| {},
+    )
+    .unwrap();
+    let o = &results[0].outcome;
+    assert_eq!(o.reason, Reason::Held, "{o:?}");
+    assert!(
+        (o.peak_grip_force_n - g.max_force_n).abs() <= 0.1 * g.max_force_n,
+        "peak finger force {} N under a {} N limit",
+        o.peak_grip_force_n,
+        g.max_force_n
+    );
+}

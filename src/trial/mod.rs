@@ -445,16 +445,32 @@ fn body_pairs<'a>(
     })
 }
 
+/// Normal impulses of the contact points the solver used this step, with their gaps.
+///
+/// Not `ContactPair::total_impulse_magnitude`: it sums every manifold point, and a point the
+/// solver left out (a manifold may hold more points than the solver takes) keeps the impulse of
+/// the last step it took part in (measured: a 40 N finger on a 32-sided hull read 73 N, a fifth
+/// point carrying a stale 32 N).
+fn active_impulses(
+    world: &World,
+    a: RigidBodyHandle,
+    b: RigidBodyHandle,
+) -> impl Iterator<Item = (Real, Real)> + '_ {
+    body_pairs(world, a, b).flat_map(|pair| {
+        pair.solver_manifolds().iter().flat_map(|m| {
+            m.data.solver_contacts.iter().filter_map(move |c| {
+                m.points
+                    .get(c.contact_indices()[0] as usize)
+                    .map(|p| (p.data.impulse, p.dist))
+            })
+        })
+    })
+}
+
 /// Contact force between two bodies' colliders (N).
 fn body_contact_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f32 {
     let dt = world.physics.integration_parameters.dt;
-    let mut f = 0.0;
-    for pair in body_pairs(world, a, b) {
-        if pair.has_any_active_contact() {
-            f += pair.total_impulse_magnitude() / dt;
-        }
-    }
-    f
+    active_impulses(world, a, b).map(|(i, _)| i).sum::<Real>() / dt
 }
 
 /// Gaps up to which a contact point counts as touching: rapier's speculative contacts reach
@@ -465,17 +481,11 @@ pub const TOUCH_GAP_M: f32 = 0.0005;
 /// Contact force between two bodies from the contact points that actually touch (N).
 fn body_touch_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f32 {
     let dt = world.physics.integration_parameters.dt;
-    let mut f = 0.0;
-    for pair in body_pairs(world, a, b) {
-        for m in pair.solver_manifolds() {
-            for p in &m.points {
-                if p.dist <= TOUCH_GAP_M {
-                    f += p.data.impulse / dt;
-                }
-            }
-        }
-    }
-    f
+    active_impulses(world, a, b)
+        .filter(|&(_, gap)| gap <= TOUCH_GAP_M)
+        .map(|(i, _)| i)
+        .sum::<Real>()
+        / dt
 }
 
 /// Touching contact force of the gripper (palm and fingers) on each object.
