@@ -4,8 +4,8 @@
 
 mod common;
 
-/// Agreement of the small set (84 grasps on 14 objects: 91.7 % when measured), less 5 points.
-const MIN_AGREEMENT_PCT: f64 = 86.6;
+/// Agreement of the small set (84 grasps on 14 objects: 92.9 % when measured), less 5 points.
+const MIN_AGREEMENT_PCT: f64 = 87.9;
 
 #[test]
 fn the_small_crosscheck_agrees_with_pybullet() {
