@@ -17,7 +17,7 @@ fn bench(c: &mut Criterion) {
         world.update_queries();
         let cam = Camera::from(&suite.spec.camera);
         c.bench_function(name, |b| {
-            b.iter(|| pool.install(|| render(&world, &cam, &suite.spec.render, 1)))
+            b.iter(|| pool.install(|| render(&world, &cam, &suite.spec.render, None, 1)))
         });
     }
 }

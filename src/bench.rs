@@ -148,6 +148,7 @@ pub fn bench(
                     &p.world,
                     &camera,
                     &suite.spec.render,
+                    suite.spec.camera.noise.as_ref(),
                     1,
                 ));
             }
@@ -249,7 +250,7 @@ pub fn bench(
             let mut det = detect::by_name("antipodal", None, &settings).expect("known detector");
             let input = detect_input(p);
             let g = det.detect(&input, 1, 0).expect("detection runs").grasps;
-            p.camera.grasp_pose(
+            p.frame.grasp_pose(
                 &g.first()
                     .copied()
                     .unwrap_or(crate::grasp::Grasp::new(112.0, 112.0, 0.0, 20.0, 60.0)),

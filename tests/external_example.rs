@@ -1,5 +1,6 @@
-//! The example external detector (examples/detectors/depth_antipodal.py, numpy only) runs from
-//! `run --detector external:…` and its grasps hold, as CI runs it.
+//! The example external detectors — examples/detectors/depth_antipodal.py (numpy only) and
+//! depth_antipodal.rs (the `image` and `serde_json` crates only) — run from
+//! `run --detector external:…` and their grasps hold, as CI runs them.
 
 mod common;
 use common::{graspsim, gripper, label_ground_truth, repo};
@@ -45,22 +46,41 @@ fn the_python_example_detector_runs_from_run_and_its_grasps_hold() {
         eprintln!("no Python with numpy: the example detector is left to CI");
         return;
     };
+    runs_and_holds(&format!(
+        "external:{python} {}",
+        repo("examples/detectors/depth_antipodal.py").display()
+    ));
+}
+
+#[test]
+fn the_rust_example_detector_runs_from_run_and_its_grasps_hold() {
+    // `cargo test` builds the examples next to the test binaries: target/PROFILE/examples.
+    let exe = std::env::current_exe().unwrap();
+    let examples = exe.parent().unwrap().parent().unwrap().join("examples");
+    let detector = examples.join(format!("depth_antipodal{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        detector.exists(),
+        "{} not built: a whole `cargo test` builds the examples, or `cargo build --example \
+         depth_antipodal`",
+        detector.display()
+    );
+    runs_and_holds(&format!("external:{}", detector.display()));
+}
+
+/// `run` with `detector` on the cube and the can, top-2: both scenes hold.
+fn runs_and_holds(detector: &str) {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::write(d.join("s.toml"), SUITE).unwrap();
     let suite = Suite::load(&d.join("s.toml")).unwrap();
     label_ground_truth(&suite, &gripper(), d, 8);
-    let detector = format!(
-        "external:{python} {}",
-        repo("examples/detectors/depth_antipodal.py").display()
-    );
     let g = repo("robots/parallel_jaw.toml");
     let out = graspsim(
         &[
             "run",
             "s.toml",
             "--detector",
-            &detector,
+            detector,
             "--top-k",
             "2",
             "--gripper",

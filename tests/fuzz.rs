@@ -415,6 +415,7 @@ fn recording() -> &'static Vec<u8> {
             pso: Vec::new(),
             detect_ms: 1.0,
             log: vec!["made for fuzzing".into()],
+            camera: None,
             trials: vec![
                 tape.clone(),
                 TrialTape {

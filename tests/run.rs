@@ -235,6 +235,7 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
                 Topic::Log => {
                     assert!(!Log::decode(d).unwrap().message.is_empty());
                 }
+                Topic::CameraCalibration => unreachable!("not in Topic::ALL"),
             }
         }
         let info = rec

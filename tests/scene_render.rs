@@ -23,6 +23,7 @@ fn settle_and_render(suite: &Suite, scene: usize, cache: &MeshCache) -> (World, 
         &world,
         &Camera::from(&suite.spec.camera),
         &suite.spec.render,
+        suite.spec.camera.noise.as_ref(),
         7,
     );
     (world, frame)
@@ -314,6 +315,7 @@ fn run_once(suite: &Suite, threads: usize, seed: u64) -> (Vec<u8>, Vec<[f32; 3]>
             &world,
             &Camera::from(&suite.spec.camera),
             &suite.spec.render,
+            suite.spec.camera.noise.as_ref(),
             seed,
         );
         let poses = world.object_poses().iter().map(|p| p.position_m).collect();

@@ -38,15 +38,14 @@ impl Foreground {
             .collect()
     }
 
-    /// From depth (metres from a camera `camera_height_m` above the table), if given; else from
-    /// colour.
-    pub fn estimate(rgb: &RgbImage, depth: Option<(&[f32], f32)>) -> Foreground {
+    /// From heights above the table (from depth: [`DetectInput::heights`](super::DetectInput::heights)),
+    /// if given; else from colour.
+    pub fn estimate(rgb: &RgbImage, heights: Option<&[f32]>) -> Foreground {
         let (w, h) = (rgb.width(), rgb.height());
-        let mask: Vec<u32> = match depth {
-            Some((d, cam)) if d.len() == (w * h) as usize => d
-                .iter()
-                .map(|&z| (z.is_finite() && z > 0.0 && cam - z > MIN_HEIGHT_M) as u32)
-                .collect(),
+        let mask: Vec<u32> = match heights {
+            Some(hs) if hs.len() == (w * h) as usize => {
+                hs.iter().map(|&z| (z > MIN_HEIGHT_M) as u32).collect()
+            }
             _ => colour_mask(rgb),
         };
         Foreground::from_mask(w, h, mask)
@@ -182,17 +181,17 @@ mod tests {
         assert_eq!(f.pixels, 400);
         assert_eq!(f.centroid, [29.5, 19.5]);
         assert_eq!(f.extent_px, 20.0);
-        let depth: Vec<f32> = (0..64 * 64)
+        let heights: Vec<f32> = (0..64 * 64)
             .map(|i| {
                 let (u, v) = (i % 64, i / 64);
                 if (20..40).contains(&u) && (10..30).contains(&v) {
-                    0.95
+                    0.05
                 } else {
-                    1.0
+                    0.0
                 }
             })
             .collect();
-        let g = Foreground::estimate(&rgb, Some((&depth, 1.0)));
+        let g = Foreground::estimate(&rgb, Some(&heights));
         assert_eq!(g.mask, f.mask);
     }
 }

@@ -62,6 +62,32 @@ impl<'a> DetectInput<'a> {
     }
 }
 
+impl DetectInput<'_> {
+    /// Height above the table at each pixel (0 where there is no depth), when there is depth:
+    /// the camera plane's height less the depth for a camera looking straight down, through the
+    /// camera's own mapping for a tilted one.
+    pub fn heights(&self) -> Option<Vec<f32>> {
+        let (depth, camera_height_m) = self.depth?;
+        let w = self.rgb.width().max(1) as usize;
+        let tilted = self.camera.filter(|c| !c.is_top_down());
+        Some(
+            depth
+                .iter()
+                .enumerate()
+                .map(|(i, &z)| {
+                    if !(z.is_finite() && z > 0.0) {
+                        return 0.0;
+                    }
+                    match tilted {
+                        None => camera_height_m - z,
+                        Some(c) => c.height_at((i % w) as f32, (i / w) as f32, z),
+                    }
+                })
+                .collect(),
+        )
+    }
+}
+
 /// What a detector found.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Detection {
@@ -205,7 +231,7 @@ fn search_space(input: &DetectInput, fg: &Foreground, settings: &DetectorSetting
 }
 
 fn patch_source(model: &Model, input: &DetectInput) -> PatchSource {
-    PatchSource::new(input.rgb, input.depth, model.channels)
+    PatchSource::from_heights(input.rgb, input.heights().as_deref(), model.channels)
 }
 
 /// The CNN's probability for each rectangle; a model that fails is an error, never a score of 0.
@@ -232,7 +258,7 @@ impl Detector for PsoCnn {
         seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.depth);
+        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
         let src = patch_source(&self.model, input);
         let space = search_space(input, &fg, &self.settings);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -290,7 +316,7 @@ impl Detector for GridCnn {
         _seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.depth);
+        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
         let src = patch_source(&self.model, input);
         let e = fg.extent_px.max(8.0);
         let step = (e / 6.0).max(4.0);
@@ -340,7 +366,7 @@ impl Detector for Antipodal {
         _seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.depth);
+        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
         let blobs = foreground::blobs(&fg.mask, fg.width);
         let mut out = Vec::new();
         if let Some(b) = blobs.first() {
@@ -390,7 +416,7 @@ impl Detector for RandomOnObject {
         seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.depth);
+        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
         let on: Vec<usize> = fg
             .mask
             .iter()

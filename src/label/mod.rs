@@ -142,7 +142,7 @@ pub fn label_scene(
     let records: Vec<CandidateRecord> = candidates
         .par_iter()
         .map(|c| {
-            let pose = prepared.camera.grasp_pose(&c.grasp);
+            let pose = prepared.frame.grasp_pose(&c.grasp);
             let mut outcome = pipeline::execute(prepared, gripper, &pose, &suite.spec.trial);
             outcome.final_poses.clear();
             progress.inc(1);

@@ -47,9 +47,40 @@ pub struct PatchSource {
 const HEIGHT_SCALE_PER_M: f32 = 5.0;
 
 impl PatchSource {
+    /// From an RGB image and, for [`Channels::Rgbd`], heights above the table per pixel (0 where
+    /// there is no depth).
+    pub fn from_heights(
+        rgb: &RgbImage,
+        heights: Option<&[f32]>,
+        channels: Channels,
+    ) -> PatchSource {
+        PatchSource::build(rgb, channels, |i| {
+            heights.and_then(|hs| hs.get(i)).map(|&h| h.max(0.0))
+        })
+    }
+
     /// From an RGB image and, for [`Channels::Rgbd`], its depth in metres with the camera height
     /// (height above the table = camera height − depth).
     pub fn new(rgb: &RgbImage, depth: Option<(&[f32], f32)>, channels: Channels) -> PatchSource {
+        PatchSource::build(rgb, channels, |i| {
+            depth.and_then(|(d, camera_height)| {
+                d.get(i).map(|&z| {
+                    if z > 0.0 {
+                        (camera_height - z).max(0.0)
+                    } else {
+                        0.0
+                    }
+                })
+            })
+        })
+    }
+
+    /// `height_of(i)`: pixel i's height above the table, where known.
+    fn build(
+        rgb: &RgbImage,
+        channels: Channels,
+        height_of: impl Fn(usize) -> Option<f32>,
+    ) -> PatchSource {
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
         let n = w * h;
         let mut planes = vec![0.0f32; n * channels.count()];
@@ -59,14 +90,9 @@ impl PatchSource {
             }
         }
         if channels == Channels::Rgbd {
-            if let Some((d, camera_height)) = depth {
-                for i in 0..n.min(d.len()) {
-                    let height = if d[i] > 0.0 {
-                        (camera_height - d[i]).max(0.0)
-                    } else {
-                        0.0
-                    };
-                    planes[3 * n + i] = (height * HEIGHT_SCALE_PER_M).min(1.0) - 0.5;
+            for i in 0..n {
+                if let Some(above) = height_of(i) {
+                    planes[3 * n + i] = (above * HEIGHT_SCALE_PER_M).min(1.0) - 0.5;
                 }
             }
         }

@@ -74,7 +74,13 @@ pub fn prepare(
     world.update_queries();
     let camera = Camera::from(&suite.spec.camera);
     let render_seed = seed.unwrap_or_else(|| render_seed(suite, scene));
-    let frame = render::render(&world, &camera, &suite.spec.render, render_seed);
+    let frame = render::render(
+        &world,
+        &camera,
+        &suite.spec.render,
+        suite.spec.camera.noise.as_ref(),
+        render_seed,
+    );
     Ok(Prepared {
         world,
         settle,

@@ -75,7 +75,7 @@ impl SceneContext<'_> {
             .iter()
             .zip(tapes)
             .map(|(e, tape)| {
-                let pose = self.prepared.camera.grasp_pose(&e.grasp);
+                let pose = self.prepared.frame.grasp_pose(&e.grasp);
                 self.trial(e.rank, Some(e.grasp), pose, &e.outcome, scene_success, tape)
             })
             .collect()
@@ -101,6 +101,7 @@ impl SceneContext<'_> {
             detect_ms: detection.map_or(0.0, |d| d.millis),
             log,
             trials,
+            camera: Some(frame.camera),
         }
     }
 }

@@ -40,6 +40,8 @@ pub enum Topic {
     Pso,
     Trial,
     Log,
+    /// Only in recordings of a pinhole camera (an orthographic one has no calibration).
+    CameraCalibration,
 }
 
 impl Topic {
@@ -64,6 +66,7 @@ impl Topic {
             Topic::Pso => "/pso",
             Topic::Trial => "/trial",
             Topic::Log => "/log",
+            Topic::CameraCalibration => "/camera/calibration",
         }
     }
 
@@ -91,6 +94,7 @@ impl Topic {
             Topic::Pso => json::<PsoMessage>("graspsim.PsoIteration"),
             Topic::Trial => json::<TrialRecord>("graspsim.Trial"),
             Topic::Log => proto::<Log>(),
+            Topic::CameraCalibration => proto::<foxglove::messages::CameraCalibration>(),
         }
     }
 }
@@ -157,6 +161,8 @@ pub struct SceneRecording {
     /// Lines for `/log`.
     pub log: Vec<String>,
     pub trials: Vec<TrialTape>,
+    /// The camera, for `/camera/calibration` and its frame on `/tf` (pinhole cameras).
+    pub camera: Option<crate::render::Camera>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -277,10 +283,29 @@ impl Recorder {
         }
     }
 
+    /// The channel of `topic`, added on first use for those not in [`Topic::ALL`].
+    fn channel(&mut self, topic: Topic) -> Result<u16, RecordError> {
+        if let Some(&id) = self.channels.get(&topic) {
+            return Ok(id);
+        }
+        let (name, enc, data, msg_enc) = topic.schema();
+        let schema = self
+            .writer
+            .add_schema(&name, &enc, &data)
+            .map_err(|e| self.mcap_err(e))?;
+        let id = self
+            .writer
+            .add_channel(schema, topic.name(), &msg_enc, &BTreeMap::new())
+            .map_err(|e| self.mcap_err(e))?;
+        self.channels.insert(topic, id);
+        Ok(id)
+    }
+
     fn put(&mut self, topic: Topic, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
+        let channel_id = self.channel(topic)?;
         self.sequence += 1;
         let header = mcap::records::MessageHeader {
-            channel_id: self.channels[&topic],
+            channel_id,
             sequence: self.sequence,
             log_time,
             publish_time: log_time,
@@ -328,7 +353,7 @@ impl Recorder {
             t0,
             &CompressedImage {
                 timestamp: Some(image_stamp),
-                frame_id: "camera".into(),
+                frame_id: crate::render::CAMERA_FRAME.into(),
                 data: s.rgb_png.clone().into(),
                 format: "png".into(),
             },
@@ -339,7 +364,7 @@ impl Recorder {
             t0,
             &RawImage {
                 timestamp: Some(image_stamp),
-                frame_id: "camera".into(),
+                frame_id: crate::render::CAMERA_FRAME.into(),
                 width: s.width,
                 height: s.height,
                 encoding: "32FC1".into(),
@@ -347,6 +372,49 @@ impl Recorder {
                 data: depth.into(),
             },
         )?;
+        if let Some(camera) = s.camera {
+            if let Some(info) = camera.camera_info() {
+                let f64s = |v: &[f32]| v.iter().map(|&x| x as f64).collect::<Vec<f64>>();
+                self.put_msg(
+                    Topic::CameraCalibration,
+                    t0,
+                    &foxglove::messages::CameraCalibration {
+                        timestamp: Some(image_stamp),
+                        frame_id: info.frame_id.clone(),
+                        width: info.width,
+                        height: info.height,
+                        distortion_model: info.distortion_model.clone(),
+                        d: f64s(&info.d),
+                        k: f64s(&info.k),
+                        r: f64s(&info.r),
+                        p: f64s(&info.p),
+                    },
+                )?;
+                let (t, q) = camera.optical_frame();
+                self.put_msg(
+                    Topic::Tf,
+                    t0,
+                    &foxglove::messages::FrameTransforms {
+                        transforms: vec![foxglove::messages::FrameTransform {
+                            timestamp: Some(image_stamp),
+                            parent_frame_id: world::WORLD_FRAME.into(),
+                            child_frame_id: crate::render::CAMERA_FRAME.into(),
+                            translation: Some(foxglove::messages::Vector3 {
+                                x: t[0] as f64,
+                                y: t[1] as f64,
+                                z: t[2] as f64,
+                            }),
+                            rotation: Some(foxglove::messages::Quaternion {
+                                x: q[0] as f64,
+                                y: q[1] as f64,
+                                z: q[2] as f64,
+                                w: q[3] as f64,
+                            }),
+                        }],
+                    },
+                )?;
+            }
+        }
         self.put_msg(Topic::Annotations, t0, &annotations(s, image_stamp, None))?;
         for line in &s.log {
             self.log_at(t0, LogLevel::Info, &format!("{}: {line}", s.scene))?;

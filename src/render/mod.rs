@@ -1,5 +1,6 @@
-//! Stage 2, rendering: a top-down orthographic RGB-D camera over the settled world, one ray per
-//! pixel through rapier's query pipeline.
+//! Stage 2, rendering: a top-down RGB-D camera (orthographic or pinhole) over the settled world,
+//! one ray per pixel through rapier's query pipeline, with a real sensor's noise where the suite
+//! asks for it.
 
 pub mod camera;
 
@@ -10,11 +11,11 @@ use rapier3d::math::Vector;
 use rapier3d::prelude::*;
 use rayon::prelude::*;
 
-pub use camera::{Camera, CameraFile};
+pub use camera::{Camera, CameraFile, CameraInfo, Intrinsics, CAMERA_FRAME};
 
 use crate::image_io::{self, write_png, ImageIoError};
 use crate::scene::world::{decode_user_data, ColliderRole, World};
-use crate::scene::RenderSpec;
+use crate::scene::{NoiseSpec, RenderSpec};
 
 /// Colour of what lies beyond the table edge.
 const BACKGROUND: [f32; 3] = [0.12, 0.12, 0.13];
@@ -50,13 +51,33 @@ impl Frame {
     pub fn height_at(&self, u: u32, v: u32) -> f32 {
         let d = self.depth_at(u, v);
         if d > 0.0 {
-            self.camera.height_m - d
+            self.camera.height_at(u as f32, v as f32, d)
         } else {
             0.0
         }
     }
     pub fn mask_at(&self, u: u32, v: u32) -> u32 {
         self.mask[self.index(u, v)]
+    }
+
+    /// The world grasp of a rectangle in this frame: through the depth under its centre (the
+    /// table plane where there is none), as a robot would convert its detector's output.
+    pub fn grasp_pose(&self, g: &crate::grasp::Grasp) -> crate::grasp::GraspPose {
+        let (u, v) = (g.x.round(), g.y.round());
+        let inside = u >= 0.0
+            && v >= 0.0
+            && u < self.camera.width_px as f32
+            && v < self.camera.height_px as f32;
+        let d = if inside {
+            self.depth_at(u as u32, v as u32)
+        } else {
+            0.0
+        };
+        if d > 0.0 {
+            self.camera.grasp_pose_at_depth(g, d)
+        } else {
+            self.camera.grasp_pose(g)
+        }
     }
 
     /// Depth as the 16-bit PNG image (0.1 mm units, saturating at 6.5 m).
@@ -160,33 +181,47 @@ impl Look {
     }
 }
 
-/// Renders RGB, depth and mask. `seed` drives domain randomisation when the spec enables it.
+/// Renders RGB, depth and mask. `seed` drives domain randomisation when the spec enables it, and
+/// the sensor noise when `noise` is given.
 /// The world's broad phase must be current: call [`World::update_queries`] after moving bodies.
-pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> Frame {
+pub fn render(
+    world: &World,
+    camera: &Camera,
+    spec: &RenderSpec,
+    noise: Option<&NoiseSpec>,
+    seed: u64,
+) -> Frame {
     let look = Look::new(world, spec, seed);
     let (w, h) = (camera.width_px as usize, camera.height_px as usize);
     let mut rgb = vec![0u8; w * h * 3];
     let mut depth_m = vec![0f32; w * h];
     let mut mask = vec![0u32; w * h];
+    // Cosine between each hit's surface normal and the way back to the camera.
+    let mut facing = vec![1f32; w * h];
     let pw = &world.physics;
-    let max_toi = camera.height_m + world.table_spec.thickness_m + 1.0;
+    // A tilted camera sees the table further off than its height.
+    let reach = if camera.is_top_down() { 1.0 } else { 4.0 };
+    let max_toi = (camera.height_m + world.table_spec.thickness_m + 1.0) * reach;
     let seen = |_: ColliderHandle, c: &Collider| {
         let (_, role) = decode_user_data(c.user_data);
         matches!(role, ColliderRole::Solid | ColliderRole::VisualOnly)
     };
+    let exposure = noise.map_or(1.0, |n| {
+        1.0 + n.exposure_jitter * (2.0 * hash01(seed ^ 0xE7, 3, 5) - 1.0)
+    });
+    let rgb_sigma = noise.map_or(0.0, |n| n.rgb_sigma);
     rgb.par_chunks_mut(w * 3)
         .zip(depth_m.par_chunks_mut(w))
         .zip(mask.par_chunks_mut(w))
+        .zip(facing.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(v, ((rgb_row, depth_row), mask_row))| {
+        .for_each(|(v, (((rgb_row, depth_row), mask_row), facing_row))| {
             let qp = world.query_pipeline(&seen);
             for u in 0..w {
-                let [x, y] = camera.pixel_to_world(u as f32, v as f32);
-                let ray = Ray::new(
-                    Vector::new(x, y, camera.height_m),
-                    Vector::new(0.0, 0.0, -1.0),
-                );
-                let (color, d, id) = match qp.cast_ray_and_get_normal(&ray, max_toi, true) {
+                let (o, d) = camera.ray(u as f32, v as f32);
+                // The direction's z is −1, so the time of impact is the depth.
+                let ray = Ray::new(Vector::new(o[0], o[1], o[2]), Vector::new(d[0], d[1], d[2]));
+                let (color, depth, id) = match qp.cast_ray_and_get_normal(&ray, max_toi, true) {
                     Some((handle, hit)) => {
                         let (id, _) = decode_user_data(pw.colliders[handle].user_data);
                         let mut n = hit.normal;
@@ -195,6 +230,7 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
                             // thin or open mesh seen from inside: light it as its front.
                             n = -n;
                         }
+                        facing_row[u] = -n.dot(ray.dir.normalize());
                         let base = if id == 0 {
                             let mut c = look.table;
                             if look.table_noise > 0.0 {
@@ -214,12 +250,19 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
                     None => (BACKGROUND, 0.0, 0),
                 };
                 for (ch, c) in color.iter().enumerate() {
+                    let mut c = c * exposure;
+                    if rgb_sigma > 0.0 {
+                        c += rgb_sigma * gaussian(seed ^ 0xC0, (v * w + u) as u64, ch as u64);
+                    }
                     rgb_row[u * 3 + ch] = (c.clamp(0.0, 1.0) * 255.0).round() as u8;
                 }
-                depth_row[u] = d;
+                depth_row[u] = depth;
                 mask_row[u] = id;
             }
         });
+    if let Some(n) = noise {
+        depth_m = noisy_depth(&depth_m, &facing, w, h, n, seed);
+    }
     Frame {
         camera: *camera,
         rgb: RgbImage::from_raw(camera.width_px, camera.height_px, rgb)
@@ -227,4 +270,55 @@ pub fn render(world: &World, camera: &Camera, spec: &RenderSpec, seed: u64) -> F
         depth_m,
         mask,
     }
+}
+
+/// A standard normal deviate from integers (Box–Muller on two hashes).
+fn gaussian(seed: u64, a: u64, b: u64) -> f32 {
+    let u1 = hash01(seed, a, 2 * b).max(1e-7);
+    let u2 = hash01(seed, a, 2 * b + 1);
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+}
+
+/// What a structured-light or stereo depth sensor returns of an ideal depth image: no return
+/// at silhouette edges (a neighbour's depth jumps by more than `edge_jump_m`) and on faces
+/// turned away from the camera, an error whose σ grows with the square of the depth, and
+/// readings rounded to the sensor's step.
+fn noisy_depth(
+    depth: &[f32],
+    facing: &[f32],
+    w: usize,
+    h: usize,
+    n: &NoiseSpec,
+    seed: u64,
+) -> Vec<f32> {
+    let steep_cos = n.steep_deg.to_radians().cos();
+    let mut out = vec![0f32; depth.len()];
+    out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        for (u, out) in row.iter_mut().enumerate() {
+            let i = v * w + u;
+            let d = depth[i];
+            if d <= 0.0 || facing[i] < steep_cos {
+                continue;
+            }
+            let edge = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
+                .iter()
+                .any(|&(du, dv)| {
+                    let (nu, nv) = (u as i64 + du, v as i64 + dv);
+                    if nu < 0 || nv < 0 || nu >= w as i64 || nv >= h as i64 {
+                        return false;
+                    }
+                    let e = depth[nv as usize * w + nu as usize];
+                    e <= 0.0 || (e - d).abs() > n.edge_jump_m
+                });
+            if edge {
+                continue;
+            }
+            let mut z = d + n.depth_sigma_at_1m_m * d * d * gaussian(seed ^ 0xDE, i as u64, 0);
+            if n.depth_step_m > 0.0 {
+                z = (z / n.depth_step_m).round() * n.depth_step_m;
+            }
+            *out = z.max(0.0);
+        }
+    });
+    out
 }

@@ -158,7 +158,7 @@ impl SuiteRun<'_> {
             .take(k)
             .enumerate()
             .map(|(rank, g)| {
-                let pose = prepared.camera.grasp_pose(g);
+                let pose = prepared.frame.grasp_pose(g);
                 let outcome = if self.record {
                     let (outcome, tape) =
                         pipeline::execute_taped(&prepared, self.gripper, &pose, protocol);
@@ -470,7 +470,7 @@ pub fn try_grasp(
             source,
         })?;
     let (rectangle, pose) = match given {
-        GivenGrasp::Rectangle(g) => (Some(g), prepared.camera.grasp_pose(&g)),
+        GivenGrasp::Rectangle(g) => (Some(g), prepared.frame.grasp_pose(&g)),
         GivenGrasp::World(p) => (None, p),
     };
     if [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m]

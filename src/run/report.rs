@@ -220,8 +220,14 @@ pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
             (i as u32 % cols) * tile,
             (i as u32 / cols) * (tile + label_h),
         );
-        let mut t = image::imageops::resize(img, tile, tile, image::imageops::FilterType::Triangle);
-        let f = tile as f32 / img.width().max(1) as f32;
+        // One scale for both axes, so a 640 × 480 image keeps its shape (and its rectangles
+        // their place), centred in the tile.
+        let f = tile as f32 / img.width().max(img.height()).max(1) as f32;
+        let (tw, th) = (
+            ((img.width() as f32 * f).round() as u32).clamp(1, tile),
+            ((img.height() as f32 * f).round() as u32).clamp(1, tile),
+        );
+        let mut t = image::imageops::resize(img, tw, th, image::imageops::FilterType::Triangle);
         if let Some(e) = s.executed.first() {
             let c = if e.outcome.success {
                 draw::GREEN
@@ -230,7 +236,12 @@ pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
             };
             draw::grasp(&mut t, &e.grasp, f, c, c, 2);
         }
-        image::imageops::overlay(&mut sheet, &t, cx as i64, (cy + label_h) as i64);
+        image::imageops::overlay(
+            &mut sheet,
+            &t,
+            (cx + (tile - tw) / 2) as i64,
+            (cy + label_h + (tile - th) / 2) as i64,
+        );
         let mark = if s.success { "ok" } else { "FAIL" };
         draw::text(
             &mut sheet,

@@ -15,7 +15,10 @@ use std::path::PathBuf;
 
 pub use mesh::MeshCache;
 pub use object::{ObjectDef, Shape};
-pub use spec::{CameraSpec, ObjectSpec, PhysicsSpec, RenderSpec, SuiteSpec, TableSpec};
+pub use spec::{
+    CameraModelSpec, CameraSpec, NoiseSpec, ObjectSpec, PhysicsSpec, RenderSpec, SuiteSpec,
+    TableSpec,
+};
 pub use suite::{Scene, Suite};
 pub use world::{ObjectPose, SettleReport, World};
 

@@ -38,14 +38,249 @@ pub struct SuiteSpec {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
+    #[serde(default, skip_serializing_if = "CameraModelSpec::is_orthographic")]
+    pub model: CameraModelSpec,
+    /// Image size (a preset's when left out).
+    #[serde(default)]
     pub width_px: u32,
+    #[serde(default)]
     pub height_px: u32,
-    /// Ground sampling distance of the orthographic camera.
+    /// Ground sampling distance of the orthographic camera (a pinhole camera's follows from its
+    /// focal length and height).
+    #[serde(default = "default_m_per_px")]
     pub m_per_px: f32,
-    /// World (x, y) under the image centre.
+    /// World (x, y) under the image centre (a pinhole camera's optical centre is above it).
     pub center_m: [f32; 2],
-    /// Height of the image plane above the table; rays start there, so it bounds object height.
+    /// Height of the image plane (the pinhole) above the table; rays start there, so it bounds
+    /// object height.
     pub height_m: f32,
+    /// Pinhole intrinsics in pixels; `fov_deg` (horizontal) instead of `fx`/`fy`, the image centre
+    /// for `cx`/`cy` when left out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fx: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fy: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cx: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cy: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fov_deg: Option<f32>,
+    /// A pinhole camera's tilt from straight down (degrees, towards world +y); it then looks at
+    /// `center_m` on the table from `height_m` above it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_deg: Option<f32>,
+    /// Sensor noise; none when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseSpec>,
+}
+
+impl CameraSpec {
+    /// The image size: as given, else the preset's.
+    pub fn size_px(&self) -> [u32; 2] {
+        match (self.width_px, self.height_px, self.model.preset()) {
+            (0, 0, Some((_, size))) => size,
+            (w, h, _) => [w, h],
+        }
+    }
+
+    /// Pinhole intrinsics (fx, fy, cx, cy) in pixels: as given, else from `fov_deg` or the
+    /// preset, the principal point at the image centre when not given; none for orthographic.
+    pub fn intrinsics(&self) -> Option<[f32; 4]> {
+        if self.model.is_orthographic() {
+            return None;
+        }
+        let [w, h] = self.size_px();
+        let preset = self.model.preset().map(|(k, _)| k);
+        let from_fov = self
+            .fov_deg
+            .map(|f| w as f32 / 2.0 / (f.to_radians() / 2.0).tan());
+        let fx = self.fx.or(from_fov).or(preset.map(|k| k[0])).unwrap_or(0.0);
+        let fy = self
+            .fy
+            .or(self.fx)
+            .or(from_fov)
+            .or(preset.map(|k| k[1]))
+            .unwrap_or(fx);
+        let cx = self
+            .cx
+            .or(preset.map(|k| k[2]))
+            .unwrap_or((w as f32 - 1.0) / 2.0);
+        let cy = self
+            .cy
+            .or(preset.map(|k| k[3]))
+            .unwrap_or((h as f32 - 1.0) / 2.0);
+        Some([fx, fy, cx, cy])
+    }
+
+    /// Metres per pixel on the table top (a tilted camera's at the image centre, across the tilt).
+    pub fn table_m_per_px(&self) -> f32 {
+        match self.intrinsics() {
+            Some([fx, ..]) => self.height_m / self.tilt_deg.unwrap_or(0.0).to_radians().cos() / fx,
+            None => self.m_per_px,
+        }
+    }
+
+    /// Why this camera cannot be built, if it cannot.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let [w, h] = self.size_px();
+        if w == 0 || h == 0 || w > 8192 || h > 8192 {
+            return Err((
+                "camera".into(),
+                format!("image size must be 1..8192 px, got {w}×{h}"),
+            ));
+        }
+        if self.model == CameraModelSpec::Pinhole && self.fx.is_none() && self.fov_deg.is_none() {
+            return Err((
+                "camera".into(),
+                "a pinhole camera needs `fx` (and optionally `fy`, `cx`, `cy`) or `fov_deg`".into(),
+            ));
+        }
+        if let Some(t) = self.tilt_deg {
+            if self.model.is_orthographic() {
+                return Err((
+                    "camera.tilt_deg".into(),
+                    "a tilt needs `model = \"pinhole\"` or a preset".into(),
+                ));
+            }
+            if !(t.is_finite() && t.abs() <= 60.0) {
+                return Err((
+                    "camera.tilt_deg".into(),
+                    format!("must be within ±60°, got {t}"),
+                ));
+            }
+        }
+        if let Some(f) = self.fov_deg {
+            if !(f > 1.0 && f < 170.0) {
+                return Err((
+                    "camera.fov_deg".into(),
+                    format!("must be in (1, 170), got {f}"),
+                ));
+            }
+        }
+        if let Some([fx, fy, cx, cy]) = self.intrinsics() {
+            for (v, name) in [(fx, "fx"), (fy, "fy")] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err((format!("camera.{name}"), format!("must be > 0, got {v}")));
+                }
+            }
+            for (v, name) in [(cx, "cx"), (cy, "cy")] {
+                if !v.is_finite() {
+                    return Err((format!("camera.{name}"), "must be finite".into()));
+                }
+            }
+        } else if [self.fx, self.fy, self.cx, self.cy, self.fov_deg]
+            .iter()
+            .any(|v| v.is_some())
+        {
+            return Err((
+                "camera".into(),
+                "intrinsics (fx, fy, cx, cy, fov_deg) need `model = \"pinhole\"` or a preset"
+                    .into(),
+            ));
+        }
+        if let Some(n) = &self.noise {
+            for (v, name) in [
+                (n.depth_sigma_at_1m_m, "depth_sigma_at_1m_m"),
+                (n.depth_step_m, "depth_step_m"),
+                (n.rgb_sigma, "rgb_sigma"),
+                (n.exposure_jitter, "exposure_jitter"),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err((
+                        format!("camera.noise.{name}"),
+                        format!("must be ≥ 0, got {v}"),
+                    ));
+                }
+            }
+            if !(n.edge_jump_m > 0.0 && n.edge_jump_m.is_finite()) {
+                return Err((
+                    "camera.noise.edge_jump_m".into(),
+                    format!("must be > 0, got {}", n.edge_jump_m),
+                ));
+            }
+            if !(n.steep_deg > 0.0 && n.steep_deg <= 90.0) {
+                return Err((
+                    "camera.noise.steep_deg".into(),
+                    format!("must be in (0, 90], got {}", n.steep_deg),
+                ));
+            }
+            if n.exposure_jitter >= 1.0 {
+                return Err((
+                    "camera.noise.exposure_jitter".into(),
+                    format!("must be below 1, got {}", n.exposure_jitter),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn default_m_per_px() -> f32 {
+    0.001
+}
+
+/// The camera's projection.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraModelSpec {
+    /// Parallel rays straight down, `m_per_px` on the table: the paper's suites.
+    #[default]
+    Orthographic,
+    /// Rays through a pinhole at `height_m` with the given intrinsics.
+    Pinhole,
+    /// Intel RealSense D435's colour stream at 640 × 480 (fx = fy = 615, cx = 320, cy = 240).
+    RealsenseD435,
+    /// Microsoft Kinect v1 at 640 × 480 (fx = fy = 525, cx = 319.5, cy = 239.5).
+    KinectV1,
+}
+
+impl CameraModelSpec {
+    pub fn is_orthographic(&self) -> bool {
+        *self == CameraModelSpec::Orthographic
+    }
+
+    /// A preset's published intrinsics (fx, fy, cx, cy) and image size.
+    pub fn preset(&self) -> Option<([f32; 4], [u32; 2])> {
+        match self {
+            CameraModelSpec::RealsenseD435 => Some(([615.0, 615.0, 320.0, 240.0], [640, 480])),
+            CameraModelSpec::KinectV1 => Some(([525.0, 525.0, 319.5, 239.5], [640, 480])),
+            _ => None,
+        }
+    }
+}
+
+/// Depth and colour noise of a real RGB-D sensor, drawn from the render seed.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseSpec {
+    /// σ of the depth error at 1 m; it grows with the square of the depth, as measured for
+    /// structured-light and stereo sensors (Kinect v1: 1.4 mm at 1 m, Khoshelham & Elberink 2012).
+    pub depth_sigma_at_1m_m: f32,
+    /// Depth readings are rounded to this step.
+    pub depth_step_m: f32,
+    /// No depth where a neighbouring pixel's depth differs by more than this (silhouette edges,
+    /// where structured light and stereo both lose the pattern).
+    pub edge_jump_m: f32,
+    /// No depth on faces turned further than this from the camera.
+    pub steep_deg: f32,
+    /// σ of per-pixel colour noise, as a fraction of full scale.
+    pub rgb_sigma: f32,
+    /// Exposure: each frame's brightness is scaled by a factor in 1 ± this.
+    pub exposure_jitter: f32,
+}
+
+impl Default for NoiseSpec {
+    fn default() -> Self {
+        NoiseSpec {
+            depth_sigma_at_1m_m: 0.0014,
+            depth_step_m: 0.001,
+            edge_jump_m: 0.01,
+            steep_deg: 75.0,
+            rgb_sigma: 0.02,
+            exposure_jitter: 0.1,
+        }
+    }
 }
 
 impl Default for CameraSpec {
@@ -53,11 +288,19 @@ impl Default for CameraSpec {
         // 224 px at 1 mm per pixel: a 22.4 cm field, the input size of the paper's detector
         // (§5.2) with objects of a few centimetres spanning tens of pixels.
         Self {
+            model: CameraModelSpec::Orthographic,
             width_px: 224,
             height_px: 224,
             m_per_px: 0.001,
             center_m: [0.0, 0.0],
             height_m: 1.0,
+            fx: None,
+            fy: None,
+            cx: None,
+            cy: None,
+            fov_deg: None,
+            tilt_deg: None,
+            noise: None,
         }
     }
 }

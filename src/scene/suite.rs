@@ -217,8 +217,8 @@ impl Suite {
                 "it has no scenes: add at least one [[scenes]] table".into(),
             ));
         }
-        let cam = &spec.camera;
-        let field_radius = 0.3 * cam.width_px.min(cam.height_px) as f32 * cam.m_per_px;
+        let [w, h] = spec.camera.size_px();
+        let field_radius = 0.3 * w.min(h) as f32 * spec.camera.table_m_per_px();
         let mut names = HashSet::new();
         let mut expanded = Vec::with_capacity(spec.scenes.len());
         for (ti, s) in spec.scenes.iter().enumerate() {
@@ -268,7 +268,7 @@ impl Suite {
             family::place(
                 &mut to_place,
                 &s.objects,
-                cam.center_m,
+                spec.camera.center_m,
                 field_radius,
                 crate::util::mix_seed(scene_seed, u64::MAX),
             );
@@ -368,15 +368,7 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         }
     };
     let c = &s.camera;
-    if c.width_px == 0 || c.height_px == 0 || c.width_px > 8192 || c.height_px > 8192 {
-        return Err((
-            "camera".into(),
-            format!(
-                "image size must be 1..8192 px, got {}×{}",
-                c.width_px, c.height_px
-            ),
-        ));
-    }
+    c.check()?;
     pos(c.m_per_px, "camera.m_per_px")?;
     pos(c.height_m, "camera.height_m")?;
     if c.center_m.iter().any(|v| !v.is_finite()) {
