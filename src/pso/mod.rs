@@ -53,7 +53,9 @@ impl Default for PsoConfig {
             c1: 1.4,
             c2: 1.4,
             opening_px: [10.0, 100.0],
-            jaw_px: [8.0, 40.0],
+            // The labels' jaws are 15, 20 and 25 px; a swarm free to try 8–40 px found patches
+            // the model never saw (six detector seeds: `unseen` top-1 82.8 → 84.4 % with 12–30).
+            jaw_px: [12.0, 30.0],
             aspect: [0.6, 8.0],
             area_px2: [100.0, 4000.0],
             max_step_fraction: 0.25,
