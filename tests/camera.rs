@@ -48,6 +48,15 @@ fn settle_and_render(s: &Suite, seed: u64) -> (World, Frame) {
     (world, frame)
 }
 
+/// The `antipodal` detector's best rectangle on `frame`, as `run` would detect it.
+fn antipodal(frame: &Frame, g: &graspsim::gripper::Gripper) -> graspsim::grasp::Grasp {
+    let settings = DetectorSettings::new(frame.camera.m_to_px(g.max_opening_m));
+    let mut det = detect::by_name("antipodal", None, &settings).unwrap();
+    det.detect(&DetectInput::from_frame(frame, "cube".into()), 1, 0)
+        .unwrap()
+        .grasps[0]
+}
+
 /// Where the intrinsics put world point (x, y, z): u = cx + fx·x / (H − z), v = cy − fy·y / (H − z).
 fn predicted(x: f32, y: f32, z: f32) -> [f32; 2] {
     let d = 0.6 - z;
@@ -118,12 +127,7 @@ fn a_grasp_found_on_the_pinhole_image_is_carried_out_where_the_rectangle_was() {
     let s = suite(dir.path(), PINHOLE);
     let (mut world, frame) = settle_and_render(&s, 1);
     let g = gripper();
-    let settings = DetectorSettings::new(frame.camera.m_to_px(g.max_opening_m));
-    let mut det = detect::by_name("antipodal", None, &settings).unwrap();
-    let found = det
-        .detect(&DetectInput::from_frame(&frame, "cube".into()), 1, 0)
-        .unwrap();
-    let rect = found.grasps[0];
+    let rect = antipodal(&frame, &g);
     let pose = frame.grasp_pose(&rect);
     // The rectangle's centre sees the top face, so the grasp goes to the point under it there
     // (on the table plane it would be 7 % further out) …
@@ -360,12 +364,7 @@ fn a_tilted_camera_sees_the_cube_where_its_pose_says_and_its_grasp_holds() {
     assert!((got - want).abs() < 2e-3, "depth {got}, geometry {want}");
     assert!((frame.height_at(u.round() as u32, v.round() as u32) - SIDE).abs() < 2e-3);
     let g = gripper();
-    let settings = DetectorSettings::new(frame.camera.m_to_px(g.max_opening_m));
-    let mut det = detect::by_name("antipodal", None, &settings).unwrap();
-    let found = det
-        .detect(&DetectInput::from_frame(&frame, "cube".into()), 1, 0)
-        .unwrap();
-    let pose = frame.grasp_pose(&found.grasps[0]);
+    let pose = frame.grasp_pose(&antipodal(&frame, &g));
     assert!(
         (pose.x_m - p.x).abs() < 0.01 && (pose.y_m - p.y).abs() < 0.01,
         "{pose:?} is not over the cube at {p:?}"
