@@ -316,6 +316,24 @@ fn a_pinhole_runs_recording_carries_its_calibration_and_camera_frame() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // The contact sheet keeps the 4:3 image's shape: a 224 px tile holds it 168 px high, with
+    // 28 px of the sheet's white above and below.
+    let sheet = image::open(dir.path().join("o/contact_sheet.png"))
+        .unwrap()
+        .into_rgb8();
+    let label_h = 14;
+    for u in [10, 112, 200] {
+        assert_eq!(
+            sheet.get_pixel(u, label_h + 10).0,
+            [255, 255, 255],
+            "letterbox at {u}"
+        );
+        assert_ne!(
+            sheet.get_pixel(u, label_h + 112).0,
+            [255, 255, 255],
+            "image at {u}"
+        );
+    }
     let rec = Recording::open(&dir.path().join("o/run.mcap")).unwrap();
     let cal: Vec<_> = rec.on("/camera/calibration").collect();
     assert_eq!(cal.len(), 1);
