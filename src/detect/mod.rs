@@ -230,8 +230,8 @@ fn search_space(input: &DetectInput, fg: &Foreground, settings: &DetectorSetting
     }
 }
 
-fn patch_source(model: &Model, input: &DetectInput) -> PatchSource {
-    PatchSource::from_heights(input.rgb, input.heights().as_deref(), model.channels)
+fn patch_source(model: &Model, input: &DetectInput, heights: Option<&[f32]>) -> PatchSource {
+    PatchSource::from_heights(input.rgb, heights, model.channels)
 }
 
 /// The CNN's probability for each rectangle; a model that fails is an error, never a score of 0.
@@ -258,8 +258,9 @@ impl Detector for PsoCnn {
         seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
-        let src = patch_source(&self.model, input);
+        let heights = input.heights();
+        let fg = Foreground::estimate(input.rgb, heights.as_deref());
+        let src = patch_source(&self.model, input, heights.as_deref());
         let space = search_space(input, &fg, &self.settings);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let model = &self.model;
@@ -316,8 +317,9 @@ impl Detector for GridCnn {
         _seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
-        let src = patch_source(&self.model, input);
+        let heights = input.heights();
+        let fg = Foreground::estimate(input.rgb, heights.as_deref());
+        let src = patch_source(&self.model, input, heights.as_deref());
         let e = fg.extent_px.max(8.0);
         let step = (e / 6.0).max(4.0);
         let mut grid = Vec::new();

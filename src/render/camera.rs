@@ -1,5 +1,5 @@
-//! The top-down cameras — orthographic (the paper's suites) and pinhole (a real RGB-D sensor's) —
-//! and their pixel ↔ world mappings.
+//! The cameras — orthographic (the paper's suites) and pinhole (a real RGB-D sensor's, straight
+//! down or tilted) — and their pixel ↔ world mappings.
 
 use serde::{Deserialize, Serialize};
 
@@ -15,7 +15,7 @@ pub struct Intrinsics {
     pub cy: f32,
 }
 
-/// A camera looking straight down (−Z) at the table.
+/// A camera looking straight down (−Z) at the table, or (pinhole only) tilted towards +y.
 ///
 /// Image coordinates are continuous with pixel centres at integers: pixel (u, v) — column u,
 /// row v, origin top-left — covers [u − ½, u + ½) × [v − ½, v + ½). The image's right is world +x

@@ -219,7 +219,8 @@ pub fn render(
             let qp = world.query_pipeline(&seen);
             for u in 0..w {
                 let (o, d) = camera.ray(u as f32, v as f32);
-                // The direction's z is −1, so the time of impact is the depth.
+                // The direction's component along the optical axis is 1, so the time of impact
+                // is the depth.
                 let ray = Ray::new(Vector::new(o[0], o[1], o[2]), Vector::new(d[0], d[1], d[2]));
                 let (color, depth, id) = match qp.cast_ray_and_get_normal(&ray, max_toi, true) {
                     Some((handle, hit)) => {
