@@ -365,6 +365,13 @@ pub struct RunArgs {
     /// Do not write the MCAP recording.
     #[arg(long)]
     pub no_record: bool,
+    /// Clear every scene (grasp, take away what was held, look again, until the table is clear),
+    /// not only those with a pile or packed arrangement, which are always cleared.
+    #[arg(long)]
+    pub clear: bool,
+    /// Failed grasps in a row that end a clearing round (VGN uses 2).
+    #[arg(long, default_value_t = 2, value_name = "K")]
+    pub max_failures: usize,
     /// With --shard I/N the run writes into OUT/shard-00I-of-00N/; `graspsim merge` combines them.
     #[command(flatten)]
     pub shard: ShardArg,

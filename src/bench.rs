@@ -303,6 +303,7 @@ pub fn bench(
         detector: "pso-cnn".into(),
         top_k: 1,
         seed: 0,
+        ..RunConfig::default()
     };
     let run_rate = |_: usize| {
         let bar = crate::util::Silent;

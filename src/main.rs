@@ -330,6 +330,9 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
     if a.top_k == 0 {
         anyhow::bail!("--top-k must be at least 1");
     }
+    if a.max_failures == 0 {
+        anyhow::bail!("--max-failures must be at least 1");
+    }
     let baseline = a
         .baseline
         .baseline
@@ -358,6 +361,12 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
         out_dir,
         record: !a.no_record,
         command_line: command_line(),
+        clearing: graspsim::run::Clearing {
+            every_scene: a.clear,
+            settings: graspsim::pipeline::clear::ClearSettings {
+                max_failures: a.max_failures,
+            },
+        },
         suite,
         gripper,
     };

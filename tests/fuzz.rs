@@ -394,6 +394,7 @@ fn recording() -> &'static Vec<u8> {
             scene_success: true,
             settled_poses: world.object_poses(),
             detect_seed: 1,
+            attempt: None,
         };
         let tape = TrialTape {
             record,

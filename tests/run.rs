@@ -34,6 +34,7 @@ fn run_with(threads: usize, suite: &Suite, g: &Gripper) -> Vec<SceneResult> {
         detector: "antipodal".into(),
         top_k: 2,
         seed: 0,
+        ..RunConfig::default()
     };
     let bar = graspsim::util::Silent;
     pool.install(|| run::run_suite(suite, g, None, &cfg, &MeshCache::default(), &bar, None))
@@ -67,6 +68,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
             detector: "antipodal".into(),
             top_k: 1,
             seed: 0,
+            ..RunConfig::default()
         },
         &MeshCache::default(),
         &graspsim::util::Silent,

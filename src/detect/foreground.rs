@@ -89,6 +89,46 @@ impl Foreground {
     }
 }
 
+/// A height step between neighbouring pixels that separates two objects: one lying on or against
+/// another (m).
+pub const PART_EDGE_M: f32 = 0.015;
+/// Regions smaller than this are specks (sensor noise, a sliver between two objects), not parts.
+pub const MIN_PART_PX: usize = 30;
+
+impl Foreground {
+    /// The separate things in view, for detectors in clutter: 4-connected regions of the
+    /// foreground, cut where the height steps by more than [`PART_EDGE_M`] (with heights), at
+    /// least [`MIN_PART_PX`] pixels each, in raster order of their first pixel.
+    pub fn parts(&self, heights: Option<&[f32]>) -> Vec<Blob> {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let hs = heights.filter(|hs| hs.len() == w * h);
+        let keep = |i: usize| -> bool {
+            if self.mask[i] == 0 {
+                return false;
+            }
+            let Some(hs) = hs else { return true };
+            let (u, v) = (i % w, i / w);
+            let steps = |j: usize| self.mask[j] != 0 && (hs[j] - hs[i]).abs() > PART_EDGE_M;
+            !((u > 0 && steps(i - 1))
+                || (u + 1 < w && steps(i + 1))
+                || (v > 0 && steps(i - w))
+                || (v + 1 < h && steps(i + w)))
+        };
+        let img = image::GrayImage::from_fn(self.width, self.height, |u, v| {
+            image::Luma([keep(v as usize * w + u as usize) as u8])
+        });
+        let labels = imageproc::region_labelling::connected_components(
+            &img,
+            imageproc::region_labelling::Connectivity::Four,
+            image::Luma([0u8]),
+        );
+        blobs(labels.as_raw(), self.width)
+            .into_iter()
+            .filter(|b| b.pixels.len() >= MIN_PART_PX)
+            .collect()
+    }
+}
+
 /// The pixels of one object in an image, with its principal axes.
 #[derive(Debug, Clone)]
 pub struct Blob {

@@ -215,18 +215,54 @@ pub fn by_name(
     })
 }
 
-fn search_space(input: &DetectInput, fg: &Foreground, settings: &DetectorSettings) -> SearchSpace {
+fn search_space(
+    input: &DetectInput,
+    fg: &Foreground,
+    heights: Option<&[f32]>,
+    settings: &DetectorSettings,
+) -> SearchSpace {
+    let parts: Vec<pso::Part> = fg
+        .parts(heights)
+        .into_iter()
+        .map(|b| {
+            let extent = |k: usize| {
+                let (lo, hi) = b
+                    .pixels
+                    .iter()
+                    .fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
+                hi - lo + 1.0
+            };
+            pso::Part {
+                centre: b.centroid,
+                extent_px: extent(0).max(extent(1)),
+                pixels: if settings.pso_openings_across {
+                    b.pixels
+                } else {
+                    Vec::new()
+                },
+            }
+        })
+        .collect();
+    // In clutter the swarm moves at the scale of one thing, not of the whole pile.
+    let extent_px = if parts.len() >= 2 {
+        let mut e: Vec<f32> = parts.iter().map(|p| p.extent_px).collect();
+        e.sort_by(f32::total_cmp);
+        e[e.len() / 2]
+    } else {
+        fg.extent_px
+    };
     SearchSpace {
         width: input.rgb.width() as f32,
         height: input.rgb.height() as f32,
         centre: fg.centroid,
-        extent_px: fg.extent_px,
+        extent_px,
         max_opening_px: settings.max_opening_px,
         foreground: if settings.pso_openings_across {
             fg.pixel_centres()
         } else {
             Vec::new()
         },
+        parts,
     }
 }
 
@@ -261,7 +297,7 @@ impl Detector for PsoCnn {
         let heights = input.heights();
         let fg = Foreground::estimate(input.rgb, heights.as_deref());
         let src = patch_source(&self.model, input, heights.as_deref());
-        let space = search_space(input, &fg, &self.settings);
+        let space = search_space(input, &fg, heights.as_deref(), &self.settings);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let model = &self.model;
         // The swarm takes plain scores; the first model failure is kept and ends the detection
@@ -368,10 +404,20 @@ impl Detector for Antipodal {
         _seed: u64,
     ) -> Result<Detection, DetectError> {
         let started = Instant::now();
-        let fg = Foreground::estimate(input.rgb, input.heights().as_deref());
-        let blobs = foreground::blobs(&fg.mask, fg.width);
+        let heights = input.heights();
+        let fg = Foreground::estimate(input.rgb, heights.as_deref());
+        // Each separate thing in clutter; a single one as the whole foreground.
+        let parts = fg.parts(heights.as_deref());
+        let blobs = if parts.len() >= 2 {
+            parts
+        } else {
+            foreground::blobs(&fg.mask, fg.width)
+                .into_iter()
+                .take(1)
+                .collect()
+        };
         let mut out = Vec::new();
-        if let Some(b) = blobs.first() {
+        for b in &blobs {
             for turn in [0.0f32, 30.0, -30.0, 60.0, -60.0, 90.0] {
                 let theta = b.major_axis_deg + 90.0 + turn;
                 let h = 20.0;

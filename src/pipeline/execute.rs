@@ -8,6 +8,7 @@ use crate::grasp::{Grasp, GraspPose};
 use crate::gripper::Gripper;
 use crate::record::{BodyGeometry, Snapshot};
 use crate::scene::spec::TrialSpec;
+use crate::scene::World;
 use crate::trial::{self, Outcome};
 
 /// One executed grasp of a scene.
@@ -37,23 +38,21 @@ pub fn execute(
     trial::run(&mut world, gripper, pose, protocol)
 }
 
-/// As [`execute`], with the world sampled at [`crate::record::WORLD_HZ`] of simulated time and at
-/// the state the outcome was judged on. The outcome is the same as without the tape (the
-/// observer only reads).
-pub fn execute_taped(
-    prepared: &Prepared,
+/// As [`execute_taped`] on `world` itself, which the trial then leaves as it ended, gripper and
+/// all (a clearing round goes on from there: [`super::clear::after_attempt`]).
+pub fn execute_taped_in(
+    world: &mut World,
     gripper: &Gripper,
     pose: &GraspPose,
     protocol: &TrialSpec,
 ) -> (Outcome, Tape) {
-    let mut world = prepared.world.clone();
     let dt = world.physics.integration_parameters.dt;
     let stride = ((1.0 / (crate::record::WORLD_HZ * dt)).floor() as u64).max(1);
     let t0 = world.time_s;
     let mut bodies: Vec<BodyGeometry> = Vec::new();
     let mut snapshots = Vec::new();
     let mut first_step = None;
-    let outcome = trial::run_observed(&mut world, gripper, pose, protocol, &mut |w, h| {
+    let outcome = trial::run_observed(world, gripper, pose, protocol, &mut |w, h| {
         if bodies.is_empty() {
             bodies = crate::record::world::geometry(w, Some(h));
         }
@@ -64,10 +63,22 @@ pub fn execute_taped(
     });
     if snapshots.last().is_some_and(|s| s.t_s < world.time_s - t0) {
         snapshots.push(crate::record::world::snapshot(
-            &world,
+            world,
             &bodies,
             world.time_s - t0,
         ));
     }
     (outcome, Tape { bodies, snapshots })
+}
+
+/// As [`execute`], with the world sampled at [`crate::record::WORLD_HZ`] of simulated time and at
+/// the state the outcome was judged on. The outcome is the same as without the tape (the
+/// observer only reads).
+pub fn execute_taped(
+    prepared: &Prepared,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    protocol: &TrialSpec,
+) -> (Outcome, Tape) {
+    execute_taped_in(&mut prepared.world.clone(), gripper, pose, protocol)
 }

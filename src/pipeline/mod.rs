@@ -5,11 +5,12 @@
 //! recording holds of it. `run`, `label`, `try`, `bench` and `replay --verify` all go through
 //! these functions, so a grasp labelled in one meets exactly the world it meets in the others.
 
+pub mod clear;
 pub mod execute;
 pub mod judge;
 pub mod prepare;
 pub mod record;
 
-pub use execute::{execute, execute_taped, Executed, Tape};
+pub use execute::{execute, execute_taped, execute_taped_in, Executed, Tape};
 pub use judge::{judge, FaultedGrasp, Verdict};
 pub use prepare::{prepare, PrepareError, Prepared};

@@ -42,6 +42,23 @@ impl SceneContext<'_> {
         scene_success: bool,
         tape: Tape,
     ) -> TrialTape {
+        let settled = self.prepared.world.object_poses();
+        self.trial_from(rank, rectangle, pose, executed, scene_success, tape, settled)
+    }
+
+    /// [`Self::trial`] from a world in another state than the prepared one (a clearing round's
+    /// later attempts): `settled` is where its objects stood.
+    #[allow(clippy::too_many_arguments)]
+    pub fn trial_from(
+        &self,
+        rank: usize,
+        rectangle: Option<Grasp>,
+        pose: GraspPose,
+        executed: &crate::trial::Outcome,
+        scene_success: bool,
+        tape: Tape,
+        settled: Vec<crate::scene::ObjectPose>,
+    ) -> TrialTape {
         TrialTape {
             record: TrialRecord {
                 suite: self.suite.spec.name.clone(),
@@ -56,8 +73,9 @@ impl SceneContext<'_> {
                 outcome: executed.clone(),
                 rectangle: rectangle.map(|g| rectangle_score(&g, self.truth)),
                 scene_success,
-                settled_poses: self.prepared.world.object_poses(),
+                settled_poses: settled,
                 detect_seed: self.detect_seed,
+                attempt: None,
             },
             bodies: tape.bodies,
             snapshots: tape.snapshots,
@@ -88,7 +106,17 @@ impl SceneContext<'_> {
         log: Vec<String>,
         trials: Vec<TrialTape>,
     ) -> SceneRecording {
-        let frame = &self.prepared.frame;
+        self.recording_of(&self.prepared.frame, detection, log, trials)
+    }
+
+    /// [`Self::recording`] of another image of the scene (a clearing round's later attempts).
+    pub fn recording_of(
+        &self,
+        frame: &crate::render::Frame,
+        detection: Option<&Detection>,
+        log: Vec<String>,
+        trials: Vec<TrialTape>,
+    ) -> SceneRecording {
         SceneRecording {
             scene: self.scene.name.clone(),
             rgb_png: crate::image_io::png_bytes_fast(&frame.rgb),

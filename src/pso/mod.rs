@@ -80,6 +80,18 @@ pub struct SearchSpace {
     /// candidates are. Empty: openings from `extent_px` alone.
     #[serde(skip)]
     pub foreground: Vec<[f32; 2]>,
+    /// Separate things in view (a cluttered table): with two or more, each new particle is
+    /// seeded on one of them, drawn evenly, and sized from it alone.
+    #[serde(skip)]
+    pub parts: Vec<Part>,
+}
+
+/// One separate thing in view, from the image alone.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Part {
+    pub centre: [f32; 2],
+    pub extent_px: f32,
+    pub pixels: Vec<[f32; 2]>,
 }
 
 /// One iteration of the swarm, for records and plots (the paper's Fig. 9).
@@ -153,14 +165,20 @@ fn in_image(g: &Grasp, s: &SearchSpace) -> bool {
 /// the object under its jaws, across its own axis, and sits at the middle of that extent; else
 /// it is sized from the object's overall extent.
 fn spawn(s: &SearchSpace, cfg: &PsoConfig, rng: &mut ChaCha8Rng) -> Grasp {
-    let e = s.extent_px.max(4.0);
-    let x = (s.centre[0] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.width - 1.0);
-    let y = (s.centre[1] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.height - 1.0);
+    let (centre, extent, foreground) = if s.parts.len() >= 2 {
+        let p = &s.parts[rng.random_range(0..s.parts.len())];
+        (p.centre, p.extent_px, &p.pixels)
+    } else {
+        (s.centre, s.extent_px, &s.foreground)
+    };
+    let e = extent.max(4.0);
+    let x = (centre[0] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.width - 1.0);
+    let y = (centre[1] + rng.random_range(-0.5..0.5) * e).clamp(0.0, s.height - 1.0);
     let h = rng.random_range(cfg.jaw_px[0]..cfg.jaw_px[1].max(cfg.jaw_px[0] + 1e-3));
     let theta = rng.random_range(-90.0..90.0);
     let margin = rng.random_range(0.1..0.35) * e.min(60.0);
-    let across = (!s.foreground.is_empty())
-        .then(|| crate::grasp::band_extent(&s.foreground, [x, y], theta, h / 2.0))
+    let across = (!foreground.is_empty())
+        .then(|| crate::grasp::band_extent(foreground, [x, y], theta, h / 2.0))
         .flatten();
     let mut g = match across {
         Some((lo, hi)) => {
@@ -346,6 +364,7 @@ mod tests {
             extent_px: 60.0,
             max_opening_px: 80.0,
             foreground: Vec::new(),
+            parts: Vec::new(),
         }
     }
 

@@ -125,6 +125,10 @@ pub struct TrialRecord {
     pub settled_poses: Vec<ObjectPose>,
     /// Seed of the detector for this scene.
     pub detect_seed: u64,
+    /// The attempt's place in a clearing round (0 first): each starts from the world the one
+    /// before left, and `replay --verify` re-runs them in order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attempt: Option<usize>,
 }
 
 /// One iteration of the swarm on `/pso`.
@@ -498,7 +502,7 @@ impl Recorder {
 /// Scenes arrive from workers in any order; the recording takes them in suite order.
 pub struct InOrder {
     next: usize,
-    pending: BTreeMap<usize, SceneRecording>,
+    pending: BTreeMap<usize, Vec<SceneRecording>>,
     recorder: Recorder,
     error: Option<RecordError>,
 }
@@ -513,11 +517,14 @@ impl InOrder {
         }
     }
 
-    /// Takes the scene at `position` and writes every scene now due.
-    pub fn push(&mut self, position: usize, scene: SceneRecording) {
+    /// Takes the scene at `position` (a clearing round's attempts, in order, are several
+    /// recordings) and writes every scene now due.
+    pub fn push(&mut self, position: usize, scene: Vec<SceneRecording>) {
         self.pending.insert(position, scene);
         while let Some(s) = self.pending.remove(&self.next) {
-            self.write(&s);
+            for r in &s {
+                self.write(r);
+            }
             self.next += 1;
         }
     }
@@ -533,8 +540,8 @@ impl InOrder {
     /// Writes what is left (scenes after a gap that an interruption left), then finishes the
     /// file; the first write error, if any, is the result.
     pub fn finish(mut self, closing_line: &str) -> Result<PathBuf, RecordError> {
-        for (_, s) in std::mem::take(&mut self.pending) {
-            self.write(&s);
+        for r in std::mem::take(&mut self.pending).into_values().flatten() {
+            self.write(&r);
         }
         if let Some(e) = self.error {
             return Err(e);

@@ -143,7 +143,12 @@ struct Look {
 impl Look {
     fn new(world: &World, spec: &RenderSpec, seed: u64) -> Look {
         let mut light = Vector::from(spec.light_dir);
-        let mut objects: Vec<[f32; 3]> = world.objects.iter().map(|o| o.color).collect();
+        // By mask id: objects taken out of the world (a cleared clutter) keep the others' colours.
+        let ids = world.objects.iter().map(|o| o.mask_id).max().unwrap_or(0) as usize;
+        let mut objects = vec![[1.0, 0.0, 1.0]; ids];
+        for o in &world.objects {
+            objects[o.mask_id as usize - 1] = o.color;
+        }
         let mut table = world.table_spec.color;
         if spec.randomize {
             let j = |k: u64| hash01(seed, 1, k) * 2.0 - 1.0;

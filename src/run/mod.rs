@@ -17,6 +17,7 @@ use crate::gripper::Gripper;
 use crate::label::truth::{GroundTruth, SceneTruth, TruthError};
 use crate::model::LoadedModel;
 use crate::pipeline::record::{family_of, ReadInputError, RunIdentity, SceneContext};
+use crate::pipeline::clear::{self, Attempt, ClearSettings, Round, RoundEnd};
 use crate::pipeline::{self, Executed, FaultedGrasp, PrepareError, Prepared};
 use crate::record::{InOrder, RecordError, Recorder, SceneRecording};
 use crate::scene::world::SettleReport;
@@ -25,11 +26,26 @@ use crate::trial::Outcome;
 use crate::util::Progress;
 pub use report::Report;
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RunConfig {
     pub detector: String,
     pub top_k: usize,
     pub seed: u64,
+    pub clearing: Clearing,
+}
+
+/// Which scenes `run` clears ([`crate::pipeline::clear`]) instead of grasping once.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Clearing {
+    /// Every scene, not only those with a pile or packed arrangement.
+    pub every_scene: bool,
+    pub settings: ClearSettings,
+}
+
+impl Clearing {
+    pub fn applies_to(&self, scene: &Scene) -> bool {
+        self.every_scene || scene.clutter.is_some()
+    }
 }
 
 /// What happened in one scene.
@@ -60,6 +76,9 @@ pub struct SceneResult {
     /// Executed grasps that ended in a simulation fault: each is that grasp failing.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub faulted_grasps: Vec<FaultedGrasp>,
+    /// A cleared scene's round: every attempt in order (the fields above describe its first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub round: Option<Round>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -94,13 +113,14 @@ pub enum RunError {
 
 /// What a run gives back: the scenes it finished, in suite order, with their images.
 pub struct RunOutput {
-    pub results: Vec<(SceneResult, image::RgbImage)>,
+    /// Each scene with its images: one, or one per attempt of a clearing round.
+    pub results: Vec<(SceneResult, Vec<image::RgbImage>)>,
     /// Stopped early (Ctrl-C): `results` holds the scenes finished before.
     pub interrupted: bool,
 }
 
 /// Receives each finished scene's recording with its position in the suite (from any thread).
-pub type RecordSink<'a> = &'a (dyn Fn(usize, SceneRecording) + Sync);
+pub type RecordSink<'a> = &'a (dyn Fn(usize, Vec<SceneRecording>) + Sync);
 
 /// What every scene of one run shares.
 struct SuiteRun<'a> {
@@ -123,12 +143,17 @@ fn drifted(prepared: &Prepared, truth: &SceneTruth) -> bool {
         .any(|(a, b)| (0..3).any(|k| (a.position_m[k] - b.position_m[k]).abs() > 1e-3))
 }
 
-type SceneDone = (SceneResult, image::RgbImage, Option<SceneRecording>);
+/// A finished scene: its result, the images for the contact sheets (one per attempt of a
+/// clearing round), and its recordings.
+type SceneDone = (SceneResult, Vec<image::RgbImage>, Vec<SceneRecording>);
 
 impl SuiteRun<'_> {
     /// One scene through the pipeline: prepare → detect → execute each of the top K → judge →
     /// record.
     fn scene(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
+        if self.cfg.clearing.applies_to(scene) {
+            return self.round(det, scene);
+        }
         let prepared =
             pipeline::prepare(self.suite, scene, self.cache, None).map_err(|source| {
                 RunError::Prepare {
@@ -212,8 +237,176 @@ impl SuiteRun<'_> {
             drifted: drifted(&prepared, truth),
             fault: verdict.fault,
             faulted_grasps: verdict.faulted,
+            round: None,
         };
-        Ok((result, prepared.frame.rgb, recording))
+        Ok((
+            result,
+            vec![prepared.frame.rgb],
+            recording.into_iter().collect(),
+        ))
+    }
+
+    /// One clearing round ([`crate::pipeline::clear`]): look, grasp the top detection, take away
+    /// what was held, settle, look again, until the table is clear, K attempts in a row fail or
+    /// nothing is detected. The scene's result describes the first attempt; the round all.
+    fn round(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
+        let started = std::time::Instant::now();
+        let prepared =
+            pipeline::prepare(self.suite, scene, self.cache, None).map_err(|source| {
+                RunError::Prepare {
+                    scene: scene.name.clone(),
+                    source,
+                }
+            })?;
+        let truth = self
+            .truth
+            .scene(&scene.name)
+            .expect("GroundTruth::load checked every scene");
+        let settings = self.cfg.clearing.settings;
+        let ctx = SceneContext {
+            suite: self.suite,
+            scene,
+            prepared: &prepared,
+            detector: &self.detector_name,
+            detect_seed: crate::util::mix_seed(self.cfg.seed, scene.index as u64),
+            truth: &truth.positives,
+        };
+        let placed = prepared.world.objects.len();
+        let mut world = prepared.world.clone();
+        let (mut attempts, mut images, mut recordings) = (Vec::new(), Vec::new(), Vec::new());
+        let mut first: Option<(crate::detect::Detection, Executed)> = None;
+        let mut failures = 0;
+        let mut log = vec![prepared.settle_line()];
+        let end = loop {
+            if world.objects.is_empty() {
+                break RoundEnd::Cleared;
+            }
+            if attempts.len() >= settings.attempt_limit(placed) {
+                break RoundEnd::AttemptLimit;
+            }
+            let index = attempts.len();
+            let frame = if index == 0 {
+                prepared.frame.clone()
+            } else {
+                clear::look(&world, self.suite, prepared.render_seed)
+            };
+            let input = DetectInput::from_frame(&frame, crate::label::sample_id(scene.index));
+            let seed = clear::attempt_seed(ctx.detect_seed, index);
+            let detection =
+                det.detect(&input, 1, seed)
+                    .map_err(|source| RunError::SceneDetect {
+                        scene: scene.name.clone(),
+                        source,
+                    })?;
+            let Some(&grasp) = detection.grasps.first() else {
+                images.push(frame.rgb);
+                break RoundEnd::NoDetection;
+            };
+            let pose = frame.grasp_pose(&grasp);
+            let settled = world.object_poses();
+            let objects_before = world.objects.len();
+            let (outcome, tape) = if self.record {
+                let (o, t) = pipeline::execute_taped_in(
+                    &mut world,
+                    self.gripper,
+                    &pose,
+                    &self.suite.spec.trial,
+                );
+                (o, Some(t))
+            } else {
+                let o = crate::trial::run(&mut world, self.gripper, &pose, &self.suite.spec.trial);
+                (o, None)
+            };
+            let after = clear::after_attempt(&mut world, &outcome, self.suite);
+            let attempt = Attempt {
+                index,
+                grasp,
+                grasp_world: pose,
+                outcome: outcome.clone(),
+                objects_before,
+                removed: after.removed,
+                knocked_off: after.knocked_off,
+                detect_ms: detection.millis,
+                unsettled: !after.settle.at_rest,
+            };
+            if let Some(tape) = tape {
+                let mut trial = ctx.trial_from(
+                    0,
+                    Some(grasp),
+                    pose,
+                    &outcome,
+                    outcome.success,
+                    tape,
+                    settled,
+                );
+                trial.record.attempt = Some(index);
+                log.push(format!(
+                    "attempt {index}: {} object(s); {}: {} rectangle(s) in {:.1} ms",
+                    objects_before,
+                    self.detector_name,
+                    detection.grasps.len(),
+                    detection.millis
+                ));
+                recordings.push(ctx.recording_of(
+                    &frame,
+                    Some(&detection),
+                    std::mem::take(&mut log),
+                    vec![trial],
+                ));
+            }
+            images.push(frame.rgb);
+            if index == 0 {
+                first = Some((
+                    detection,
+                    Executed {
+                        rank: 0,
+                        grasp,
+                        outcome: outcome.clone(),
+                    },
+                ));
+            }
+            let faulted = outcome.reason.is_fault();
+            failures = if clear::failed(&outcome) {
+                failures + 1
+            } else {
+                0
+            };
+            attempts.push(attempt);
+            if faulted {
+                break RoundEnd::Fault;
+            }
+            if failures >= settings.max_failures.max(1) {
+                break RoundEnd::Failures;
+            }
+        };
+        let round = Round {
+            placed,
+            cleared: attempts.iter().filter(|a| a.removed.is_some()).count(),
+            attempts,
+            end,
+        };
+        let (grasps, executed, detect_first_ms) = match first {
+            Some((d, e)) => (d.grasps, vec![e], d.millis),
+            None => (Vec::new(), Vec::new(), 0.0),
+        };
+        let verdict = pipeline::judge(prepared.not_at_rest(), &executed, &truth.positives);
+        let result = SceneResult {
+            scene: scene.name.clone(),
+            index: scene.index,
+            family: family_of(scene),
+            success: verdict.success,
+            grasps,
+            executed,
+            rectangle: verdict.rectangle,
+            ground_truth_positives: truth.positives.len(),
+            detect_ms: detect_first_ms,
+            trial_ms: started.elapsed().as_secs_f32() * 1000.0,
+            drifted: drifted(&prepared, truth),
+            fault: verdict.fault,
+            faulted_grasps: verdict.faulted,
+            round: Some(round),
+        };
+        Ok((result, images, recordings))
     }
 }
 
@@ -241,7 +434,7 @@ pub fn run_suite(
         record: record.is_some(),
     };
     progress.set_length(suite.scenes.len() as u64);
-    let results: Vec<Result<Option<(SceneResult, image::RgbImage)>, RunError>> = suite
+    let results: Vec<Result<Option<(SceneResult, Vec<image::RgbImage>)>, RunError>> = suite
         .scenes
         .par_iter()
         .enumerate()
@@ -256,9 +449,9 @@ pub fn run_suite(
                     Some(d) => d,
                     None => slot.insert(detect::by_name(&cfg.detector, model.clone(), &settings)?),
                 };
-                let (result, rgb, recording) = run.scene(det.as_mut(), scene)?;
-                if let (Some(sink), Some(r)) = (record, recording) {
-                    sink(position, r);
+                let (result, rgb, recordings) = run.scene(det.as_mut(), scene)?;
+                if let Some(sink) = record {
+                    sink(position, recordings);
                 }
                 progress.inc(1);
                 Ok(Some((result, rgb)))
@@ -300,6 +493,7 @@ pub struct RunJob {
     pub out_dir: PathBuf,
     pub record: bool,
     pub command_line: String,
+    pub clearing: Clearing,
 }
 
 /// What a finished `run` wrote.
@@ -307,6 +501,8 @@ pub struct Finished {
     pub report: Report,
     pub report_path: PathBuf,
     pub contact_sheet_path: PathBuf,
+    /// The folder of per-round contact sheets (`rounds/NAME.png`), when scenes were cleared.
+    pub round_sheets: Option<PathBuf>,
 }
 
 impl Finished {
@@ -317,6 +513,12 @@ impl Finished {
             self.report_path.display(),
             self.contact_sheet_path.display()
         );
+        if let Some(d) = &self.round_sheets {
+            s += &format!(
+                "each round's attempts, in order: {}/SCENE.png\n",
+                d.display()
+            );
+        }
         if let Some(r) = &self.report.recording {
             s += &format!("recorded {r} (open it in Foxglove, or `graspsim replay {r} --list`)\n");
         }
@@ -336,6 +538,7 @@ impl RunJob {
             detector: self.detector.clone(),
             top_k: self.top_k,
             seed: self.seed,
+            clearing: self.clearing,
         };
         let recorder = if self.record {
             let identity = RunIdentity {
@@ -356,7 +559,7 @@ impl RunJob {
         } else {
             None
         };
-        let sink = |position: usize, scene: SceneRecording| {
+        let sink = |position: usize, scene: Vec<SceneRecording>| {
             if let Some(r) = &recorder {
                 r.lock()
                     .expect("the recorder lock is never poisoned")
@@ -374,6 +577,10 @@ impl RunJob {
             recorder.is_some().then_some(sink_ref),
         )?;
         let (scenes, images): (Vec<_>, Vec<_>) = output.results.into_iter().unzip();
+        let max_failures = scenes
+            .iter()
+            .any(|s| s.round.is_some())
+            .then_some(self.clearing.settings.max_failures);
         let recording = match recorder {
             Some(r) => {
                 let line = format!(
@@ -410,6 +617,7 @@ impl RunJob {
             recording,
             shard: self.suite.shard,
             recordings: Vec::new(),
+            max_failures,
         };
         let (report_path, contact_sheet_path) = output_paths(&self.out_dir);
         let json = serde_json::to_string_pretty(&report).expect("the report serialises");
@@ -419,14 +627,34 @@ impl RunJob {
                 source,
             }
         })?;
+        let firsts: Vec<image::RgbImage> = images
+            .iter()
+            .map(|v| v.first().cloned().unwrap_or_default())
+            .collect();
         crate::image_io::write_png(
             &contact_sheet_path,
-            &report::contact_sheet(&report.scenes, &images),
+            &report::contact_sheet(&report.scenes, &firsts),
         )?;
+        let rounds_dir = self.out_dir.join("rounds");
+        let mut round_sheets = None;
+        for (s, imgs) in report.scenes.iter().zip(&images) {
+            if let Some(round) = &s.round {
+                std::fs::create_dir_all(&rounds_dir).map_err(|source| RunError::Write {
+                    path: rounds_dir.clone(),
+                    source,
+                })?;
+                crate::image_io::write_png(
+                    &rounds_dir.join(format!("{}.png", s.scene)),
+                    &report::round_sheet(&s.scene, round, imgs),
+                )?;
+                round_sheets = Some(rounds_dir.clone());
+            }
+        }
         Ok(Finished {
             report,
             report_path,
             contact_sheet_path,
+            round_sheets,
         })
     }
 }

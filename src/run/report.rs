@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::SceneResult;
 
 /// One row of the table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     pub family: String,
     pub scenes: usize,
@@ -40,6 +40,40 @@ pub struct Row {
     pub faults: usize,
     pub mean_detect_ms: f32,
     pub mean_trial_ms: f32,
+    /// Cleared scenes (rounds) among `scenes`; the fields below are over their attempts.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rounds: usize,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub attempts: usize,
+    /// Held attempts over all attempts (VGN's grasp success rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp_success_pct: Option<f32>,
+    /// Objects taken away held over objects placed (VGN's percent cleared; objects knocked off
+    /// the table do not count).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cleared_pct: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attempts_per_round: Option<f32>,
+    /// Failed attempts by reason.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub failures: BTreeMap<String, usize>,
+    /// Objects knocked off the table.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub knocked_off: usize,
+    /// How rounds ended.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub round_ends: BTreeMap<String, usize>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+fn snake<T: Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|j| j.as_str().map(str::to_string))
+        .unwrap_or_default()
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -68,6 +102,9 @@ pub struct Report {
     /// For a merged report: the shards' recordings.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub recordings: Vec<String>,
+    /// Failed attempts in a row that end a clearing round, when scenes were cleared.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_failures: Option<usize>,
 }
 
 fn row(family: &str, scenes: &[&SceneResult]) -> Row {
@@ -104,6 +141,41 @@ fn row(family: &str, scenes: &[&SceneResult]) -> Row {
         faulted_grasps: scenes.iter().map(|s| s.faulted_grasps.len()).sum(),
         mean_detect_ms: mean(&|s| s.detect_ms),
         mean_trial_ms: mean(&|s| s.trial_ms),
+        ..clearing_figures(scenes)
+    }
+}
+
+/// The clearing fields of a row (all empty without rounds).
+fn clearing_figures(scenes: &[&SceneResult]) -> Row {
+    let rounds: Vec<&crate::pipeline::clear::Round> =
+        scenes.iter().filter_map(|s| s.round.as_ref()).collect();
+    let attempts: usize = rounds.iter().map(|r| r.attempts.len()).sum();
+    let held: usize = rounds.iter().map(|r| r.held()).sum();
+    let placed: usize = rounds.iter().map(|r| r.placed).sum();
+    let cleared: usize = rounds.iter().map(|r| r.cleared).sum();
+    let mut failures = BTreeMap::new();
+    let mut round_ends = BTreeMap::new();
+    for r in &rounds {
+        *round_ends.entry(snake(&r.end)).or_insert(0) += 1;
+        for a in r.attempts.iter().filter(|a| crate::pipeline::clear::failed(&a.outcome)) {
+            *failures.entry(snake(&a.outcome.reason)).or_insert(0) += 1;
+        }
+    }
+    let some = !rounds.is_empty();
+    Row {
+        rounds: rounds.len(),
+        attempts,
+        grasp_success_pct: (attempts > 0).then(|| 100.0 * held as f32 / attempts as f32),
+        cleared_pct: (some && placed > 0).then(|| 100.0 * cleared as f32 / placed as f32),
+        attempts_per_round: some.then(|| attempts as f32 / rounds.len() as f32),
+        failures,
+        knocked_off: rounds
+            .iter()
+            .flat_map(|r| &r.attempts)
+            .map(|a| a.knocked_off.len())
+            .sum(),
+        round_ends,
+        ..Row::default()
     }
 }
 
@@ -167,6 +239,48 @@ impl Report {
             all.graspable_success_pct
                 .map_or("-".into(), |p| format!("{p:.1} %"))
         );
+        if all.rounds > 0 {
+            s += &format!(
+                "clearing ({} round(s), each grasped until clear or {} failure(s) in a row):\n",
+                all.rounds,
+                self.max_failures.unwrap_or(2)
+            );
+            s += &format!(
+                "{:<14} {:>6} {:>8} {:>9} {:>9} {:>9} {:>9}\n",
+                "family", "rounds", "attempts", "success%", "cleared%", "att/round", "ms/round"
+            );
+            for r in self.rows.iter().filter(|r| r.rounds > 0) {
+                s += &format!(
+                    "{:<14} {:>6} {:>8} {:>9.1} {:>9.1} {:>9.2} {:>9.0}\n",
+                    r.family,
+                    r.rounds,
+                    r.attempts,
+                    r.grasp_success_pct.unwrap_or(f32::NAN),
+                    r.cleared_pct.unwrap_or(f32::NAN),
+                    r.attempts_per_round.unwrap_or(f32::NAN),
+                    r.mean_trial_ms
+                );
+            }
+            let list = |m: &BTreeMap<String, usize>| {
+                m.iter()
+                    .map(|(k, v)| format!("{k} {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            s += &format!(
+                "grasp success {:.1} %, cleared {:.1} %; failed attempts: {}; rounds ended: {}{}\n",
+                all.grasp_success_pct.unwrap_or(f32::NAN),
+                all.cleared_pct.unwrap_or(f32::NAN),
+                if all.failures.is_empty() { "none".into() } else { list(&all.failures) },
+                list(&all.round_ends),
+                if all.knocked_off > 0 {
+                    format!("; {} object(s) knocked off the table", all.knocked_off)
+                } else {
+                    String::new()
+                }
+            );
+            s += "(success% and rect-acc% in the table above are of each round's first attempt)\n";
+        }
         if self.top_k > 1 {
             s += "rect-acc% counts a scene when any of its executed rectangles passes, as success% counts any that held\n";
         }
@@ -251,6 +365,79 @@ pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
             draw::BLACK,
             1,
         );
+    }
+    sheet
+}
+
+/// One clearing round's attempts in order, each image with its grasp (green held, red not) and
+/// what came of it.
+pub fn round_sheet(
+    scene: &str,
+    round: &crate::pipeline::clear::Round,
+    images: &[RgbImage],
+) -> RgbImage {
+    use crate::draw;
+    let tile = 224u32;
+    let label_h = 14u32;
+    let cols = (images.len() as u32).clamp(1, 6);
+    let rows = (images.len() as u32).div_ceil(cols).max(1);
+    let mut sheet = RgbImage::from_pixel(
+        cols * tile,
+        label_h + rows * (tile + label_h),
+        draw::WHITE,
+    );
+    draw::text(
+        &mut sheet,
+        2,
+        3,
+        &format!(
+            "{scene}: cleared {} of {}, {} attempt(s), ended: {}",
+            round.cleared,
+            round.placed,
+            round.attempts.len(),
+            snake(&round.end)
+        ),
+        draw::BLACK,
+        1,
+    );
+    for (i, img) in images.iter().enumerate() {
+        let (cx, cy) = (
+            (i as u32 % cols) * tile,
+            label_h + (i as u32 / cols) * (tile + label_h),
+        );
+        let f = tile as f32 / img.width().max(img.height()).max(1) as f32;
+        let (tw, th) = (
+            ((img.width() as f32 * f).round() as u32).clamp(1, tile),
+            ((img.height() as f32 * f).round() as u32).clamp(1, tile),
+        );
+        let mut t = image::imageops::resize(img, tw, th, image::imageops::FilterType::Triangle);
+        let label = match round.attempts.get(i) {
+            Some(a) => {
+                let c = if a.outcome.success {
+                    draw::GREEN
+                } else {
+                    draw::RED
+                };
+                draw::grasp(&mut t, &a.grasp, f, c, c, 2);
+                format!(
+                    "{}: {}",
+                    i + 1,
+                    if a.outcome.success {
+                        format!("held {}", a.removed.as_deref().unwrap_or("?"))
+                    } else {
+                        snake(&a.outcome.reason)
+                    }
+                )
+            }
+            None => format!("{}: no detection", i + 1),
+        };
+        image::imageops::overlay(
+            &mut sheet,
+            &t,
+            (cx + (tile - tw) / 2) as i64,
+            (cy + label_h + (tile - th) / 2) as i64,
+        );
+        draw::text(&mut sheet, cx as i32 + 2, cy as i32 + 3, &label, draw::BLACK, 1);
     }
     sheet
 }

@@ -264,6 +264,50 @@ pub fn generate(family: &str, count: usize, seed: u64) -> Option<Vec<ObjectSpec>
     )
 }
 
+/// What a mixed generator draws each object from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoolItem {
+    Family(String),
+    /// A mesh file, as written in the suite.
+    Mesh(String),
+}
+
+/// `count` objects, each drawn uniformly from `pool` (family names checked by the caller), named
+/// `{family or mesh stem}-{i}`, with the family (or `mesh`) they came from. Meshes come at scale
+/// 0.85 or 1 (the scales the unseen suite decomposes, so the hull cache serves them).
+pub fn generate_from_pool(
+    pool: &[PoolItem],
+    count: usize,
+    seed: u64,
+) -> Vec<(ObjectSpec, Option<String>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|i| match &pool[rng.random_range(0..pool.len())] {
+            PoolItem::Family(f) => {
+                let mut o = make(f, &mut rng);
+                o.name = Some(format!("{f}-{i}"));
+                (o, Some(f.clone()))
+            }
+            PoolItem::Mesh(path) => {
+                let stem = std::path::Path::new(path)
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "mesh".into());
+                let o = ObjectSpec {
+                    name: Some(format!("{stem}-{i}")),
+                    shape: "mesh".into(),
+                    path: Some(path.clone()),
+                    scale: Some(if rng.random_bool(0.5) { 0.85 } else { 1.0 }),
+                    yaw_deg: uniform(&mut rng, -180.0, 180.0),
+                    color: Some(color(&mut rng)),
+                    ..Default::default()
+                };
+                (o, Some("mesh".into()))
+            }
+        })
+        .collect()
+}
+
 /// Places `objects` without overlap within `area_radius_m` of `center_m`, keeping clear of the
 /// `fixed` (hand-placed) objects. A lone object goes near the centre.
 pub fn place(

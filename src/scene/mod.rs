@@ -1,6 +1,7 @@
 //! Stage 1, the scene: suites of scenes in TOML, the objects in them, and the rapier world they
 //! settle in. Everything later plans on the settled world this stage produces.
 
+pub mod clutter;
 pub mod contact;
 pub mod family;
 pub mod mesh;

@@ -519,12 +519,40 @@ pub struct SceneSpec {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GenerateSpec {
+    /// A procedural family; with `families` and `meshes`, the pool each object is drawn from.
+    #[serde(default)]
     pub family: String,
+    /// More families for the pool.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub families: Vec<String>,
+    /// Mesh files (relative to the suite file) for the pool; drawn at scale 0.85 or 1.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub meshes: Vec<String>,
     #[serde(default = "one")]
     pub count: usize,
     /// Defaults to one derived from the suite seed and the scene's index.
     #[serde(default)]
     pub seed: Option<u64>,
+    /// How the objects stand: `scattered` (apart, the default), `pile` (dropped one by one into
+    /// a box over `region_m`, the box then removed) or `packed` (upright, side by side).
+    #[serde(default)]
+    pub arrangement: ArrangementSpec,
+    /// Side of the square region a pile or packed arrangement fills (m).
+    #[serde(default = "default_region_m")]
+    pub region_m: f32,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArrangementSpec {
+    #[default]
+    Scattered,
+    Pile,
+    Packed,
+}
+
+fn default_region_m() -> f32 {
+    0.3
 }
 
 fn one() -> usize {

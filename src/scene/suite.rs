@@ -3,9 +3,10 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
+use super::clutter::Clutter;
 use super::family;
 use super::object::ObjectDef;
-use super::spec::{ObjectSpec, SuiteSpec};
+use super::spec::{ArrangementSpec, ObjectSpec, SuiteSpec};
 use super::SceneError;
 
 /// The most scenes one suite may expand to (a shard of a cluster run holds a part of them).
@@ -19,6 +20,8 @@ pub struct Scene {
     /// The objects as specs (generated ones written out), for records and reproduction.
     pub specs: Vec<ObjectSpec>,
     pub objects: Vec<ObjectDef>,
+    /// A pile or packed arrangement of some of the objects, made when the world is built.
+    pub clutter: Option<Clutter>,
 }
 
 #[derive(Debug, Clone)]
@@ -246,23 +249,66 @@ impl Suite {
                 return Err(invalid(ctx, "another scene has the same name".into()));
             }
             let mut generated: Vec<(ObjectSpec, Option<String>)> = Vec::new();
+            let mut arranged: Vec<(ObjectSpec, Option<String>)> = Vec::new();
+            let mut clutter: Option<Clutter> = None;
             let scene_seed = crate::util::mix_seed(spec.seed, si as u64);
             for (gi, g) in s.generate.iter().enumerate() {
+                let gctx = || format!("{ctx}, generator {gi}");
                 let seed = g
                     .seed
                     .unwrap_or_else(|| crate::util::mix_seed(scene_seed, gi as u64));
-                let objs = family::generate(&g.family, g.count, seed).ok_or_else(|| {
+                let unknown = |f: &str| {
                     let known: Vec<&str> = family::FAMILIES.iter().map(|f| f.0).collect();
                     invalid(
-                        format!("{ctx}, generator {gi}"),
-                        format!(
-                            "unknown family {:?}: use one of {}",
-                            g.family,
-                            known.join(", ")
-                        ),
+                        gctx(),
+                        format!("unknown family {f:?}: use one of {}", known.join(", ")),
                     )
-                })?;
-                generated.extend(objs.into_iter().map(|o| (o, Some(g.family.clone()))));
+                };
+                let objs = if g.families.is_empty() && g.meshes.is_empty() {
+                    family::generate(&g.family, g.count, seed)
+                        .ok_or_else(|| unknown(&g.family))?
+                        .into_iter()
+                        .map(|o| (o, Some(g.family.clone())))
+                        .collect()
+                } else {
+                    let mut pool: Vec<family::PoolItem> = Vec::new();
+                    for f in std::iter::once(&g.family)
+                        .filter(|f| !f.is_empty())
+                        .chain(&g.families)
+                    {
+                        if !family::is_family(f) {
+                            return Err(unknown(f));
+                        }
+                        pool.push(family::PoolItem::Family(f.clone()));
+                    }
+                    pool.extend(g.meshes.iter().cloned().map(family::PoolItem::Mesh));
+                    family::generate_from_pool(&pool, g.count, seed)
+                };
+                if g.arrangement == ArrangementSpec::Scattered {
+                    generated.extend(objs);
+                    continue;
+                }
+                if clutter.is_some() {
+                    return Err(invalid(
+                        gctx(),
+                        "a scene holds at most one pile or packed arrangement".into(),
+                    ));
+                }
+                if !(g.region_m.is_finite() && (0.1..=1.0).contains(&g.region_m)) {
+                    return Err(invalid(
+                        gctx(),
+                        format!("region_m must be 0.1–1 m, got {}", g.region_m),
+                    ));
+                }
+                let mut objs = objs;
+                clutter = Some(Clutter::new(
+                    g.arrangement,
+                    spec.camera.center_m,
+                    g.region_m,
+                    &mut objs,
+                    crate::util::mix_seed(seed, 0xC1u64),
+                ));
+                arranged.extend(objs);
             }
             let mut to_place: Vec<ObjectSpec> = generated.iter().map(|(o, _)| o.clone()).collect();
             family::place(
@@ -280,6 +326,10 @@ impl Suite {
                     .zip(generated)
                     .map(|(o, (_, f))| (o, f)),
             );
+            if let Some(c) = &mut clutter {
+                c.objects = (specs.len()..specs.len() + arranged.len()).collect();
+            }
+            specs.extend(arranged);
             if specs.is_empty() {
                 return Err(invalid(
                     ctx,
@@ -297,6 +347,7 @@ impl Suite {
                 name,
                 specs: specs.into_iter().map(|(o, _)| o).collect(),
                 objects,
+                clutter,
             });
         }
         Ok(Suite {

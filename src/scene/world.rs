@@ -339,6 +339,9 @@ impl World {
                 mass_kg: mass,
             });
         }
+        if let Some(c) = &scene.clutter {
+            w.arrange(c, &suite.spec.physics);
+        }
         Ok(w)
     }
 

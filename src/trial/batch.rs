@@ -227,6 +227,7 @@ impl Batch {
                 name: b.id.clone(),
                 specs: vec![spec],
                 objects: vec![def],
+                clutter: None,
             }],
             hash: String::new(),
             shard: None,
