@@ -601,6 +601,35 @@ pub fn verify(
                     return out;
                 }
             };
+            if these.iter().any(|(_, t)| t.attempt.is_some()) {
+                // A clearing round: each attempt from the world the one before left.
+                let mut world = prepared.world.clone();
+                let mut attempts = these;
+                attempts.sort_by_key(|(_, t)| t.attempt);
+                for (i, t) in attempts {
+                    if !same_poses(&world.object_poses(), &t.settled_poses) {
+                        out.push(mism(
+                            i,
+                            format!(
+                                "attempt {} starts from another world than recorded",
+                                t.attempt.unwrap_or(0)
+                            ),
+                        ));
+                    }
+                    let now = crate::trial::run(
+                        &mut world,
+                        &gripper,
+                        &t.grasp_world,
+                        &suite.spec.trial,
+                    );
+                    for d in outcome_differences(&t.outcome, &now) {
+                        out.push(mism(i, d));
+                    }
+                    crate::pipeline::clear::after_attempt(&mut world, &now, &suite);
+                    progress.inc(1);
+                }
+                return out;
+            }
             let settled = prepared.world.object_poses();
             for (i, t) in these {
                 if !same_poses(&settled, &t.settled_poses) {

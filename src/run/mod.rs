@@ -340,6 +340,10 @@ impl SuiteRun<'_> {
                     settled,
                 );
                 trial.record.attempt = Some(index);
+                if index > 0 {
+                    // The ground truth is of the first image only.
+                    trial.record.rectangle = None;
+                }
                 log.push(format!(
                     "attempt {index}: {} object(s); {}: {} rectangle(s) in {:.1} ms",
                     objects_before,

@@ -34,6 +34,8 @@ const DROP_GAP_M: f32 = 0.05;
 const DROP_WAIT_S: f32 = 1.0;
 /// How long every object must have been slow for the pile to count as resting between drops.
 const DROP_QUIET_S: f32 = 0.05;
+/// Times an object that rolled out of a pile's region is dropped onto it again.
+const PILE_REDROPS: usize = 3;
 /// Placements tried for each packed object before it is left out.
 const PACK_TRIES: usize = 200;
 /// Least gap between packed objects (m): they stand apart, not pressed together.
@@ -110,7 +112,8 @@ impl World {
     }
 
     /// Makes the scene's clutter (called by [`World::build`]). Objects a packed arrangement finds
-    /// no room for are taken out of the world; their names are returned.
+    /// no room for, and objects that roll out of a pile's region, are taken out of the world;
+    /// their names are returned.
     pub fn arrange(&mut self, c: &Clutter, p: &PhysicsSpec) -> Vec<String> {
         let bodies: Vec<(usize, RigidBodyHandle)> = c
             .objects
@@ -127,15 +130,17 @@ impl World {
                 }
                 Vec::new()
             }
-            ArrangementSpec::Pile => {
-                self.drop_pile(c, &bodies, p);
-                Vec::new()
-            }
+            ArrangementSpec::Pile => self.drop_pile(c, &bodies, p),
             ArrangementSpec::Packed => self.pack(c, &bodies),
         }
     }
 
-    fn drop_pile(&mut self, c: &Clutter, bodies: &[(usize, RigidBodyHandle)], p: &PhysicsSpec) {
+    fn drop_pile(
+        &mut self,
+        c: &Clutter,
+        bodies: &[(usize, RigidBodyHandle)],
+        p: &PhysicsSpec,
+    ) -> Vec<String> {
         let half = c.region_m / 2.0;
         let (hw, hh) = (WALL_THICKNESS_M / 2.0, WALL_HEIGHT_M / 2.0);
         let [cx, cy] = c.center_m;
@@ -157,37 +162,100 @@ impl World {
                 .0
         })
         .collect();
-        let dt = self.physics.integration_parameters.dt;
-        let quiet_steps = (DROP_QUIET_S / dt).ceil() as usize;
         let mut top = 0.0f32;
         for (k, &(_, b)) in bodies.iter().enumerate() {
-            let mut pose = *self.physics.bodies[b].position();
             self.physics.bodies[b].set_enabled(true);
-            self.move_body(b, pose);
-            let (lo, _) = self.body_z_span(b);
-            pose.translation.z += top + DROP_GAP_M - lo;
-            self.move_body(b, pose);
-            let mut quiet = 0;
-            for _ in 0..(DROP_WAIT_S / dt).ceil() as usize {
-                self.step();
-                let slow = bodies[..=k].iter().all(|&(_, b)| {
-                    let rb = &self.physics.bodies[b];
-                    rb.linvel().length() < p.settle_linear_mps
-                        && rb.angvel().length() < p.settle_angular_radps
-                });
-                quiet = if slow { quiet + 1 } else { 0 };
-                if quiet >= quiet_steps {
-                    break;
-                }
-            }
-            top = bodies[..=k]
-                .iter()
-                .map(|&(_, b)| self.body_z_span(b).1)
-                .fold(0.0, f32::max);
+            top = self.drop_onto(b, top, &bodies[..=k], p);
         }
         for w in walls {
             self.physics.remove_body(w);
         }
+        // Once the box is gone, what rolled out of the region is dropped again over the middle
+        // of the pile (up to PILE_REDROPS times) and, failing that, taken away as VGN's
+        // `remove_and_wait` does (it would otherwise roll on, off the table or out of view).
+        let mut rng = ChaCha8Rng::seed_from_u64(c.seed);
+        let outside = |w: &World| -> Vec<RigidBodyHandle> {
+            bodies
+                .iter()
+                .map(|&(_, b)| b)
+                .filter(|&b| {
+                    let c = w.physics.bodies[b].center_of_mass();
+                    (c.x - cx).abs() > half || (c.y - cy).abs() > half || c.z < 0.0
+                })
+                .collect()
+        };
+        self.settle(p);
+        for _ in 0..PILE_REDROPS {
+            let out = outside(self);
+            if out.is_empty() {
+                break;
+            }
+            for b in out {
+                let third = c.region_m / 6.0;
+                let mut pose = *self.physics.bodies[b].position();
+                pose.translation.x = cx + rng.random_range(-third..third);
+                pose.translation.y = cy + rng.random_range(-third..third);
+                self.move_body(b, pose);
+                let top = bodies
+                    .iter()
+                    .filter(|&&(_, o)| o != b)
+                    .map(|&(_, o)| self.body_z_span(o).1)
+                    .fold(0.0, f32::max);
+                self.drop_onto(b, top, bodies, p);
+            }
+            self.settle(p);
+        }
+        let gone = outside(self);
+        let out: Vec<usize> = self
+            .objects
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| gone.contains(&o.body))
+            .map(|(i, _)| i)
+            .collect();
+        let mut names = Vec::new();
+        for &i in out.iter().rev() {
+            let o = self.objects.remove(i);
+            self.physics.remove_body(o.body);
+            names.push(o.name);
+        }
+        names.reverse();
+        names
+    }
+
+    /// Lifts `b` to fall from [`DROP_GAP_M`] above `top`, steps until `resting` are all at rest
+    /// (at most [`DROP_WAIT_S`]) and returns the highest point of `resting` then.
+    fn drop_onto(
+        &mut self,
+        b: RigidBodyHandle,
+        top: f32,
+        resting: &[(usize, RigidBodyHandle)],
+        p: &PhysicsSpec,
+    ) -> f32 {
+        let mut pose = *self.physics.bodies[b].position();
+        self.move_body(b, pose);
+        let (lo, _) = self.body_z_span(b);
+        pose.translation.z += top + DROP_GAP_M - lo;
+        self.move_body(b, pose);
+        let dt = self.physics.integration_parameters.dt;
+        let quiet_steps = (DROP_QUIET_S / dt).ceil() as usize;
+        let mut quiet = 0;
+        for _ in 0..(DROP_WAIT_S / dt).ceil() as usize {
+            self.step();
+            let slow = resting.iter().all(|&(_, b)| {
+                let rb = &self.physics.bodies[b];
+                rb.linvel().length() < p.settle_linear_mps
+                    && rb.angvel().length() < p.settle_angular_radps
+            });
+            quiet = if slow { quiet + 1 } else { 0 };
+            if quiet >= quiet_steps {
+                break;
+            }
+        }
+        resting
+            .iter()
+            .map(|&(_, b)| self.body_z_span(b).1)
+            .fold(0.0, f32::max)
     }
 
     fn pack(&mut self, c: &Clutter, bodies: &[(usize, RigidBodyHandle)]) -> Vec<String> {

@@ -139,6 +139,9 @@ pub struct World {
     pub time_s: f32,
     /// Physics steps taken; 0 for a world just built.
     pub steps: u64,
+    /// Objects the scene's clutter arrangement left out (no room when packing, rolled out of a
+    /// pile's region).
+    pub left_out: Vec<String>,
 }
 
 impl Clone for World {
@@ -168,6 +171,7 @@ impl Clone for World {
             objects: self.objects.clone(),
             time_s: self.time_s,
             steps: self.steps,
+            left_out: self.left_out.clone(),
         }
     }
 }
@@ -229,6 +233,7 @@ impl World {
             objects: Vec::new(),
             time_s: 0.0,
             steps: 0,
+            left_out: Vec::new(),
         }
     }
 
@@ -340,7 +345,7 @@ impl World {
             });
         }
         if let Some(c) = &scene.clutter {
-            w.arrange(c, &suite.spec.physics);
+            w.left_out = w.arrange(c, &suite.spec.physics);
         }
         Ok(w)
     }
