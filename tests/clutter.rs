@@ -66,7 +66,10 @@ fn a_pile_is_dropped_into_its_region_and_the_box_is_gone_before_the_image() {
     let tops: Vec<f32> = (0..w.objects.len())
         .map(|i| {
             let c = w.physics.bodies[w.objects[i].body].center_of_mass();
-            assert!(c.x.abs() <= 0.1 && c.y.abs() <= 0.1, "{c:?} outside the region");
+            assert!(
+                c.x.abs() <= 0.1 && c.y.abs() <= 0.1,
+                "{c:?} outside the region"
+            );
             c.z
         })
         .collect();
@@ -81,8 +84,7 @@ fn a_pile_is_dropped_into_its_region_and_the_box_is_gone_before_the_image() {
         );
     }
     // The same scene builds the same pile.
-    let again =
-        graspsim::pipeline::prepare(&s, &s.scenes[0], &MeshCache::default(), None).unwrap();
+    let again = graspsim::pipeline::prepare(&s, &s.scenes[0], &MeshCache::default(), None).unwrap();
     assert_eq!(again.world.object_poses(), w.object_poses());
 }
 
@@ -121,7 +123,11 @@ fn packed_objects_stand_upright_apart_and_a_removed_one_is_gone_from_the_next_im
     assert_eq!(after.removed.as_deref(), Some(gone.name.as_str()));
     assert_eq!(world.objects.len(), 2);
     let next = clear::look(&world, &s, p.render_seed);
-    assert_eq!(pixels(&next, gone.mask_id), 0, "the removed object is still seen");
+    assert_eq!(
+        pixels(&next, gone.mask_id),
+        0,
+        "the removed object is still seen"
+    );
     for id in kept {
         assert_eq!(
             pixels(&next, id),
@@ -239,7 +245,11 @@ fn a_round_ends_on_k_failures_in_a_row_and_repeats_over_thread_counts() {
             }
             assert_eq!(
                 round.cleared,
-                round.attempts.iter().filter(|a| a.removed.is_some()).count()
+                round
+                    .attempts
+                    .iter()
+                    .filter(|a| a.removed.is_some())
+                    .count()
             );
             // Objects on the table fall by one with each held attempt.
             for w in round.attempts.windows(2) {
@@ -279,7 +289,10 @@ fn a_recorded_round_verifies_bit_for_bit_and_the_report_has_the_clearing_figures
         "{stdout}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(stdout.contains("grasp success") && stdout.contains("cleared"), "{stdout}");
+    assert!(
+        stdout.contains("grasp success") && stdout.contains("cleared"),
+        "{stdout}"
+    );
     let report: run::Report =
         serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
             .unwrap();

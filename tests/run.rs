@@ -118,6 +118,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         recording: None,
         shard: None,
         recordings: Vec::new(),
+        max_failures: None,
     };
     let mut better = one.clone();
     better[1].success = true;

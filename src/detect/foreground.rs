@@ -96,37 +96,77 @@ pub const PART_EDGE_M: f32 = 0.015;
 pub const MIN_PART_PX: usize = 30;
 
 impl Foreground {
-    /// The separate things in view, for detectors in clutter: 4-connected regions of the
-    /// foreground, cut where the height steps by more than [`PART_EDGE_M`] (with heights), at
-    /// least [`MIN_PART_PX`] pixels each, in raster order of their first pixel.
-    pub fn parts(&self, heights: Option<&[f32]>) -> Vec<Blob> {
+    /// The separate things in view, for detectors in clutter: the 8-connected regions of the
+    /// foreground of at least [`MIN_PART_PX`] pixels, in raster order; a region wider than
+    /// `max_opening_px` in every direction (touching objects, or one too big to hold) is cut
+    /// further where the height steps by more than [`PART_EDGE_M`] (with heights). A single
+    /// graspable object stays one part: a mug's rim and the floor inside it are one thing.
+    pub fn parts(&self, heights: Option<&[f32]>, max_opening_px: f32) -> Vec<Blob> {
         let (w, h) = (self.width as usize, self.height as usize);
-        let hs = heights.filter(|hs| hs.len() == w * h);
-        let keep = |i: usize| -> bool {
-            if self.mask[i] == 0 {
-                return false;
-            }
-            let Some(hs) = hs else { return true };
-            let (u, v) = (i % w, i / w);
-            let steps = |j: usize| self.mask[j] != 0 && (hs[j] - hs[i]).abs() > PART_EDGE_M;
-            !((u > 0 && steps(i - 1))
-                || (u + 1 < w && steps(i + 1))
-                || (v > 0 && steps(i - w))
-                || (v + 1 < h && steps(i + w)))
+        let label = |keep: &dyn Fn(usize) -> bool, conn| {
+            let img = image::GrayImage::from_fn(self.width, self.height, |u, v| {
+                image::Luma([keep(v as usize * w + u as usize) as u8])
+            });
+            let labels = imageproc::region_labelling::connected_components(
+                &img,
+                conn,
+                image::Luma([0u8]),
+            );
+            blobs(labels.as_raw(), self.width)
+                .into_iter()
+                .filter(|b| b.pixels.len() >= MIN_PART_PX)
+                .collect::<Vec<Blob>>()
         };
-        let img = image::GrayImage::from_fn(self.width, self.height, |u, v| {
-            image::Luma([keep(v as usize * w + u as usize) as u8])
-        });
-        let labels = imageproc::region_labelling::connected_components(
-            &img,
-            imageproc::region_labelling::Connectivity::Four,
-            image::Luma([0u8]),
-        );
-        blobs(labels.as_raw(), self.width)
-            .into_iter()
-            .filter(|b| b.pixels.len() >= MIN_PART_PX)
-            .collect()
+        use imageproc::region_labelling::Connectivity;
+        let regions = label(&|i| self.mask[i] != 0, Connectivity::Eight);
+        let Some(hs) = heights.filter(|hs| hs.len() == w * h) else {
+            return regions;
+        };
+        let mut parts = Vec::new();
+        for region in regions {
+            if narrowest_width_px(&region.pixels) <= max_opening_px {
+                parts.push(region);
+                continue;
+            }
+            let inside: std::collections::HashSet<usize> = region
+                .pixels
+                .iter()
+                .map(|p| p[1] as usize * w + p[0] as usize)
+                .collect();
+            let keep = |i: usize| -> bool {
+                if !inside.contains(&i) {
+                    return false;
+                }
+                let (u, v) = (i % w, i / w);
+                let steps = |j: usize| self.mask[j] != 0 && (hs[j] - hs[i]).abs() > PART_EDGE_M;
+                !((u > 0 && steps(i - 1))
+                    || (u + 1 < w && steps(i + 1))
+                    || (v > 0 && steps(i - w))
+                    || (v + 1 < h && steps(i + w)))
+            };
+            let cut = label(&keep, Connectivity::Four);
+            if cut.len() >= 2 {
+                parts.extend(cut);
+            } else {
+                parts.push(region);
+            }
+        }
+        parts
     }
+}
+
+/// The smallest extent of `pixels` over 36 directions, px (a rotating-calipers estimate).
+fn narrowest_width_px(pixels: &[[f32; 2]]) -> f32 {
+    (0..36)
+        .map(|k| {
+            let (s, c) = (k as f32 * 5.0).to_radians().sin_cos();
+            let (lo, hi) = pixels.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| {
+                let d = p[0] * c + p[1] * s;
+                (lo.min(d), hi.max(d))
+            });
+            hi - lo + 1.0
+        })
+        .fold(f32::MAX, f32::min)
 }
 
 /// The pixels of one object in an image, with its principal axes.
@@ -233,5 +273,42 @@ mod tests {
             .collect();
         let g = Foreground::estimate(&rgb, Some(&heights));
         assert_eq!(g.mask, f.mask);
+    }
+
+    /// A 120 × 120 image with boxes of the given (u0..u1, v0..v1, height) drawn in order.
+    fn heights_of(boxes: &[(u32, u32, u32, u32, f32)]) -> (Foreground, Vec<f32>) {
+        let n = 120u32;
+        let mut hs = vec![0.0f32; (n * n) as usize];
+        for &(u0, u1, v0, v1, z) in boxes {
+            for v in v0..v1 {
+                for u in u0..u1 {
+                    hs[(v * n + u) as usize] = z;
+                }
+            }
+        }
+        let mask = hs.iter().map(|&z| (z > MIN_HEIGHT_M) as u32).collect();
+        (Foreground::from_mask(n, n, mask), hs)
+    }
+
+    #[test]
+    fn parts_are_separate_things_and_one_graspable_object_stays_whole() {
+        // Two boxes apart: two parts, whatever their heights.
+        let (f, hs) = heights_of(&[(10, 30, 10, 30, 0.03), (60, 80, 60, 80, 0.03)]);
+        assert_eq!(f.parts(Some(&hs), 80.0).len(), 2);
+        // A mug seen from above: a rim 6 cm high around a floor 5 mm high, 40 px across, narrower
+        // than the stroke: one thing.
+        let (f, hs) = heights_of(&[(20, 60, 20, 60, 0.06), (26, 54, 26, 54, 0.005)]);
+        assert_eq!(f.parts(Some(&hs), 80.0).len(), 1);
+        // Two touching blocks, 50 and 20 mm high, 100 px together every way: cut at the step.
+        let (f, hs) = heights_of(&[(10, 60, 10, 110, 0.05), (60, 110, 10, 110, 0.02)]);
+        let parts = f.parts(Some(&hs), 80.0);
+        assert_eq!(parts.len(), 2);
+        assert!(parts[0].centroid[0] < 60.0 && parts[1].centroid[0] > 60.0);
+        // The same at one height: nothing tells them apart, one part.
+        let (f, hs) = heights_of(&[(10, 60, 10, 110, 0.05), (60, 110, 10, 110, 0.05)]);
+        assert_eq!(f.parts(Some(&hs), 80.0).len(), 1);
+        // Without depth only the gaps separate.
+        let (f, _) = heights_of(&[(10, 60, 10, 110, 0.05), (60, 110, 10, 110, 0.02)]);
+        assert_eq!(f.parts(None, 80.0).len(), 1);
     }
 }

@@ -222,14 +222,13 @@ fn search_space(
     settings: &DetectorSettings,
 ) -> SearchSpace {
     let parts: Vec<pso::Part> = fg
-        .parts(heights)
+        .parts(heights, settings.max_opening_px)
         .into_iter()
         .map(|b| {
             let extent = |k: usize| {
-                let (lo, hi) = b
-                    .pixels
-                    .iter()
-                    .fold((f32::MAX, f32::MIN), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
+                let (lo, hi) = b.pixels.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| {
+                    (lo.min(p[k]), hi.max(p[k]))
+                });
                 hi - lo + 1.0
             };
             pso::Part {
@@ -407,7 +406,7 @@ impl Detector for Antipodal {
         let heights = input.heights();
         let fg = Foreground::estimate(input.rgb, heights.as_deref());
         // Each separate thing in clutter; a single one as the whole foreground.
-        let parts = fg.parts(heights.as_deref());
+        let parts = fg.parts(heights.as_deref(), self.settings.max_opening_px);
         let blobs = if parts.len() >= 2 {
             parts
         } else {

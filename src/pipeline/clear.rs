@@ -132,9 +132,9 @@ impl World {
 pub fn after_attempt(world: &mut World, outcome: &Outcome, suite: &Suite) -> AfterAttempt {
     world.remove_robot();
     let removed = outcome
-        .success
-        .then(|| outcome.object.as_deref())
-        .flatten()
+        .object
+        .as_deref()
+        .filter(|_| outcome.success)
         .and_then(|name| world.objects.iter().position(|o| o.name == name))
         .map(|i| world.remove_object(i));
     // Off the table before settling too: a falling object never comes to rest.
@@ -181,5 +181,5 @@ pub fn look(world: &World, suite: &Suite, seed: u64) -> Frame {
 
 /// Whether an attempt failed for the round's count (a fault is a failure too).
 pub fn failed(outcome: &Outcome) -> bool {
-    !outcome.success || outcome.reason.is_fault() || outcome.reason != Reason::Held
+    !(outcome.success && outcome.reason == Reason::Held)
 }

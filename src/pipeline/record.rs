@@ -43,7 +43,15 @@ impl SceneContext<'_> {
         tape: Tape,
     ) -> TrialTape {
         let settled = self.prepared.world.object_poses();
-        self.trial_from(rank, rectangle, pose, executed, scene_success, tape, settled)
+        self.trial_from(
+            rank,
+            rectangle,
+            pose,
+            executed,
+            scene_success,
+            tape,
+            settled,
+        )
     }
 
     /// [`Self::trial`] from a world in another state than the prepared one (a clearing round's

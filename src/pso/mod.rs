@@ -369,6 +369,38 @@ mod tests {
     }
 
     #[test]
+    fn in_clutter_new_particles_start_on_every_part_and_not_between_them() {
+        let square = |cu: f32, cv: f32| -> Part {
+            let pixels: Vec<[f32; 2]> = (0..20)
+                .flat_map(|v| (0..20).map(move |u| [cu - 10.0 + u as f32, cv - 10.0 + v as f32]))
+                .collect();
+            Part {
+                centre: [cu, cv],
+                extent_px: 20.0,
+                pixels,
+            }
+        };
+        let s = SearchSpace {
+            parts: vec![square(40.0, 40.0), square(180.0, 180.0)],
+            ..space()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (mut a, mut b) = (0, 0);
+        for _ in 0..200 {
+            let g = spawn(&s, &PsoConfig::default(), &mut rng);
+            let near = |c: [f32; 2]| (g.x - c[0]).abs() <= 15.0 && (g.y - c[1]).abs() <= 15.0;
+            if near([40.0, 40.0]) {
+                a += 1;
+            } else if near([180.0, 180.0]) {
+                b += 1;
+            } else {
+                panic!("a particle started at ({}, {}), on neither part", g.x, g.y);
+            }
+        }
+        assert!(a > 60 && b > 60, "{a} / {b}");
+    }
+
+    #[test]
     fn new_particles_open_across_the_object_under_their_jaws_not_by_its_largest_side() {
         // A 120 × 25 px bar at 45°: its bounding box is 103 px, but across it is 25 px.
         let (c, t) = ([112.0f32, 112.0f32], 45f32.to_radians());

@@ -616,12 +616,8 @@ pub fn verify(
                             ),
                         ));
                     }
-                    let now = crate::trial::run(
-                        &mut world,
-                        &gripper,
-                        &t.grasp_world,
-                        &suite.spec.trial,
-                    );
+                    let now =
+                        crate::trial::run(&mut world, &gripper, &t.grasp_world, &suite.spec.trial);
                     for d in outcome_differences(&t.outcome, &now) {
                         out.push(mism(i, d));
                     }

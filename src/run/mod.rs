@@ -16,8 +16,8 @@ use crate::grasp::{Grasp, GraspPose, RectScore};
 use crate::gripper::Gripper;
 use crate::label::truth::{GroundTruth, SceneTruth, TruthError};
 use crate::model::LoadedModel;
-use crate::pipeline::record::{family_of, ReadInputError, RunIdentity, SceneContext};
 use crate::pipeline::clear::{self, Attempt, ClearSettings, Round, RoundEnd};
+use crate::pipeline::record::{family_of, ReadInputError, RunIdentity, SceneContext};
 use crate::pipeline::{self, Executed, FaultedGrasp, PrepareError, Prepared};
 use crate::record::{InOrder, RecordError, Recorder, SceneRecording};
 use crate::scene::world::SettleReport;
@@ -111,10 +111,12 @@ pub enum RunError {
     BadGrasp(String),
 }
 
+/// A finished scene and its images: one, or one per attempt of a clearing round.
+pub type SceneImages = (SceneResult, Vec<image::RgbImage>);
+
 /// What a run gives back: the scenes it finished, in suite order, with their images.
 pub struct RunOutput {
-    /// Each scene with its images: one, or one per attempt of a clearing round.
-    pub results: Vec<(SceneResult, Vec<image::RgbImage>)>,
+    pub results: Vec<SceneImages>,
     /// Stopped early (Ctrl-C): `results` holds the scenes finished before.
     pub interrupted: bool,
 }
@@ -438,7 +440,7 @@ pub fn run_suite(
         record: record.is_some(),
     };
     progress.set_length(suite.scenes.len() as u64);
-    let results: Vec<Result<Option<(SceneResult, Vec<image::RgbImage>)>, RunError>> = suite
+    let results: Vec<Result<Option<SceneImages>, RunError>> = suite
         .scenes
         .par_iter()
         .enumerate()

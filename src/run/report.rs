@@ -157,7 +157,11 @@ fn clearing_figures(scenes: &[&SceneResult]) -> Row {
     let mut round_ends = BTreeMap::new();
     for r in &rounds {
         *round_ends.entry(snake(&r.end)).or_insert(0) += 1;
-        for a in r.attempts.iter().filter(|a| crate::pipeline::clear::failed(&a.outcome)) {
+        for a in r
+            .attempts
+            .iter()
+            .filter(|a| crate::pipeline::clear::failed(&a.outcome))
+        {
             *failures.entry(snake(&a.outcome.reason)).or_insert(0) += 1;
         }
     }
@@ -267,7 +271,8 @@ impl Report {
                     .collect::<Vec<_>>()
                     .join(", ")
             };
-            s += &format!(
+            s +=
+                &format!(
                 "grasp success {:.1} %, cleared {:.1} %; failed attempts: {}; rounds ended: {}{}\n",
                 all.grasp_success_pct.unwrap_or(f32::NAN),
                 all.cleared_pct.unwrap_or(f32::NAN),
@@ -381,11 +386,8 @@ pub fn round_sheet(
     let label_h = 14u32;
     let cols = (images.len() as u32).clamp(1, 6);
     let rows = (images.len() as u32).div_ceil(cols).max(1);
-    let mut sheet = RgbImage::from_pixel(
-        cols * tile,
-        label_h + rows * (tile + label_h),
-        draw::WHITE,
-    );
+    let mut sheet =
+        RgbImage::from_pixel(cols * tile, label_h + rows * (tile + label_h), draw::WHITE);
     draw::text(
         &mut sheet,
         2,
@@ -437,7 +439,14 @@ pub fn round_sheet(
             (cx + (tile - tw) / 2) as i64,
             (cy + label_h + (tile - th) / 2) as i64,
         );
-        draw::text(&mut sheet, cx as i32 + 2, cy as i32 + 3, &label, draw::BLACK, 1);
+        draw::text(
+            &mut sheet,
+            cx as i32 + 2,
+            cy as i32 + 3,
+            &label,
+            draw::BLACK,
+            1,
+        );
     }
     sheet
 }

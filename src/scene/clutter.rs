@@ -93,7 +93,9 @@ impl World {
                 let a = c.compute_aabb();
                 (a.mins.z, a.maxs.z)
             })
-            .fold((f32::MAX, f32::MIN), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)))
+            .fold((f32::MAX, f32::MIN), |(lo, hi), (a, b)| {
+                (lo.min(a), hi.max(b))
+            })
     }
 
     fn move_body(&mut self, body: RigidBodyHandle, pose: Pose) {
