@@ -107,11 +107,8 @@ impl Foreground {
             let img = image::GrayImage::from_fn(self.width, self.height, |u, v| {
                 image::Luma([keep(v as usize * w + u as usize) as u8])
             });
-            let labels = imageproc::region_labelling::connected_components(
-                &img,
-                conn,
-                image::Luma([0u8]),
-            );
+            let labels =
+                imageproc::region_labelling::connected_components(&img, conn, image::Luma([0u8]));
             blobs(labels.as_raw(), self.width)
                 .into_iter()
                 .filter(|b| b.pixels.len() >= MIN_PART_PX)
