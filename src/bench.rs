@@ -67,6 +67,8 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 /// What the benchmarks run on.
 pub struct BenchInputs {
     pub suite: Suite,
+    /// The pile suite, for the clearing loop's cost.
+    pub pile: Suite,
     pub gripper: Gripper,
     pub model: Arc<Model>,
     pub cache: MeshCache,
@@ -77,6 +79,7 @@ impl BenchInputs {
     pub fn bundled(root: &Path) -> Result<BenchInputs, BenchError> {
         let e = |m: String| BenchError::Setup(m);
         let suite = Suite::load(&root.join("scenes/default.toml")).map_err(|x| e(x.to_string()))?;
+        let pile = Suite::load(&root.join("scenes/pile.toml")).map_err(|x| e(x.to_string()))?;
         let cache = MeshCache::from_env();
         let gripper =
             Gripper::load(&suite.gripper_path(), &[], &cache).map_err(|x| e(x.to_string()))?;
@@ -84,6 +87,7 @@ impl BenchInputs {
             .map_err(|x| e(x.to_string()))?;
         Ok(BenchInputs {
             suite,
+            pile,
             gripper,
             model: Arc::new(model),
             cache,
@@ -321,6 +325,32 @@ pub fn bench(
         out.results.len() as f64 / t.elapsed().as_secs_f64()
     };
     row("run", "scenes/s (pso-cnn, top-1)", "1/s", &run_rate, None);
+
+    // Clearing piles: every attempt's render, detection, trial and re-settle.
+    let mut piles = inputs.pile.clone();
+    piles.scenes.truncate(if quick { 2 } else { 6 });
+    let clear_rate = |_: usize| {
+        let t = Instant::now();
+        let out = run::run_suite(
+            &piles,
+            gripper,
+            Some(model.clone()),
+            &cfg,
+            &inputs.cache,
+            &crate::util::Silent,
+            None,
+        )
+        .expect("the pile suite runs");
+        out.results.len() as f64 / t.elapsed().as_secs_f64()
+    };
+    let forty_in_a_minute: &dyn Fn(f64, f64) -> bool = &|_, two| two * 60.0 >= 40.0;
+    row(
+        "clear",
+        "pile rounds/s (pso-cnn, 5 objects)",
+        "1/s",
+        &clear_rate,
+        Some(("40 rounds in ≤ 60 s", forty_in_a_minute)),
+    );
 
     Ok(BenchReport {
         graspsim_version: crate::VERSION.into(),
