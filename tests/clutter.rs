@@ -314,6 +314,43 @@ fn a_recorded_round_verifies_bit_for_bit_and_the_report_has_the_clearing_figures
     let trials = rec.trials().unwrap();
     assert_eq!(trials.len(), attempts);
     assert!(trials.iter().all(|t| t.attempt.is_some()));
+    // Foxglove is told to forget what a later /world no longer holds: every update replaces the
+    // whole world, and after a held attempt its object is in no later update of the round.
+    use foxglove::Decode;
+    let worlds: Vec<(u64, foxglove::messages::SceneUpdate)> = rec
+        .on(graspsim::record::Topic::World.name())
+        .map(|m| {
+            let u = foxglove::messages::SceneUpdate::decode(m.data.as_slice()).unwrap();
+            (m.log_time_ns, u)
+        })
+        .collect();
+    assert!(worlds.iter().all(|(_, u)| u.deletions.len() == 1));
+    let trial_ends: Vec<u64> = rec
+        .on(graspsim::record::Topic::Trial.name())
+        .map(|m| m.log_time_ns)
+        .collect();
+    let mut checked = 0;
+    for (k, t) in trials.iter().enumerate() {
+        let (true, Some(name)) = (t.outcome.success, t.outcome.object.as_ref()) else {
+            continue;
+        };
+        let later_in_round = trials[k + 1..]
+            .iter()
+            .zip(&trial_ends[k + 1..])
+            .take_while(|(u, _)| u.scene == t.scene)
+            .last();
+        if let Some((_, &until)) = later_in_round {
+            let id = format!("object/{name}");
+            for (_, u) in worlds
+                .iter()
+                .filter(|(at, _)| *at > trial_ends[k] && *at <= until)
+            {
+                assert!(u.entities.iter().all(|e| e.id != id), "{id} still shown");
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 0, "no held attempt was followed by another");
     let v = graspsim::replay::verify(
         &rec,
         &graspsim::replay::VerifyInputs {

@@ -219,7 +219,8 @@ fn size(x: f32, y: f32, z: f32) -> Option<Vector3> {
     })
 }
 
-/// The whole world at one instant: every body as an entity in the world frame.
+/// The whole world at one instant: every body as an entity in the world frame, replacing what
+/// was shown before.
 pub fn scene_update(bodies: &[BodyGeometry], snap: &Snapshot, stamp: Timestamp) -> SceneUpdate {
     let entities = bodies
         .iter()
@@ -275,7 +276,13 @@ pub fn scene_update(bodies: &[BodyGeometry], snap: &Snapshot, stamp: Timestamp) 
         })
         .collect();
     SceneUpdate {
-        deletions: Vec::new(),
+        // Each update is the whole world: whatever an earlier one showed and this one does not
+        // (a previous scene's objects, an object a clearing round took away) goes.
+        deletions: vec![foxglove::messages::SceneEntityDeletion {
+            timestamp: Some(stamp),
+            r#type: foxglove::messages::scene_entity_deletion::Type::All as i32,
+            id: String::new(),
+        }],
         entities,
     }
 }

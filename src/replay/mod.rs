@@ -38,6 +38,9 @@ pub struct TrialRow {
     pub scene: String,
     pub detector: String,
     pub rank: usize,
+    /// The attempt's place in a clearing round (0 first), for rounds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attempt: Option<usize>,
     pub success: bool,
     pub reason: crate::trial::Reason,
     /// The rectangle metric; none for a grasp given in world coordinates.
@@ -65,6 +68,7 @@ pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
             scene: r.scene,
             detector: r.detector,
             rank: r.rank,
+            attempt: r.attempt,
             success: r.outcome.success,
             reason: r.outcome.reason,
             iou: r.rectangle.map(|x| x.max_iou),
@@ -97,7 +101,10 @@ pub fn list_table(rows: &[TrialRow]) -> String {
         s += &format!(
             "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5} {:>6} {:<5} {:>7.2} {:>8.1} {:>9.2}\n",
             r.trial,
-            r.scene,
+            match r.attempt {
+                Some(a) => format!("{} try {}", r.scene, a + 1),
+                None => r.scene.clone(),
+            },
             r.detector,
             r.rank + 1,
             if r.success { "held" } else { "failed" },
