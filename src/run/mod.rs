@@ -150,12 +150,8 @@ fn drifted(prepared: &Prepared, truth: &SceneTruth) -> bool {
 type SceneDone = (SceneResult, Vec<image::RgbImage>, Vec<SceneRecording>);
 
 impl SuiteRun<'_> {
-    /// One scene through the pipeline: prepare → detect → execute each of the top K → judge →
-    /// record.
-    fn scene(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
-        if self.cfg.clearing.applies_to(scene) {
-            return self.round(det, scene);
-        }
+    /// The scene settled and rendered, with its cached ground truth.
+    fn prepare(&self, scene: &Scene) -> Result<(Prepared, &SceneTruth), RunError> {
         let prepared =
             pipeline::prepare(self.suite, scene, self.cache, None).map_err(|source| {
                 RunError::Prepare {
@@ -167,6 +163,16 @@ impl SuiteRun<'_> {
             .truth
             .scene(&scene.name)
             .expect("GroundTruth::load checked every scene");
+        Ok((prepared, truth))
+    }
+
+    /// One scene through the pipeline: prepare → detect → execute each of the top K → judge →
+    /// record.
+    fn scene(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
+        if self.cfg.clearing.applies_to(scene) {
+            return self.round(det, scene);
+        }
+        let (prepared, truth) = self.prepare(scene)?;
         let input = DetectInput::from_frame(&prepared.frame, crate::label::sample_id(scene.index));
         let detect_seed = crate::util::mix_seed(self.cfg.seed, scene.index as u64);
         let k = self.cfg.top_k.max(1);
@@ -253,17 +259,7 @@ impl SuiteRun<'_> {
     /// nothing is detected. The scene's result describes the first attempt; the round all.
     fn round(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
         let started = std::time::Instant::now();
-        let prepared =
-            pipeline::prepare(self.suite, scene, self.cache, None).map_err(|source| {
-                RunError::Prepare {
-                    scene: scene.name.clone(),
-                    source,
-                }
-            })?;
-        let truth = self
-            .truth
-            .scene(&scene.name)
-            .expect("GroundTruth::load checked every scene");
+        let (prepared, truth) = self.prepare(scene)?;
         let settings = self.cfg.clearing.settings;
         let ctx = SceneContext {
             suite: self.suite,
