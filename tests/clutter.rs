@@ -168,10 +168,6 @@ fn a_failed_attempt_leaves_the_world_as_the_physics_left_it() {
 }
 
 fn run_clearing(s: &Suite, threads: usize, detector: &str, k: usize) -> Vec<SceneResult> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
     let cfg = RunConfig {
         detector: detector.into(),
         top_k: 1,
@@ -181,34 +177,12 @@ fn run_clearing(s: &Suite, threads: usize, detector: &str, k: usize) -> Vec<Scen
             settings: clear::ClearSettings { max_failures: k },
         },
     };
-    pool.install(|| {
-        run::run_suite(
-            s,
-            &gripper(),
-            None,
-            &cfg,
-            &MeshCache::default(),
-            &graspsim::util::Silent,
-            None,
-        )
-    })
-    .unwrap_or_else(|e| panic!("{e}"))
-    .results
-    .into_iter()
-    .map(|(mut r, _)| {
-        r.detect_ms = 0.0;
-        r.trial_ms = 0.0;
-        let round = r.round.as_mut().expect("a packed scene is cleared");
-        for a in &mut round.attempts {
-            a.detect_ms = 0.0;
-            a.outcome.wall_ms = 0.0;
-        }
-        for e in &mut r.executed {
-            e.outcome.wall_ms = 0.0;
-        }
-        r
-    })
-    .collect()
+    let results = common::run_untimed(s, &gripper(), &cfg, threads);
+    assert!(
+        results.iter().all(|r| r.round.is_some()),
+        "a packed scene is cleared"
+    );
+    results
 }
 
 #[test]

@@ -26,30 +26,13 @@ size_m = [0.11, 0.1, 0.04]
 "#;
 
 fn run_with(threads: usize, suite: &Suite, g: &Gripper) -> Vec<SceneResult> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
     let cfg = RunConfig {
         detector: "antipodal".into(),
         top_k: 2,
         seed: 0,
         ..RunConfig::default()
     };
-    let bar = graspsim::util::Silent;
-    pool.install(|| run::run_suite(suite, g, None, &cfg, &MeshCache::default(), &bar, None))
-        .unwrap_or_else(|e| panic!("{e}"))
-        .results
-        .into_iter()
-        .map(|(mut r, _)| {
-            r.detect_ms = 0.0;
-            r.trial_ms = 0.0;
-            for e in &mut r.executed {
-                e.outcome.wall_ms = 0.0;
-            }
-            r
-        })
-        .collect()
+    common::run_untimed(suite, g, &cfg, threads)
 }
 
 #[test]

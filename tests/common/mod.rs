@@ -57,3 +57,42 @@ pub fn label_ground_truth(
         .save(&dir.join("gt.json"))
         .unwrap();
 }
+
+/// `run_suite` on a pool of `threads` workers, with every wall-clock timing zeroed so that two
+/// runs' results can be compared whole.
+#[allow(dead_code)]
+pub fn run_untimed(
+    suite: &graspsim::scene::Suite,
+    g: &Gripper,
+    cfg: &graspsim::run::RunConfig,
+    threads: usize,
+) -> Vec<graspsim::run::SceneResult> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let bar = graspsim::util::Silent;
+    pool.install(|| {
+        graspsim::run::run_suite(suite, g, None, cfg, &MeshCache::default(), &bar, None)
+    })
+    .unwrap_or_else(|e| panic!("{e}"))
+    .results
+    .into_iter()
+    .map(|(mut r, _)| {
+        r.detect_ms = 0.0;
+        r.trial_ms = 0.0;
+        for a in r
+            .round
+            .iter_mut()
+            .flat_map(|round| round.attempts.iter_mut())
+        {
+            a.detect_ms = 0.0;
+            a.outcome.wall_ms = 0.0;
+        }
+        for e in &mut r.executed {
+            e.outcome.wall_ms = 0.0;
+        }
+        r
+    })
+    .collect()
+}
