@@ -534,7 +534,7 @@ impl Gripper {
                     ColliderBuilder::new(s.clone())
                         .position(*p)
                         .friction(self.friction)
-                        .mass(f.mass_kg / n)
+                        .mass_properties(crate::scene::mass::with_mass(&**s, f.mass_kg / n))
                         .user_data(robot_data),
                     Some(body),
                 );

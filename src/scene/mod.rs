@@ -4,6 +4,7 @@
 pub mod clutter;
 pub mod contact;
 pub mod family;
+pub mod mass;
 pub mod mesh;
 pub mod object;
 mod sat;

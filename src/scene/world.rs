@@ -290,7 +290,7 @@ impl World {
                 .clone()
                 .or_else(|| polyhedron_visual(&geom.collision));
             let has_visual = visual.is_some();
-            let mut cb = ColliderBuilder::new(shape)
+            let mut cb = ColliderBuilder::new(shape.clone())
                 .friction(def.friction)
                 .user_data(user_data(
                     mask_id,
@@ -300,17 +300,16 @@ impl World {
                         ColliderRole::Solid
                     },
                 ));
-            let mass_kg = match (def.mass, geom.mass_kg) {
-                (super::object::MassSpec::Mass(m), _) => Some(m),
-                (_, Some(m)) => Some(m),
+            // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
+            let mprops = match (def.mass, geom.mass_kg) {
+                (super::object::MassSpec::Mass(m), _) | (_, Some(m)) => {
+                    super::mass::with_mass(&*shape, m)
+                }
                 (super::object::MassSpec::Density(d), None) => {
-                    cb = cb.density(d);
-                    None
+                    super::mass::with_density(&*shape, d)
                 }
             };
-            if let Some(m) = mass_kg {
-                cb = cb.mass(m);
-            }
+            cb = cb.mass_properties(mprops);
             let body = w
                 .physics
                 .insert_body(RigidBodyBuilder::dynamic().pose(pose));

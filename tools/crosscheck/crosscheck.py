@@ -12,8 +12,11 @@ Steps (all written under --out):
     degrees, off-centre 1 and 2 cm, tight opening) at that resting pose; graspsim runs them
     (`graspsim trials`, settled in place) and says which fingertip height its rule chose.
  4. PyBullet runs the same grasps with the same protocol and the same fingertip heights.
- 5. report.json / report.md: agreement, Cohen's kappa with a bootstrap interval over objects,
-    the confusion matrix, agreement per grasp kind, every disagreement, trials per CPU-second.
+ 5. With --mujoco, MuJoCo (the `mujoco` package) runs them too: a second reference that shares
+    no code with Bullet (tools/crosscheck/mujoco_side.py).
+ 6. report.json / report.md: agreement, Cohen's kappa with a bootstrap interval over objects,
+    the confusion matrix, agreement per grasp kind, every disagreement, trials per CPU-second;
+    with MuJoCo, each pair of simulators and graspsim against the grasps both references agree on.
 
 pybullet_data's own objects are deliberately not used: they stay an independent check.
 """
@@ -461,7 +464,56 @@ def kappa(pairs):
     return (po - pe) / (1 - pe) if pe < 1 else 1.0
 
 
-def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested):
+def pair_stats(rows_a, rows_b, ids):
+    """Agreement and κ (with a bootstrap interval over objects) of two simulators' verdicts."""
+    pairs = [(bool(a["success"]), bool(b["success"])) for a, b in zip(rows_a, rows_b)]
+    by_id = {}
+    for i, pp in zip(ids, pairs):
+        by_id.setdefault(i, []).append(pp)
+    rng = random.Random(0)
+    keys = sorted(by_id)
+    boots = []
+    for _ in range(1000):
+        sample = [pp for i in (rng.choice(keys) for _ in keys) for pp in by_id[i]]
+        boots.append(kappa(sample))
+    boots = sorted(x for x in boots if not math.isnan(x))
+    n = max(1, len(pairs))
+    return {"grasps": len(pairs), "agreement_pct": 100 * sum(a == b for a, b in pairs) / n,
+            "kappa": kappa(pairs),
+            "kappa_95ci": [boots[int(0.025 * len(boots))], boots[int(0.975 * len(boots)) - 1]] if boots else None,
+            "held_pct": [100 * sum(a for a, _ in pairs) / n, 100 * sum(b for _, b in pairs) / n]}
+
+
+def mujoco_report(gs_rows, pb_rows, mj_rows, mj_cpu_s):
+    """The three-way comparison: each pair, and graspsim on the grasps both references agree on."""
+    ids = [g["id"] for g in gs_rows]
+    consensus = [k for k, (p, m) in enumerate(zip(pb_rows, mj_rows)) if bool(p["success"]) == bool(m["success"])]
+    pick = lambda rows: [rows[k] for k in consensus]
+    fams = {}
+    for g, p, m in zip(gs_rows, pb_rows, mj_rows):
+        f = fams.setdefault(g["id"].rsplit("-", 1)[0], [0, 0, 0, 0])
+        f[0] += 1
+        f[1] += bool(g["success"]) == bool(p["success"])
+        f[2] += bool(g["success"]) == bool(m["success"])
+        f[3] += bool(p["success"]) == bool(m["success"])
+    return {
+        "graspsim_vs_mujoco": pair_stats(gs_rows, mj_rows, ids),
+        "pybullet_vs_mujoco": pair_stats(pb_rows, mj_rows, ids),
+        "graspsim_vs_consensus": pair_stats(pick(gs_rows), pick(pb_rows), [ids[k] for k in consensus]),
+        "consensus_grasps": len(consensus),
+        "mujoco_reasons": count(m["reason"] for m in mj_rows),
+        "mujoco_trials_per_cpu_s": len(mj_rows) / mj_cpu_s if mj_cpu_s > 0 else float("nan"),
+        "per_family_agreement_pct": {f: {"grasps": v[0], "graspsim_pybullet": 100 * v[1] / v[0],
+                                         "graspsim_mujoco": 100 * v[2] / v[0], "pybullet_mujoco": 100 * v[3] / v[0]}
+                                     for f, v in fams.items()},
+        "three_way": [{"id": g["id"], "kind": g.get("kind"), "graspsim": g["outcome"]["reason"],
+                       "pybullet": p["reason"], "mujoco": m["reason"]}
+                      for g, p, m in zip(gs_rows, pb_rows, mj_rows)
+                      if len({bool(g["success"]), bool(p["success"]), bool(m["success"])}) > 1],
+    }
+
+
+def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
     by_id = {}
     pairs = []
     kinds = {}
@@ -515,6 +567,8 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested):
         "left_out_never_at_rest_in_pybullet": unrested,
         "disagreements": disagreements,
     }
+    if mj is not None:
+        rep["mujoco"] = mj
     with open(os.path.join(out, "report.json"), "w") as f:
         json.dump(rep, f, indent=1)
     lines = [
@@ -537,6 +591,24 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested):
               f"left out (never at rest in PyBullet): {unrested}", "", "disagreements:"]
     for d in disagreements:
         lines.append(f"- {d['id']} {d['kind']}: graspsim {d['graspsim']}, PyBullet {d['pybullet']}")
+    if mj is not None:
+        row = lambda name, st: (f"| {name} | {st['grasps']} | {st['agreement_pct']:.1f} % | {st['kappa']:.3f} "
+                                f"({st['kappa_95ci'][0]:.2f}–{st['kappa_95ci'][1]:.2f}) |")
+        lines += ["", "MuJoCo (a second reference):", "",
+                  "| simulators | grasps | agreement | Cohen's κ (95 % CI over objects) |", "|---|---|---|---|",
+                  row("graspsim – PyBullet", pair_stats(gs_rows, pb_rows, [g["id"] for g in gs_rows])),
+                  row("graspsim – MuJoCo", mj["graspsim_vs_mujoco"]),
+                  row("PyBullet – MuJoCo", mj["pybullet_vs_mujoco"]),
+                  row("graspsim – both references, where they agree", mj["graspsim_vs_consensus"]),
+                  "", f"MuJoCo held {mj['graspsim_vs_mujoco']['held_pct'][1]:.1f} %, "
+                  f"{mj['mujoco_trials_per_cpu_s']:.1f} trials / CPU-s; reasons {mj['mujoco_reasons']}",
+                  "", "| family | grasps | graspsim–PyBullet | graspsim–MuJoCo | PyBullet–MuJoCo |", "|---|---|---|---|---|"]
+        for f, v in mj["per_family_agreement_pct"].items():
+            lines.append(f"| {f} | {v['grasps']} | {v['graspsim_pybullet']:.0f} % | {v['graspsim_mujoco']:.0f} % | "
+                         f"{v['pybullet_mujoco']:.0f} % |")
+        lines += ["", "where the three differ (graspsim / PyBullet / MuJoCo):"]
+        for d in mj["three_way"]:
+            lines.append(f"- {d['id']} {d['kind']}: {d['graspsim']} / {d['pybullet']} / {d['mujoco']}")
     with open(os.path.join(out, "report.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines[:12]))
@@ -560,6 +632,10 @@ def main():
                     help="keep OUT/trials.jsonl (resting poses and grasps) from an earlier run")
     ap.add_argument("--reuse-pybullet", action="store_true",
                     help="keep OUT/pybullet.jsonl from an earlier run on the same trials (graspsim side only)")
+    ap.add_argument("--mujoco", action="store_true",
+                    help="run the same grasps in MuJoCo too (needs the mujoco package): a second reference")
+    ap.add_argument("--reuse-mujoco", action="store_true",
+                    help="keep OUT/mujoco.jsonl from an earlier run on the same trials")
     ap.add_argument("--min-agreement", type=float, default=None,
                     help="exit 1 when agreement (%%) falls below this")
     ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
@@ -658,7 +734,29 @@ def main():
         with open(pb_path, "w") as f:
             for r in pb_rows:
                 f.write(json.dumps(r) + "\n")
-    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out, unrested)
+    mj = None
+    if args.mujoco:
+        mj_path = os.path.join(out, "mujoco.jsonl")
+        if args.reuse_mujoco and os.path.exists(mj_path):
+            with open(mj_path) as f:
+                mj_rows = [json.loads(x) for x in f if x.strip()]
+            mj_cpu = mj_rows[0].get("cpu_s_total", float("nan"))
+        else:
+            import mujoco_side
+            with open(trials_path) as f:
+                all_trials = []
+                for x in f:
+                    t = json.loads(x)
+                    with open(os.path.join(out, "geometry", t["id"] + ".json")) as g:
+                        all_trials.append((t, json.load(g)))
+            proto = {k: v for k, v in globals().items() if k.isupper()}
+            mj_rows, mj_cpu = mujoco_side.run(all_trials, gs_rows, proto)
+            mj_rows[0]["cpu_s_total"] = mj_cpu
+            with open(mj_path, "w") as f:
+                for r in mj_rows:
+                    f.write(json.dumps(r) + "\n")
+        mj = mujoco_report(gs_rows, pb_rows, mj_rows, mj_cpu)
+    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out, unrested, mj)
     bad = []
     if args.min_agreement is not None and rep["agreement_pct"] < args.min_agreement:
         bad.append(f"agreement {rep['agreement_pct']:.1f} % < {args.min_agreement} %")
