@@ -7,7 +7,7 @@ use common::{graspsim, label_ground_truth, repo};
 use std::path::Path;
 
 use graspsim::gripper::Gripper;
-use graspsim::label::truth::{GroundTruth, TruthError};
+use graspsim::label::truth::{GroundTruth, TruthError, PHYSICS_REVISION};
 use graspsim::record::read::Recording;
 use graspsim::run::{try_grasp, GivenGrasp};
 use graspsim::scene::{MeshCache, Suite};
@@ -68,6 +68,17 @@ fn cached_ground_truth_is_stale_when_the_gripper_or_a_mesh_changed() {
     let m = stale_message(GroundTruth::load(&suite, &g));
     assert!(m.contains("cube.obj"), "{m}");
     std::fs::write(d.join("cube.obj"), CUBE_OBJ).unwrap();
+
+    // Labelled by an older build whose physics code differed (same settings, same files).
+    let path = d.join("gt.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
+    old["inputs"]["physics_revision"] = serde_json::json!(PHYSICS_REVISION - 1);
+    std::fs::write(&path, serde_json::to_string(&old).unwrap()).unwrap();
+    let m = stale_message(GroundTruth::load(&suite, &g));
+    assert!(m.contains("physics revision"), "{m}");
+    std::fs::write(&path, text).unwrap();
+    assert!(GroundTruth::load(&suite, &g).is_ok(), "restored");
 
     // Other physics settings.
     let (changed, _) = mesh_suite(d, "[trial]\nlift_height_m = 0.15\n");

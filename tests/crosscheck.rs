@@ -1,6 +1,7 @@
-//! graspsim against an independent simulator: the small cross-check (tools/crosscheck/) runs the
-//! same grasps on the same objects in PyBullet and must agree at least as often as it did when
-//! the physics was last tuned, less 5 points (README, "Physics you can trust").
+//! graspsim against independent simulators: the small cross-check (tools/crosscheck/) runs the
+//! same grasps on the same objects in PyBullet (and MuJoCo, where the `mujoco` package is
+//! installed) and must agree at least as often as it did when the physics was last changed, less
+//! 5 points (README, "Physics you can trust").
 
 mod common;
 
@@ -25,6 +26,14 @@ fn the_small_crosscheck_agrees_with_pybullet() {
         eprintln!("{python} has no pybullet: cross-check skipped");
         return;
     }
+    let has_mujoco = std::process::Command::new(&python)
+        .args(["-c", "import mujoco"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        has_mujoco || std::env::var_os("CI").is_none(),
+        "CI's Python ({python}) lacks mujoco: .ci/run installs it"
+    );
     let dir = tempfile::tempdir().unwrap();
     let out = std::process::Command::new(&python)
         .arg(common::repo("tools/crosscheck/crosscheck.py"))
@@ -36,6 +45,7 @@ fn the_small_crosscheck_agrees_with_pybullet() {
         ])
         .arg(dir.path())
         .args(["--min-agreement", &MIN_AGREEMENT_PCT.to_string()])
+        .args(if has_mujoco { &["--mujoco"][..] } else { &[] })
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -49,4 +59,18 @@ fn the_small_crosscheck_agrees_with_pybullet() {
             .unwrap();
     assert!(report["grasps"].as_u64().unwrap() >= 60, "{report}");
     assert!(report["agreement_pct"].as_f64().unwrap() >= MIN_AGREEMENT_PCT);
+    if has_mujoco {
+        let mj = &report["mujoco"];
+        let consensus = &mj["graspsim_vs_consensus"];
+        assert!(
+            consensus["grasps"].as_u64().unwrap() >= 40,
+            "the two references agree on too few grasps to judge by: {mj}"
+        );
+        let pct = consensus["agreement_pct"].as_f64().unwrap();
+        assert!(
+            pct >= MIN_CONSENSUS_AGREEMENT_PCT,
+            "graspsim agrees with PyBullet and MuJoCo, where they agree, on {pct:.1} % \
+             (at least {MIN_CONSENSUS_AGREEMENT_PCT} %)"
+        );
+    }
 }

@@ -52,10 +52,13 @@ fn relative(p: &Path, dir: &Path) -> String {
     p.strip_prefix(dir).unwrap_or(p).display().to_string()
 }
 
-/// What a ground truth depends on besides the code: if any of it changes, the labels describe
-/// another experiment.
+/// What a ground truth depends on: if any of it changes, the labels describe another experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Inputs {
+    /// The simulator's own revision ([`PHYSICS_REVISION`]); absent (0) in files written before
+    /// it was recorded.
+    #[serde(default)]
+    pub physics_revision: u32,
     pub suite_sha256: String,
     pub gripper: String,
     pub gripper_sha256: String,
@@ -64,6 +67,12 @@ pub struct Inputs {
     /// Every file the scenes and the gripper load (meshes, URDFs), with its SHA-256.
     pub files: BTreeMap<String, String>,
 }
+
+/// Bumped whenever a change to graspsim's code changes what a trial does with the same settings
+/// (contact generation, mass properties, the solver's use): labels and cached ground truth from
+/// an older revision then describe another simulator, and are refused like edited inputs.
+/// 1: mass properties at a well-scaled density (`scene::mass`).
+pub const PHYSICS_REVISION: u32 = 1;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {
@@ -82,6 +91,7 @@ impl Inputs {
         ))
         .expect("plain settings serialise");
         Inputs {
+            physics_revision: PHYSICS_REVISION,
             suite_sha256: suite.hash.clone(),
             gripper: gripper.config_path.display().to_string(),
             gripper_sha256: hash_file(&gripper.config_path),
@@ -102,6 +112,12 @@ impl Inputs {
 
     /// What differs from `now`, in words; `None` when nothing does.
     pub fn difference(&self, now: &Inputs) -> Option<String> {
+        if self.physics_revision != now.physics_revision {
+            return Some(format!(
+                "it was labelled by physics revision {}, and this build simulates revision {}",
+                self.physics_revision, now.physics_revision
+            ));
+        }
         if self.suite_sha256 != now.suite_sha256 {
             return Some("it was labelled from another version of the suite file".into());
         }
