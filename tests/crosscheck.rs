@@ -5,8 +5,12 @@
 
 mod common;
 
-/// Agreement of the small set (84 grasps on 14 objects: 92.9 % when measured), less 5 points.
-const MIN_AGREEMENT_PCT: f64 = 87.9;
+/// Agreement of the small set with PyBullet (84 grasps on 14 objects: 91.7 % when measured on
+/// physics revision 1), less 5 points.
+const MIN_AGREEMENT_PCT: f64 = 86.7;
+/// graspsim against both references on the grasps where they agree (73 of the 84: 97.3 % when
+/// measured), less 5 points.
+const MIN_CONSENSUS_AGREEMENT_PCT: f64 = 92.3;
 
 #[test]
 fn the_small_crosscheck_agrees_with_pybullet() {

@@ -66,7 +66,10 @@ mod tests {
         // 0.1 kg × (0.02² + 0.02²) / 12 about the bar's axis, z.
         assert!((mp.mass() - 0.1).abs() < 1e-5);
         assert!((moments.x - 6.667e-6).abs() < 1e-7, "{moments:?}");
-        assert!(axis.z.abs() > 0.999, "smallest moment about {axis:?}, not z");
+        assert!(
+            axis.z.abs() > 0.999,
+            "smallest moment about {axis:?}, not z"
+        );
         // What rapier's own path (density 1, then rescaled) makes of the same bar.
         let mut naive = standing_bar().mass_properties(1.0);
         naive.set_mass(0.1, true);
