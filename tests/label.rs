@@ -37,19 +37,14 @@ fn suite(dir: &Path, text: &str) -> Suite {
 }
 
 fn label_with(threads: usize, suite: &Suite, out: &Path, settings: &LabelSettings) -> Labelled {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    let bar = graspsim::util::Silent;
-    pool.install(|| {
+    common::on_threads(threads, || {
         label::label_suite(
             suite,
             &gripper(),
             &MeshCache::default(),
             out,
             settings,
-            &bar,
+            &graspsim::util::Silent,
         )
     })
     .unwrap_or_else(|e| panic!("{e}"))

@@ -58,6 +58,16 @@ pub fn label_ground_truth(
         .unwrap();
 }
 
+/// `f` on a pool of `threads` workers (what `--jobs` sets).
+#[allow(dead_code)]
+pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 /// `run_suite` on a pool of `threads` workers, with every wall-clock timing zeroed so that two
 /// runs' results can be compared whole.
 #[allow(dead_code)]
@@ -67,13 +77,16 @@ pub fn run_untimed(
     cfg: &graspsim::run::RunConfig,
     threads: usize,
 ) -> Vec<graspsim::run::SceneResult> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    let bar = graspsim::util::Silent;
-    pool.install(|| {
-        graspsim::run::run_suite(suite, g, None, cfg, &MeshCache::default(), &bar, None)
+    on_threads(threads, || {
+        graspsim::run::run_suite(
+            suite,
+            g,
+            None,
+            cfg,
+            &MeshCache::default(),
+            &graspsim::util::Silent,
+            None,
+        )
     })
     .unwrap_or_else(|e| panic!("{e}"))
     .results

@@ -220,7 +220,7 @@ class Bullet:
         mass, so parts are placed relative to it."""
         c = self.cid
         com = np.array(geo["center_of_mass_m"])
-        shapes, poss = [], []
+        poss = []
         types, radii, lengths, verts_list, orns = [], [], [], [], []
         for p in geo["parts"]:
             if p["kind"] == "hull":
@@ -464,6 +464,20 @@ def kappa(pairs):
     return (po - pe) / (1 - pe) if pe < 1 else 1.0
 
 
+def at_graspsim_heights(trials, gs_rows):
+    """Each object's grasps, at the fingertip heights graspsim's rule chose, in graspsim's order."""
+    rows = iter(gs_rows)
+    out = []
+    for t, geo in trials:
+        grasps = []
+        for k, g in enumerate(t["grasps"]):
+            row = next(rows)
+            assert row["id"] == t["id"] and row["grasp_index"] == k
+            grasps.append(dict(g, fingertip_z_m=row["grasp"]["fingertip_z_m"]))
+        out.append((t, geo, grasps))
+    return out
+
+
 def pair_stats(rows_a, rows_b, ids):
     """Agreement and κ (with a bootstrap interval over objects) of two simulators' verdicts."""
     pairs = [(bool(a["success"]), bool(b["success"])) for a, b in zip(rows_a, rows_b)]
@@ -529,16 +543,11 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
                                   "graspsim_peak_force_n": g["outcome"]["peak_grip_force_n"],
                                   "pybullet_figures": p.get("figures", {})})
     n = len(pairs)
-    agree = sum(a == b for a, b in pairs) / n
-    k = kappa(pairs)
-    rng = random.Random(0)
     ids = sorted(by_id)
-    boots = []
-    for _ in range(1000):
-        sample = [pp for i in (rng.choice(ids) for _ in ids) for pp in by_id[i]]
-        boots.append(kappa(sample))
-    boots = sorted(x for x in boots if not math.isnan(x))
-    lo, hi = boots[int(0.025 * len(boots))], boots[int(0.975 * len(boots)) - 1]
+    stats = pair_stats(gs_rows, pb_rows, [g["id"] for g in gs_rows])
+    agree = stats["agreement_pct"] / 100
+    k = stats["kappa"]
+    lo, hi = stats["kappa_95ci"]
     conf = {"both_held": sum(a and b for a, b in pairs), "graspsim_only": sum(a and not b for a, b in pairs),
             "pybullet_only": sum(b and not a for a, b in pairs), "both_failed": sum(not a and not b for a, b in pairs)}
     settle = {}
@@ -572,7 +581,7 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
     with open(os.path.join(out, "report.json"), "w") as f:
         json.dump(rep, f, indent=1)
     lines = [
-        f"| grasps | objects | agreement | Cohen's κ (95 % CI over objects) | graspsim held | PyBullet held | trials / CPU-s graspsim | PyBullet | ratio |",
+        "| grasps | objects | agreement | Cohen's κ (95 % CI over objects) | graspsim held | PyBullet held | trials / CPU-s graspsim | PyBullet | ratio |",
         "|---|---|---|---|---|---|---|---|---|",
         f"| {n} | {len(ids)} | {100 * agree:.1f} % | {k:.3f} ({lo:.2f}–{hi:.2f}) | {rep['success_pct']['graspsim']:.1f} % | "
         f"{rep['success_pct']['pybullet']:.1f} % | {n / gs_cpu_s:.1f} | {n / pb_cpu_s:.1f} | {rep['speed_ratio']:.1f}× |",
@@ -703,30 +712,24 @@ def main():
 
     pb_rows = []
     pb_cpu = 0.0
-    i = 0
     pb_path = os.path.join(out, "pybullet.jsonl")
     if args.reuse_pybullet and os.path.exists(pb_path):
         with open(pb_path) as f:
             pb_rows = [json.loads(x) for x in f if x.strip()]
         pb_cpu = pb_rows[0].get("cpu_s_total", float("nan"))
         trials = []
-    for t, geo in trials:
+    for t, geo, grasps in at_graspsim_heights(trials, gs_rows):
         sim.reset_world()
         sim.add_object(geo, t["pose"])
         sim.settle()
         state = pb.saveState(physicsClientId=sim.cid)
-        for k, g in enumerate(t["grasps"]):
-            row = gs_rows[i]
-            i += 1
-            assert row["id"] == t["id"] and row["grasp_index"] == k
-            grasp = dict(g)
-            grasp["fingertip_z_m"] = row["grasp"]["fingertip_z_m"]
+        for k, grasp in enumerate(grasps):
             c0 = time.process_time()
             pb.restoreState(stateId=state, physicsClientId=sim.cid)
             ok, reason, fig = sim.trial(grasp)
             pb.removeBody(sim.hand, physicsClientId=sim.cid)
             pb_cpu += time.process_time() - c0
-            pb_rows.append({"id": t["id"], "grasp_index": k, "kind": g["kind"], "success": ok, "reason": reason,
+            pb_rows.append({"id": t["id"], "grasp_index": k, "kind": grasp["kind"], "success": ok, "reason": reason,
                             "figures": fig})
         pb.removeState(state, physicsClientId=sim.cid)
     if trials:
@@ -750,7 +753,7 @@ def main():
                     with open(os.path.join(out, "geometry", t["id"] + ".json")) as g:
                         all_trials.append((t, json.load(g)))
             proto = {k: v for k, v in globals().items() if k.isupper()}
-            mj_rows, mj_cpu = mujoco_side.run(all_trials, gs_rows, proto)
+            mj_rows, mj_cpu = mujoco_side.run(at_graspsim_heights(all_trials, gs_rows), proto)
             mj_rows[0]["cpu_s_total"] = mj_cpu
             with open(mj_path, "w") as f:
                 for r in mj_rows:

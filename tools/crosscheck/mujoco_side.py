@@ -272,26 +272,21 @@ class Mujoco:
         return ok, ("held" if ok else "slipped"), {"lift_m": float(lift), "peak_finger_force_n": float(peak)}
 
 
-def run(trials, gs_rows, proto):
-    """MuJoCo's rows for `trials` (as crosscheck.py builds them) and its CPU seconds."""
+def run(objects, proto):
+    """MuJoCo's rows for `objects` — (trial line, geometry, grasps at graspsim's fingertip heights),
+    as crosscheck.py builds them — and its CPU seconds."""
     sim = Mujoco(proto)
     rows = []
     cpu = 0.0
-    i = 0
-    for t, geo in trials:
+    for t, geo, grasps in objects:
         sim.build(geo, t["pose"])
         at_rest = sim.settle()
         state = sim.save()
-        for k, g in enumerate(t["grasps"]):
-            row = gs_rows[i]
-            i += 1
-            assert row["id"] == t["id"] and row["grasp_index"] == k
-            grasp = dict(g)
-            grasp["fingertip_z_m"] = row["grasp"]["fingertip_z_m"]
+        for k, grasp in enumerate(grasps):
             c0 = time.process_time()
             sim.restore(state)
             ok, reason, fig = sim.trial(grasp)
             cpu += time.process_time() - c0
-            rows.append({"id": t["id"], "grasp_index": k, "kind": g["kind"], "success": ok, "reason": reason,
+            rows.append({"id": t["id"], "grasp_index": k, "kind": grasp["kind"], "success": ok, "reason": reason,
                          "figures": fig, "settled": bool(at_rest)})
     return rows, cpu
