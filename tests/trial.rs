@@ -484,4 +484,14 @@ fn the_grip_force_read_on_a_many_sided_hull_is_the_motor_limit() {
         o.peak_grip_force_n,
         g.max_force_n
     );
+    // On one hull the push along the closing axis is the squeeze itself, less the share of the
+    // contact normals that points elsewhere (a 32-gon's facets meet the pad a few degrees off).
+    assert!(
+        o.peak_squeeze_force_n <= o.peak_grip_force_n + 1e-3
+            && o.peak_squeeze_force_n >= 0.9 * g.max_force_n,
+        "squeeze {} N against a grip of {} N under a {} N limit",
+        o.peak_squeeze_force_n,
+        o.peak_grip_force_n,
+        g.max_force_n
+    );
 }

@@ -471,6 +471,11 @@ fn outcome_differences(recorded: &Outcome, now: &Outcome) -> Vec<String> {
             recorded.peak_grip_force_n,
             now.peak_grip_force_n,
         ),
+        (
+            "peak_squeeze_force_n",
+            recorded.peak_squeeze_force_n,
+            now.peak_squeeze_force_n,
+        ),
         ("slip_mm", recorded.slip_mm, now.slip_mm),
         ("lift_m", recorded.lift_m, now.lift_m),
         (

@@ -112,8 +112,14 @@ pub struct Outcome {
     pub object: Option<String>,
     /// Gap between the fingers once closed on the object.
     pub closing_width_m: f32,
-    /// Largest contact force on a finger while gripping.
+    /// Largest contact force on a finger while gripping: the sum of its contact points' normal
+    /// forces from the object.
     pub peak_grip_force_n: f32,
+    /// Largest force the object pressed a finger with along the closing axis while gripping:
+    /// what the finger's motor pushes against. Below `peak_grip_force_n` wherever a finger is
+    /// wedged between faces whose pushes cancel sideways (absent, 0, in older records).
+    #[serde(default)]
+    pub peak_squeeze_force_n: f32,
     /// How far the object moved relative to the palm during the hold.
     pub slip_mm: f32,
     /// How far the object rose.
@@ -137,6 +143,7 @@ impl Outcome {
             object: None,
             closing_width_m: 0.0,
             peak_grip_force_n: 0.0,
+            peak_squeeze_force_n: 0.0,
             slip_mm: 0.0,
             lift_m: 0.0,
             grasp_height_m: 0.0,
@@ -305,6 +312,9 @@ pub fn run_observed(
             return finish(world, outcome);
         }
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
+        outcome.peak_squeeze_force_n = outcome
+            .peak_squeeze_force_n
+            .max(finger_squeeze_force(world, &h, obj));
     }
     let top_z = grasp_z + spec.lift_height_m;
     let rel_start = world.physics.bodies[h.palm]
@@ -323,6 +333,9 @@ pub fn run_observed(
             return finish(world, outcome);
         }
         outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
+        outcome.peak_squeeze_force_n = outcome
+            .peak_squeeze_force_n
+            .max(finger_squeeze_force(world, &h, obj));
     }
     // Back to the unshaken hold pose before measuring slip.
     move_palm(world, tcp_at(top_z));
@@ -519,6 +532,41 @@ fn gripped_object(world: &World, h: &GripperHandles) -> Option<usize> {
         }
     }
     best.map(|(i, _, _)| i)
+}
+
+/// The object's push on each finger along the palm's closing axis (N), the larger of the two.
+fn finger_squeeze_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {
+    let pw = &world.physics;
+    let dt = pw.integration_parameters.dt;
+    let axis = pw.bodies[h.palm].position().rotation * Vector::X;
+    let object = world.objects[obj].body;
+    h.fingers
+        .iter()
+        .map(|&f| {
+            let mut net = Vector::ZERO;
+            for &cf in pw.bodies[f].colliders() {
+                for &co in pw.bodies[object].colliders() {
+                    let Some(pair) = pw.narrow_phase.contact_pair(cf, co) else {
+                        continue;
+                    };
+                    // The manifold's normal points from the pair's first collider to its second,
+                    // and pushes the second along it.
+                    let onto_finger = if pair.collider1 == cf { -1.0 } else { 1.0 };
+                    for m in pair.solver_manifolds() {
+                        let impulse: Real = m
+                            .data
+                            .solver_contacts
+                            .iter()
+                            .filter_map(|c| m.points.get(c.contact_indices()[0] as usize))
+                            .map(|p| p.data.impulse)
+                            .sum();
+                        net += m.data.normal * (onto_finger * impulse);
+                    }
+                }
+            }
+            net.dot(axis).abs() / dt
+        })
+        .fold(0.0, f32::max)
 }
 
 fn finger_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {

@@ -573,6 +573,9 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
         # The bound: a finger's peak contact force within 1.5 × its motor's limit.
         "graspsim_trials_over_1_5x_force_limit": sum(
             1 for g in gs_rows if g["outcome"]["peak_grip_force_n"] > 1.5 * MAX_FORCE_N),
+        # The same bound on the push along the closing axis (what the motor works against).
+        "graspsim_trials_squeeze_over_1_5x_force_limit": sum(
+            1 for g in gs_rows if g["outcome"].get("peak_squeeze_force_n", 0.0) > 1.5 * MAX_FORCE_N),
         "left_out_never_at_rest_in_pybullet": unrested,
         "disagreements": disagreements,
     }
@@ -596,7 +599,8 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
     lines += ["", f"confusion: {conf}", f"settled in place: {rep['settle_in_place']}",
               f"graspsim reasons: {rep['graspsim_reasons']}", f"PyBullet reasons: {rep['pybullet_reasons']}",
               f"graspsim trials whose peak finger force exceeds 1.5 × {MAX_FORCE_N:g} N: "
-              f"{rep['graspsim_trials_over_1_5x_force_limit']} of {n}",
+              f"{rep['graspsim_trials_over_1_5x_force_limit']} of {n} "
+              f"(along the closing axis: {rep['graspsim_trials_squeeze_over_1_5x_force_limit']})",
               f"left out (never at rest in PyBullet): {unrested}", "", "disagreements:"]
     for d in disagreements:
         lines.append(f"- {d['id']} {d['kind']}: graspsim {d['graspsim']}, PyBullet {d['pybullet']}")
