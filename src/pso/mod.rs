@@ -39,6 +39,9 @@ pub struct PsoConfig {
     /// Velocity limit per step as a fraction of the object extent (x, y, w, h) and in degrees (θ).
     pub max_step_fraction: f32,
     pub max_step_deg: f32,
+    /// Slide every moved particle along its opening axis to the middle of the object's extent
+    /// under its jaws, as new particles (and the labels' candidates) are placed.
+    pub recentre: bool,
 }
 
 impl Default for PsoConfig {
@@ -60,6 +63,7 @@ impl Default for PsoConfig {
             area_px2: [100.0, 4000.0],
             max_step_fraction: 0.25,
             max_step_deg: 30.0,
+            recentre: true,
         }
     }
 }
@@ -193,6 +197,32 @@ fn spawn(s: &SearchSpace, cfg: &PsoConfig, rng: &mut ChaCha8Rng) -> Grasp {
     g
 }
 
+/// The foreground a rectangle centred at `c` grips: the nearest part's in clutter, else all of it.
+fn pixels_under(s: &SearchSpace, c: [f32; 2]) -> &[[f32; 2]] {
+    let d2 = |p: &Part| (p.centre[0] - c[0]).powi(2) + (p.centre[1] - c[1]).powi(2);
+    match s.parts.len() {
+        0 | 1 => &s.foreground,
+        _ => {
+            let nearest = s
+                .parts
+                .iter()
+                .fold(&s.parts[0], |a, b| if d2(b) < d2(a) { b } else { a });
+            &nearest.pixels
+        }
+    }
+}
+
+/// Slides `g` along its opening axis to the middle of the foreground under its jaws.
+fn recentre(g: &mut Grasp, s: &SearchSpace) {
+    let pixels = pixels_under(s, [g.x, g.y]);
+    if let Some((lo, hi)) = crate::grasp::band_extent(pixels, [g.x, g.y], g.theta_deg, g.h / 2.0) {
+        let t = g.theta_deg.to_radians();
+        let mid = (lo + hi) / 2.0;
+        g.x += mid * t.cos();
+        g.y -= mid * t.sin();
+    }
+}
+
 fn random_velocity(s: &SearchSpace, cfg: &PsoConfig, rng: &mut ChaCha8Rng) -> V5 {
     let m = cfg.max_step_fraction * s.extent_px.max(4.0) * 0.5;
     [
@@ -287,6 +317,9 @@ pub fn optimise(
                 vel[i] = random_velocity(space, cfg, rng);
             }
             constrain(&mut cand, cfg, space.max_opening_px);
+            if cfg.recentre {
+                recentre(&mut cand, space);
+            }
             pos[i] = cand;
         }
         let scores = eval(&pos, &mut evaluations);
@@ -355,6 +388,63 @@ pub fn distinct_best(
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn every_particle_the_swarm_moves_sits_midway_across_the_object_under_its_jaws() {
+        // A 40 px disc off the image's centre, and a score that likes rectangles far to its
+        // right: unconstrained, the swarm would drift off the disc along its axes.
+        let c = [90.0f32, 120.0f32];
+        let mut foreground = Vec::new();
+        for v in 0..224 {
+            for u in 0..224 {
+                if (u as f32 - c[0]).hypot(v as f32 - c[1]) <= 20.0 {
+                    foreground.push([u as f32, v as f32]);
+                }
+            }
+        }
+        let s = SearchSpace {
+            centre: c,
+            extent_px: 40.0,
+            foreground,
+            ..space()
+        };
+        for recentre in [true, false] {
+            let cfg = PsoConfig {
+                prob: 2.0,
+                recentre,
+                ..PsoConfig::default()
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let r = optimise(&s, &cfg, &mut rng, &mut |gs| {
+                gs.iter().map(|g| (g.x / 224.0).clamp(0.0, 1.0)).collect()
+            });
+            let off: Vec<f32> = r
+                .trace
+                .iter()
+                .filter(|t| t.phase == "search")
+                .flat_map(|t| t.particles.iter())
+                .filter_map(|g| {
+                    let (lo, hi) = crate::grasp::band_extent(
+                        &s.foreground,
+                        [g.x, g.y],
+                        g.theta_deg,
+                        g.h / 2.0,
+                    )?;
+                    Some(((lo + hi) / 2.0).abs())
+                })
+                .collect();
+            assert!(off.len() > 50, "{} particles over the disc", off.len());
+            let worst = off.iter().copied().fold(0.0, f32::max);
+            if recentre {
+                assert!(worst < 1.0, "a particle {worst} px off the middle");
+            } else {
+                assert!(
+                    worst > 5.0,
+                    "without recentring the swarm stayed centred ({worst} px)"
+                );
+            }
+        }
+    }
 
     fn space() -> SearchSpace {
         SearchSpace {
