@@ -7,6 +7,7 @@ use common::gripper;
 use std::path::Path;
 
 use graspsim::cornell::Dataset;
+use graspsim::label::truth::PHYSICS_REVISION;
 use graspsim::label::{self, LabelSettings, Labelled, SceneRecord};
 use graspsim::scene::{MeshCache, Suite};
 
@@ -179,6 +180,18 @@ fn a_finished_folder_is_resumed_and_an_interrupted_sample_is_not_read() {
     .expect("other physics is an error")
     .to_string();
     assert!(e.contains("physics"), "{e}");
+    // And a folder an older build labelled, its physics code different under the same settings.
+    let manifest = out.join("label.json");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
+    old["inputs"]["physics_revision"] = serde_json::json!(PHYSICS_REVISION - 1);
+    std::fs::write(&manifest, serde_json::to_string(&old).unwrap()).unwrap();
+    let e = label::label_suite(&s, &gripper(), &MeshCache::default(), &out, &settings, &bar)
+        .err()
+        .expect("another physics revision is an error")
+        .to_string();
+    assert!(e.contains("physics revision"), "{e}");
+    std::fs::write(&manifest, text).unwrap();
 
     // A scene whose scene.json is missing (the run stopped while writing it) is not a sample,
     // and the next run labels it again.
