@@ -470,14 +470,18 @@ fn active_impulses(
     b: RigidBodyHandle,
 ) -> impl Iterator<Item = (Real, Real)> + '_ {
     body_pairs(world, a, b).flat_map(|pair| {
-        pair.solver_manifolds().iter().flat_map(|m| {
-            m.data.solver_contacts.iter().filter_map(move |c| {
-                m.points
-                    .get(c.contact_indices()[0] as usize)
-                    .map(|p| (p.data.impulse, p.dist))
-            })
-        })
+        pair.solver_manifolds()
+            .iter()
+            .flat_map(|m| solver_points(m).map(|p| (p.data.impulse, p.dist)))
     })
+}
+
+/// The manifold points the solver used this step.
+fn solver_points(m: &ContactManifold) -> impl Iterator<Item = &TrackedContact<ContactData>> + '_ {
+    m.data
+        .solver_contacts
+        .iter()
+        .filter_map(|c| m.points.get(c.contact_indices()[0] as usize))
 }
 
 /// Contact force between two bodies' colliders (N).
@@ -553,13 +557,7 @@ fn finger_squeeze_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {
                     // and pushes the second along it.
                     let onto_finger = if pair.collider1 == cf { -1.0 } else { 1.0 };
                     for m in pair.solver_manifolds() {
-                        let impulse: Real = m
-                            .data
-                            .solver_contacts
-                            .iter()
-                            .filter_map(|c| m.points.get(c.contact_indices()[0] as usize))
-                            .map(|p| p.data.impulse)
-                            .sum();
+                        let impulse: Real = solver_points(m).map(|p| p.data.impulse).sum();
                         net += m.data.normal * (onto_finger * impulse);
                     }
                 }
