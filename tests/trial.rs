@@ -381,6 +381,38 @@ fn a_cube_squeezed_at_the_force_limit_stays_on_the_table_and_the_fingers_keep_th
 }
 
 #[test]
+fn fingers_gripping_off_centre_only_slide_along_their_axis() {
+    // A grasp 15 mm off the cube's centre along the jaws twists the fingers; a prismatic joint
+    // must let them move along their axis only, as a slider in reduced coordinates does.
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path(), CUBE);
+    let g = gripper();
+    let mut w = World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    assert!(w.settle(&s.spec.physics).at_rest);
+    let grasp = GraspPose {
+        x_m: 0.0,
+        y_m: 0.015,
+        yaw_deg: 0.0,
+        opening_m: 0.07,
+        fingertip_z_m: None,
+    };
+    let (mut turn, mut sideways) = (0.0f32, 0.0f32);
+    let o = trial::run_observed(&mut w, &g, &grasp, &s.spec.trial, &mut |w, h| {
+        let palm = w.physics.bodies[h.palm].position();
+        for (i, f) in h.fingers.iter().enumerate() {
+            let rel = palm.inv_mul(w.physics.bodies[*f].position());
+            let frame = g.fingers[i].frame;
+            turn = turn.max(frame.rotation.angle_between(rel.rotation).to_degrees());
+            let d = frame.rotation.inverse() * (rel.translation - frame.translation);
+            sideways = sideways.max(d.y.hypot(d.z));
+        }
+    });
+    assert_eq!(o.reason, Reason::Held, "{o:?}");
+    assert!(turn < 0.01, "a finger turned {turn}° on its slider");
+    assert!(sideways < 0.0005, "a finger left its axis by {sideways} m");
+}
+
+#[test]
 fn a_descent_with_2_mm_of_clearance_per_side_is_not_an_approach_collision() {
     let dir = tempfile::tempdir().unwrap();
     let s = suite(

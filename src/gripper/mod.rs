@@ -5,6 +5,13 @@
 //! never moves, so impulse joints are used). Each finger is a dynamic body on a prismatic impulse
 //! joint with a force-based position motor; URDF loaders ignore `effort` and `mimic`, so motors
 //! come from the config. Links above the palm are ignored, so an arm's URDF works unedited.
+//!
+//! The palm only translates during a trial, so a prismatic finger's orientation is fixed in the
+//! world: the fingers' rotations are locked on the bodies and the joints hold only the two
+//! sideways axes. Solved as joint rows, the three angular locks let a gripped finger turn between
+//! substeps (a slider in reduced coordinates, as PyBullet's and MuJoCo's are, cannot), and they
+//! were the costliest rows of a trial. Measured on the cross-check (README): agreement with
+//! PyBullet 95.4 → 96.6 %, trials over the force bound 25 → 7, trial rate 1.9×.
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -527,7 +534,7 @@ impl Gripper {
             let pose = palm_pose * f.frame * Pose::from_translation(Vector::X * q0);
             let body = world
                 .physics
-                .insert_body(RigidBodyBuilder::dynamic().pose(pose));
+                .insert_body(RigidBodyBuilder::dynamic().pose(pose).lock_rotations());
             let n = f.shapes.len() as f32;
             for (p, s) in &f.shapes {
                 world.physics.insert_collider(
@@ -539,7 +546,8 @@ impl Gripper {
                     Some(body),
                 );
             }
-            let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_PRISMATIC_AXES)
+            // The angular axes are held by the body's locked rotations (module doc).
+            let joint = GenericJointBuilder::new(JointAxesMask::LIN_Y | JointAxesMask::LIN_Z)
                 .local_frame1(f.frame)
                 .local_frame2(Pose::IDENTITY)
                 .limits(JointAxis::LinX, f.limits)

@@ -72,7 +72,8 @@ pub struct Inputs {
 /// (contact generation, mass properties, the solver's use): labels and cached ground truth from
 /// an older revision then describe another simulator, and are refused like edited inputs.
 /// 1: mass properties at a well-scaled density (`scene::mass`).
-pub const PHYSICS_REVISION: u32 = 1;
+/// 2: fingers' rotations locked on the bodies instead of by joint rows (`gripper`).
+pub const PHYSICS_REVISION: u32 = 2;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {

@@ -330,9 +330,14 @@ impl Default for TableSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsSpec {
     pub dt_s: f32,
+    /// Substeps of rapier's soft-constraint solver per step. With the fingers' rotations locked,
+    /// 5–12 agree with PyBullet within a point on two cross-check sets; 7 with two stabilisation
+    /// passes agreed best on both (96.6 / 97.4 %) at 1.7× the trial rate of 12 with one.
     pub solver_iterations: usize,
     pub pgs_iterations: usize,
-    /// Stabilisation (unbiased) passes per solver iteration.
+    /// Stabilisation (unbiased) passes per solver iteration. A second pass: +1–2 points of
+    /// agreement at 6–8 substeps on both cross-check sets; none lets the bias velocities through
+    /// (agreement 66–76 %).
     pub stabilization_iterations: usize,
     /// Contact stiffness as a natural frequency. rapier's default (30 Hz) lets 50 g fingers sink
     /// ~25 mm into an object under grip force; 1 kHz keeps penetration sub-millimetre.
@@ -389,9 +394,9 @@ impl Default for PhysicsSpec {
     fn default() -> Self {
         Self {
             dt_s: 1.0 / 240.0,
-            solver_iterations: 12,
+            solver_iterations: 7,
             pgs_iterations: 1,
-            stabilization_iterations: 1,
+            stabilization_iterations: 2,
             contact_natural_frequency: 1000.0,
             contact_damping_ratio: 5.0,
             static_contact_natural_frequency: 240.0,
