@@ -132,11 +132,13 @@ def urdf(path, name, mass, parts):
                 '%s</link></robot>\n' % (name, name, mass, cols))
 
 
-def make_objects(out, small):
-    """The object lines (without grasps). Paths are relative to `out`."""
+def make_objects(out, small, set_seed=0):
+    """The object lines (without grasps). Paths are relative to `out`. `set_seed` 0 is the set the
+    README reports; another draws new family instances and new scanned blobs and multi-part URDFs
+    (the bundled meshes and object URDFs stay), to check a setting chosen on set 0 elsewhere."""
     odir = os.path.join(out, "objects")
     os.makedirs(odir, exist_ok=True)
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(7 + 1000 * set_seed)
     lines = []
     families = [("boxes", 8), ("cylinders", 8), ("polyhedra", 8), ("compounds", 8), ("blobs", 8),
                 ("prisms", 6), ("spheres", 4)]
@@ -145,7 +147,7 @@ def make_objects(out, small):
                     ("blobs", 1), ("prisms", 1)]
     for fam, n in families:
         for k in range(n):
-            lines.append({"id": f"{fam}-{k}", "family": fam, "seed": 9000 + k,
+            lines.append({"id": f"{fam}-{k}", "family": fam, "seed": 9000 + 100 * set_seed + k,
                           "friction": OBJECT_FRICTION})
     meshes = ["bottle", "vase", "pear", "mug", "banana", "ring", "star", "cross", "hammer"]
     if small:
@@ -641,6 +643,9 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "logs", "crosscheck"))
     ap.add_argument("--small", action="store_true", help="a quick set (CI): 15 objects, 90 grasps")
     ap.add_argument("--suite", help="graspsim takes its physics and protocol from this suite")
+    ap.add_argument("--set-seed", type=int, default=0,
+                    help="0: the README's object set; another: new family instances, blobs and "
+                         "multi-part URDFs (a held-out set for settings chosen on set 0)")
     ap.add_argument("--reuse-trials", action="store_true",
                     help="keep OUT/trials.jsonl (resting poses and grasps) from an earlier run")
     ap.add_argument("--reuse-pybullet", action="store_true",
@@ -656,7 +661,7 @@ def main():
     out = os.path.abspath(args.out)
     os.makedirs(os.path.join(out, "geometry"), exist_ok=True)
 
-    lines = make_objects(out, args.small)
+    lines = make_objects(out, args.small, args.set_seed)
     with open(os.path.join(out, "objects.jsonl"), "w") as f:
         for l in lines:
             f.write(json.dumps(l) + "\n")
