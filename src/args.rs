@@ -237,6 +237,9 @@ pub struct TrainArgs {
     /// Add height above the table (from depth) as a fourth input channel.
     #[arg(long)]
     pub depth: bool,
+    /// Add the rectangle's surroundings, unmasked at twice its size, as three more channels.
+    #[arg(long, conflicts_with = "depth")]
+    pub context: bool,
     /// Turn off augmentation (translation, rotation, scaling, flips, brightness).
     #[arg(long)]
     pub no_augment: bool,
@@ -398,6 +401,8 @@ impl TrainArgs {
             seed: self.seed,
             channels: if self.depth {
                 Channels::Rgbd
+            } else if self.context {
+                Channels::RgbContext
             } else {
                 Channels::Rgb
             },

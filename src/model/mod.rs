@@ -277,7 +277,7 @@ mod tests {
     #[test]
     fn every_arch_maps_patches_to_two_logits() {
         for arch in [Arch::AlexnetS, Arch::GraspingnetV1, Arch::Graspingnet] {
-            for ch in [Channels::Rgb, Channels::Rgbd] {
+            for ch in [Channels::Rgb, Channels::Rgbd, Channels::RgbContext] {
                 let m = Model::new(arch, ch, 1).unwrap();
                 let x = Tensor::from_vec(
                     random_patches(3, ch.count(), 2),
@@ -346,6 +346,20 @@ mod tests {
         let eval = candle_core::ModuleT::forward_t(bn, &x, false).unwrap();
         let mean: f32 = eval.mean_all().unwrap().to_scalar().unwrap();
         assert!(mean > 3.0, "{mean}");
+    }
+
+    #[test]
+    fn the_fast_path_takes_six_channel_context_patches() {
+        let mut m = Model::new(Arch::Graspingnet, Channels::RgbContext, 5).unwrap();
+        m.freeze().unwrap();
+        assert!(m.fast.is_some());
+        let n = 8;
+        let p = random_patches(n, 6, 3);
+        let a = m.probabilities_reference(&p, n).unwrap();
+        let b = m.probabilities(&p, n).unwrap();
+        for (r, f) in a.iter().zip(&b) {
+            assert!((r - f).abs() < 1e-5, "{r} vs {f}");
+        }
     }
 
     #[test]

@@ -21,13 +21,29 @@ pub enum Channels {
     Rgb,
     /// RGB plus height above the table (from depth) as a fourth channel.
     Rgbd,
+    /// The paper's RGB, plus the same square at twice the side without the mask: what lies
+    /// beyond the jaws and the rectangle's ends (the rest of the object, its neighbours).
+    RgbContext,
 }
 
+/// How much wider than the rectangle's square the context channels look.
+const CONTEXT_SCALE: f32 = 2.0;
+
 impl Channels {
+    /// Channels of a patch.
     pub fn count(self) -> usize {
         match self {
             Channels::Rgb => 3,
             Channels::Rgbd => 4,
+            Channels::RgbContext => 6,
+        }
+    }
+
+    /// Channels of the image patches are read from.
+    fn planes(self) -> usize {
+        match self {
+            Channels::Rgbd => 4,
+            Channels::Rgb | Channels::RgbContext => 3,
         }
     }
 }
@@ -83,7 +99,7 @@ impl PatchSource {
     ) -> PatchSource {
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
         let n = w * h;
-        let mut planes = vec![0.0f32; n * channels.count()];
+        let mut planes = vec![0.0f32; n * channels.planes()];
         for (i, p) in rgb.pixels().enumerate() {
             for c in 0..3 {
                 planes[c * n + i] = p.0[c] as f32 / 255.0 - 0.5;
@@ -130,7 +146,7 @@ impl PatchSource {
         // coordinates.
         let (nx, ny) = (-ay, ax);
         let step = side / PATCH as f32;
-        let nc = self.channels.count();
+        let nc = self.channels.planes();
         for i in 0..PATCH {
             let t = (i as f32 + 0.5) * step - side / 2.0;
             for j in 0..PATCH {
@@ -140,6 +156,13 @@ impl PatchSource {
                 for c in 0..nc {
                     out[(c * PATCH + i) * PATCH + j] =
                         if inside { self.sample(c, x, y) } else { 0.0 };
+                }
+                if self.channels == Channels::RgbContext {
+                    let (s, t) = (s * CONTEXT_SCALE, t * CONTEXT_SCALE);
+                    let (x, y) = (g.x + s * ax + t * nx, g.y + s * ay + t * ny);
+                    for c in 0..3 {
+                        out[((3 + c) * PATCH + i) * PATCH + j] = self.sample(c, x, y);
+                    }
                 }
             }
         }
@@ -212,5 +235,25 @@ mod tests {
         // The batched call gives the same patches.
         let both = src.patches(&[g, across]);
         assert_eq!(&both[3 * PATCH * PATCH..], &p[..]);
+    }
+
+    #[test]
+    fn context_channels_see_past_the_rectangle_unmasked() {
+        let img = bar_image();
+        let ctx = PatchSource::new(&img, None, Channels::RgbContext);
+        let plain = PatchSource::new(&img, None, Channels::Rgb);
+        // Opening 20, jaws 10, on the bar's middle: the bar (40 long) runs past its ends.
+        let g = Grasp::new(50.0, 50.0, 30.0, 10.0, 20.0);
+        let mut p = vec![0.0; 6 * PATCH * PATCH];
+        let mut q = vec![0.0; 3 * PATCH * PATCH];
+        ctx.patch_into(&g, &mut p);
+        plain.patch_into(&g, &mut q);
+        assert_eq!(&p[..3 * PATCH * PATCH], &q[..], "the first three are the paper's patch");
+        let at = |c: usize, i: usize, j: usize| p[(c * PATCH + i) * PATCH + j];
+        // Context: a 40 px square, 5/3 px per patch pixel; the bar spans all its columns (40 px
+        // long) and rows 9..15 (10 px tall).
+        assert!((at(3, 12, 1) - 0.5).abs() < 1e-3, "the bar beyond the rectangle's end");
+        assert!((at(3, 2, 12) + 0.5).abs() < 1e-3, "black above the jaws, not zero fill");
+        assert_eq!(at(0, 2, 12), 0.0, "the paper's channels stay masked there");
     }
 }
