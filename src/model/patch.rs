@@ -248,12 +248,22 @@ mod tests {
         let mut q = vec![0.0; 3 * PATCH * PATCH];
         ctx.patch_into(&g, &mut p);
         plain.patch_into(&g, &mut q);
-        assert_eq!(&p[..3 * PATCH * PATCH], &q[..], "the first three are the paper's patch");
+        assert_eq!(
+            &p[..3 * PATCH * PATCH],
+            &q[..],
+            "the first three are the paper's patch"
+        );
         let at = |c: usize, i: usize, j: usize| p[(c * PATCH + i) * PATCH + j];
         // Context: a 40 px square, 5/3 px per patch pixel; the bar spans all its columns (40 px
         // long) and rows 9..15 (10 px tall).
-        assert!((at(3, 12, 1) - 0.5).abs() < 1e-3, "the bar beyond the rectangle's end");
-        assert!((at(3, 2, 12) + 0.5).abs() < 1e-3, "black above the jaws, not zero fill");
+        assert!(
+            (at(3, 12, 1) - 0.5).abs() < 1e-3,
+            "the bar beyond the rectangle's end"
+        );
+        assert!(
+            (at(3, 2, 12) + 0.5).abs() < 1e-3,
+            "black above the jaws, not zero fill"
+        );
         assert_eq!(at(0, 2, 12), 0.0, "the paper's channels stay masked there");
     }
 }
