@@ -332,7 +332,7 @@ pub struct PhysicsSpec {
     pub dt_s: f32,
     /// Substeps of rapier's soft-constraint solver per step. With the fingers' rotations locked,
     /// 5–12 agree with PyBullet within a point on two cross-check sets; 7 with two stabilisation
-    /// passes agreed best on both (96.6 / 97.4 %) at 1.2× the trial rate of 12 with one.
+    /// passes agreed best on both (96.6 / 97.6 %) at 1.2× the trial rate of 12 with one.
     pub solver_iterations: usize,
     pub pgs_iterations: usize,
     /// Stabilisation (unbiased) passes per solver iteration. A second pass: +1–2 points of
