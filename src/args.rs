@@ -41,12 +41,25 @@ pub struct Jobs {
 
 #[derive(Args)]
 pub struct DetectorArgs {
-    /// pso-cnn, grid-cnn, antipodal, random, or external:<command>.
+    /// pso-cnn, grid-cnn, antipodal, random, or external:<command>. Quote an external command
+    /// that has arguments or spaces, as one shell word: --detector "external:python3 det.py --gpu".
     #[arg(long, default_value = "pso-cnn")]
     pub detector: String,
+    /// Seconds an external detector may take for one image (its first includes loading a model)
+    /// before it is stopped and the run ends with an error.
+    #[arg(long, default_value_t = 30.0, value_name = "S", value_parser = positive_seconds)]
+    pub detector_timeout_s: f32,
     /// CNN weights for pso-cnn and grid-cnn (the card NAME.json beside them names the network).
     #[arg(long, default_value = "models/graspingnet.safetensors")]
     pub model: PathBuf,
+}
+
+/// A number of seconds above zero (and below a day: `Duration` takes no infinity).
+fn positive_seconds(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v > 0.0 && v <= 86_400.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a number of seconds above 0 (at most 86400)")),
+    }
 }
 
 #[derive(Args)]

@@ -20,6 +20,46 @@ use graspsim::{detect, label, replay, util};
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// `print!` that returns a write error instead of panicking, so a reader that went away
+/// (`graspsim … | head`) ends the command quietly.
+macro_rules! out {
+    ($($t:tt)*) => { emit(format_args!($($t)*))? };
+}
+
+/// `println!` the same way.
+macro_rules! outln {
+    () => { emit(format_args!("\n"))? };
+    ($($t:tt)*) => { emit(format_args!("{}\n", format_args!($($t)*)))? };
+}
+
+fn emit(text: std::fmt::Arguments) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    stdout.write_fmt(text).and_then(|_| stdout.flush())
+}
+
+/// Whether `e` is standard output's reader having gone away.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// The error and its causes, each said once: a library error's message often already holds its
+/// source's (`scene X: {source}`), and `{:#}` would print that source again after it.
+fn said_once(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text += ": ";
+            text += &c;
+        }
+    }
+    text
+}
+
 fn write_out(path: &Path, text: &str) -> Result<()> {
     util::write_atomic(path, text.as_bytes())
         .with_context(|| format!("cannot write {}", path.display()))
@@ -52,8 +92,10 @@ fn main() -> ExitCode {
         .init();
     match dispatch(Cli::parse().command) {
         Ok(code) => code,
+        // What was asked for was written until the reader stopped reading: as `cat | head`.
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", said_once(&e));
             ExitCode::from(1)
         }
     }
@@ -62,7 +104,7 @@ fn main() -> ExitCode {
 fn dispatch(cmd: Command) -> Result<ExitCode> {
     let cache = MeshCache::from_env();
     match cmd {
-        Command::Scenes(a) => print!("{}", describe(&Suite::load(&a.suite)?)),
+        Command::Scenes(a) => out!("{}", describe(&Suite::load(&a.suite)?, &cache)?),
         Command::Render(a) => {
             let suite = Suite::load(&a.suite)?;
             let scene = suite.scene(a.scene.as_deref().unwrap_or("0"))?;
@@ -72,11 +114,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             p.frame.write_dir(&a.out)?;
             let (name, line, out) = (&scene.name, p.settle_line(), a.out.display());
-            println!("scene {name:?}: {line}; wrote {out}/{{rgb,depth,mask}}.png and camera.json");
+            outln!("scene {name:?}: {line}; wrote {out}/{{rgb,depth,mask}}.png and camera.json");
         }
         Command::Eval(a) => {
             let report = graspsim::eval::evaluate(&a.data_dir, &a.predictions, a.top_k, a.split())?;
-            print!("{}", report.summary());
+            out!("{}", report.summary());
             if let Some(path) = &a.json {
                 write_out(path, &serde_json::to_string_pretty(&report)?)?;
             }
@@ -92,7 +134,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             if let Some(p) = &tried.recording {
                 eprintln!("recorded {}", p.display());
             }
-            println!("{}", serde_json::to_string_pretty(&tried)?);
+            outln!("{}", serde_json::to_string_pretty(&tried)?);
         }
         Command::Trials(a) => {
             use graspsim::trial::batch;
@@ -112,7 +154,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let text = batch::to_json_lines(&results);
             match &a.out {
                 Some(p) => write_out(p, &text)?,
-                None => print!("{text}"),
+                None => out!("{text}"),
             }
         }
         Command::Label(a) => return label_command(a, &cache),
@@ -123,7 +165,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             })?;
             drop(bar);
             let acc = (100.0 * w.val_accuracy, 100.0 * w.train_accuracy);
-            println!(
+            outln!(
                 "best epoch {} of {}: validation accuracy {:.1} % (train {:.1} %); wrote {}, its card, {} and {}",
                 w.best_epoch, w.epochs, acc.0, acc.1,
                 w.weights.display(), w.curves_csv.display(), w.curves_png.display()
@@ -141,10 +183,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             if a.list {
                 let rows = replay::list(&rec)?;
-                print!("{}", json_or(a.json, &rows, || replay::list_table(&rows))?);
+                out!("{}", json_or(a.json, &rows, || replay::list_table(&rows))?);
             }
             if let (Some(n), Some(dir)) = (a.trial, &a.export) {
-                println!("{}", replay::export(&rec, n, dir)?.summary(n, dir));
+                outln!("{}", replay::export(&rec, n, dir)?.summary(n, dir));
             }
             if a.verify {
                 let bar = TerminalBar::new("trials");
@@ -156,7 +198,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     .pool()?
                     .install(|| replay::verify(&rec, &inputs, &bar))?;
                 drop(bar);
-                print!("{}", json_or(a.json, &v, || v.summary())?);
+                out!("{}", json_or(a.json, &v, || v.summary())?);
                 if !v.mismatches.is_empty() {
                     return Ok(ExitCode::from(5));
                 }
@@ -165,7 +207,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Gripper(a) => {
             let g = graspsim::gripper::Gripper::load(&a.config, &a.package_path, &cache)?;
             graspsim::image_io::write_png(&a.picture, &g.picture())?;
-            println!("{}wrote {}", g.describe(), a.picture.display());
+            outln!("{}wrote {}", g.describe(), a.picture.display());
         }
         Command::Merge(a) => {
             let shards = a
@@ -180,20 +222,20 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 .map(report::read)
                 .transpose()?;
             let rep = report::merge(shards)?;
-            print!("{}", rep.table());
+            out!("{}", rep.table());
             std::fs::create_dir_all(&a.out)
                 .with_context(|| format!("cannot create {}", a.out.display()))?;
             let path = a.out.join("report.json");
             write_out(&path, &serde_json::to_string_pretty(&rep)?)?;
-            println!(
+            outln!(
                 "wrote {} from {} shard reports",
                 path.display(),
                 a.reports.len()
             );
             for r in &rep.recordings {
-                println!("  recording: {r}");
+                outln!("  recording: {r}");
             }
-            if let Some(code) = regression_check(base.as_ref(), a.baseline.max_drop, &rep) {
+            if let Some(code) = regression_check(base.as_ref(), a.baseline.max_drop, &rep)? {
                 return Ok(code);
             }
             return Ok(if rep.interrupted {
@@ -207,7 +249,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 "bench runs from the repository root (it needs scenes/default.toml, robots/ and models/)",
             )?;
             let r = graspsim::bench::bench(&inputs, a.quick, &|m| eprintln!("bench: {m}"))?;
-            print!("{}", json_or(a.json, &r, || r.table())?);
+            out!("{}", json_or(a.json, &r, || r.table())?);
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -238,9 +280,9 @@ fn label_command(a: args::LabelArgs, cache: &MeshCache) -> Result<ExitCode> {
         .pool()?
         .install(|| label::label_suite(&suite, &gripper, cache, &a.out, &settings, &bar))?;
     drop(bar);
-    print!("{}", labelled.stats.summary());
+    out!("{}", labelled.stats.summary());
     let stats = label::stats_file(&suite);
-    println!(
+    outln!(
         "wrote {} (Cornell format; {stats} has the statistics)",
         a.out.display()
     );
@@ -256,7 +298,7 @@ fn label_command(a: args::LabelArgs, cache: &MeshCache) -> Result<ExitCode> {
         let truth =
             label::truth::GroundTruth::from_records(&suite, &gripper, &settings, &labelled.records);
         truth.save(&path)?;
-        println!("updated the ground truth {}", path.display());
+        outln!("updated the ground truth {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -278,7 +320,8 @@ fn detect_command(a: DetectArgs) -> Result<()> {
         .map(graspsim::render::CameraFile::read)
         .transpose()?;
     let model = a.detector.model()?.map(|m| m.model);
-    let settings = detect::DetectorSettings::new(a.max_opening_px);
+    let mut settings = detect::DetectorSettings::new(a.max_opening_px);
+    settings.external_timeout_s = a.detector.detector_timeout_s;
     let make = || detect::by_name(&a.detector.detector, model.clone(), &settings);
     let target = if a.input.is_dir() {
         Target::Folder {
@@ -310,7 +353,7 @@ fn detect_command(a: DetectArgs) -> Result<()> {
     let lines: String = found.iter().map(batch::ImageDetection::json_line).collect();
     match &a.json {
         Some(p) => write_out(p, &lines)?,
-        None => print!("{lines}"),
+        None => out!("{lines}"),
     }
     let st = batch::stats(&found);
     eprintln!(
@@ -356,6 +399,7 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
     let job = graspsim::run::RunJob {
         model: a.detector.model()?,
         detector: a.detector.detector.clone(),
+        detector_timeout_s: Some(a.detector.detector_timeout_s),
         top_k: a.top_k,
         seed: a.seed,
         out_dir,
@@ -382,23 +426,30 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
             job.suite.scenes.len()
         );
     }
-    print!("{}{}", rep.table(), done.summary());
+    out!("{}{}", rep.table(), done.summary());
     if rep.interrupted {
         return Ok(ExitCode::from(130));
     }
-    Ok(regression_check(baseline.as_ref(), a.baseline.max_drop, rep).unwrap_or(ExitCode::SUCCESS))
+    Ok(regression_check(baseline.as_ref(), a.baseline.max_drop, rep)?.unwrap_or(ExitCode::SUCCESS))
 }
 
 /// Prints the comparison with the baseline; `Some(4)` when success dropped too far.
-fn regression_check(baseline: Option<&Report>, max_drop: f32, rep: &Report) -> Option<ExitCode> {
-    let r = report::compare(baseline?, rep, max_drop);
-    print!("{}", r.summary());
+fn regression_check(
+    baseline: Option<&Report>,
+    max_drop: f32,
+    rep: &Report,
+) -> Result<Option<ExitCode>> {
+    let Some(baseline) = baseline else {
+        return Ok(None);
+    };
+    let r = report::compare(baseline, rep, max_drop);
+    out!("{}", r.summary());
     if r.regressed {
         eprintln!(
             "error: physical success dropped {:.1} points, more than --max-drop {max_drop:.1}",
             r.drop_points
         );
-        return Some(ExitCode::from(4));
+        return Ok(Some(ExitCode::from(4)));
     }
-    None
+    Ok(None)
 }

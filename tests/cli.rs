@@ -51,7 +51,7 @@ fn render_writes_the_four_files_and_scenes_lists_objects() {
     let out = graspsim(&["scenes", "s.toml"], dir.path());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        out.status.success() && text.contains("cube") && text.contains("box 0.050"),
+        out.status.success() && text.contains("cube") && text.contains("box, 50 × 50 × 50 mm"),
         "{text}"
     );
 }
@@ -120,7 +120,43 @@ fn bad_meshes_and_urdfs_get_clear_errors() {
         let name = format!("s{i}.toml");
         std::fs::write(d.join(&name), suite(shape, path)).unwrap();
         fails_with(&["render", &name], d, &needles);
+        // `scenes` loads every object as `render` and `label` would: found before any work.
+        fails_with(&["scenes", &name], d, &needles);
     }
+    std::fs::write(d.join("empty.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
+    std::fs::write(d.join("e.toml"), suite("mesh", "empty.obj")).unwrap();
+    fails_with(&["scenes", "e.toml"], d, &["empty.obj", "no triangles"]);
+    // A mesh's size is shown in millimetres (OBJ coordinates are metres).
+    let cube = "v 0 0 0\nv 0.03 0 0\nv 0 0.02 0\nv 0 0 0.01\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    std::fs::write(d.join("tet.obj"), cube).unwrap();
+    std::fs::write(d.join("t.toml"), suite("mesh", "tet.obj")).unwrap();
+    let out = succeeds(&["scenes", "t.toml"], d);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("30 × 20 × 10 mm"), "{text}");
+}
+
+#[test]
+fn a_reader_that_goes_away_ends_the_command_quietly() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
+    let gripper = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/parallel_jaw.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(["try", "s.toml", "--scene", "cube", "--grasp", "111.5,111.5,0,20,70"])
+        .arg("--gripper")
+        .arg(&gripper)
+        .current_dir(dir.path())
+        .env("GRASPSIM_CACHE", dir.path().join("cache"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // `| head` that has read enough: the pipe's reading end closes before the outcome is printed.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
 }
 
 fn dataset(dir: &Path) {
@@ -271,6 +307,14 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     assert!(rec.on("/world").count() > 30);
     let out = succeeds(&["replay", "t.mcap", "--verify"], d);
     assert!(String::from_utf8_lossy(&out.stdout).contains("all reproduce"));
+    // The suite has no ground truth: the rectangle is not judged, and the table says so; the
+    // table and the JSON number the rank alike.
+    let table = String::from_utf8_lossy(&succeeds(&["replay", "t.mcap", "--list"], d).stdout).to_string();
+    assert!(table.contains("no ground truth") && !table.contains("0.00"), "{table}");
+    let rows: serde_json::Value =
+        serde_json::from_slice(&succeeds(&["replay", "t.mcap", "--list", "--json"], d).stdout).unwrap();
+    assert_eq!((rows[0]["rank"].as_u64(), rows[0]["no_ground_truth"].as_bool()), (Some(1), Some(true)), "{rows}");
+    assert!(table.lines().nth(1).is_some_and(|l| l.split_whitespace().nth(3) == Some("1")), "{table}");
     let try_fails = |flag: &str, value: &str, gripper: &str, needles: &[&str]| {
         fails_with(
             &[

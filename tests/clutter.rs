@@ -176,6 +176,7 @@ fn run_clearing(s: &Suite, threads: usize, detector: &str, k: usize) -> Vec<Scen
             every_scene: false,
             settings: clear::ClearSettings { max_failures: k },
         },
+        ..RunConfig::default()
     };
     let results = common::run_untimed(s, &gripper(), &cfg, threads);
     assert!(

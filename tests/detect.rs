@@ -122,7 +122,10 @@ fn the_external_protocol_answers_fails_clearly_and_never_hangs() {
         .detect(&input(&img), 5, 0)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("invalid rectangle"), "{e}");
+    assert!(
+        e.contains("rectangle 1 with h = 0") && e.contains("must be above 0"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -7,7 +7,9 @@ use image::RgbImage;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{DetectError, DetectInput, Detection, Detector};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::{DetectError, DetectInput, Detection, Detector, MakeDetector, PerWorker};
 use crate::grasp::Grasp;
 use crate::image_io::ImageIoError;
 use crate::render::Camera;
@@ -229,11 +231,9 @@ pub struct Request<'a> {
     pub seed: u64,
 }
 
-/// Makes a detector (one per worker).
-pub type MakeDetector<'a> = &'a (dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync);
-
 /// Runs one detector per worker over `images`; results in input order, whatever the thread
-/// count (each image's seed is the request's seed mixed with its index).
+/// count (each image's seed is the request's seed mixed with its index). The first failure
+/// stops the images not yet started, so a broken detector is reported once.
 pub fn detect_all(
     images: &[(PathBuf, Option<PathBuf>)],
     use_depth: bool,
@@ -242,28 +242,32 @@ pub fn detect_all(
     progress: &dyn crate::util::Progress,
 ) -> Result<Vec<ImageDetection>, BatchError> {
     progress.set_length(images.len() as u64);
-    let results: Vec<Result<ImageDetection, BatchError>> = images
+    let workers = PerWorker::new(make);
+    let failed = AtomicBool::new(false);
+    let results: Vec<Option<Result<ImageDetection, BatchError>>> = images
         .par_iter()
         .enumerate()
-        .map_init(
-            || None,
-            |slot: &mut Option<Box<dyn Detector>>, (i, (rgb_path, depth_path))| {
-                let det = match slot {
-                    Some(d) => d,
-                    None => slot.insert(make()?),
-                };
-                let depth_path = depth_path.as_deref().filter(|_| use_depth);
-                let one = Request {
-                    seed: crate::util::mix_seed(req.seed, i as u64),
-                    ..req
-                };
-                let (found, _) = detect_file(rgb_path, depth_path, one, det.as_mut())?;
-                progress.inc(1);
-                Ok(found)
-            },
-        )
+        .map(|(i, (rgb_path, depth_path))| {
+            if failed.load(Ordering::Relaxed) {
+                return None;
+            }
+            let depth_path = depth_path.as_deref().filter(|_| use_depth);
+            let one = Request {
+                seed: crate::util::mix_seed(req.seed, i as u64),
+                ..req
+            };
+            let found = workers
+                .with(|det| detect_file(rgb_path, depth_path, one, det))
+                .map_err(BatchError::from)
+                .and_then(|r| r.map(|(found, _)| found));
+            if found.is_err() {
+                failed.store(true, Ordering::Relaxed);
+            }
+            progress.inc(1);
+            Some(found)
+        })
         .collect();
-    results.into_iter().collect()
+    results.into_iter().flatten().collect()
 }
 
 /// Detects on one image file: the prediction line in the file's pixels, and the detection itself

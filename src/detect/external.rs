@@ -5,6 +5,7 @@
 //! A process that is slow, dies or answers something else is an error, never a hang.
 
 use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
@@ -52,8 +53,37 @@ fn read_line_limited(r: &mut impl BufRead, limit: u64) -> std::io::Result<Option
 pub fn parse_answer(line: &str, k: usize) -> Result<Vec<Grasp>, String> {
     let parsed: Answer = serde_json::from_str(line).map_err(|e| {
         let shown: String = line.chars().take(120).collect();
-        format!("answered something that is not {{\"grasps\": [...]}} ({e}): {shown:?}")
+        let hint = if line.trim_start().starts_with('{') {
+            ""
+        } else {
+            " (its own logging belongs on standard error: stdout carries only answers)"
+        };
+        format!("answered {shown:?}, which is not {{\"grasps\": [...]}} ({e}){hint}")
     })?;
+    for (i, g) in parsed.grasps.iter().enumerate() {
+        let fields = [
+            ("x", g.x),
+            ("y", g.y),
+            ("theta_deg", g.theta_deg),
+            ("h", g.h),
+            ("w", g.w),
+        ];
+        if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!(
+                "answered rectangle {} with {name} = {v}: every field must be a finite number",
+                i + 1
+            ));
+        }
+        for (name, v, what) in [("w", g.w, "the opening"), ("h", g.h, "the jaw size")] {
+            if v <= 0.0 {
+                return Err(format!(
+                    "answered rectangle {} with {name} = {v}: {name} ({what}, pixels) must be \
+                     above 0",
+                    i + 1
+                ));
+            }
+        }
+    }
     let mut grasps: Vec<Grasp> = parsed
         .grasps
         .into_iter()
@@ -63,14 +93,73 @@ pub fn parse_answer(line: &str, k: usize) -> Result<Vec<Grasp>, String> {
             n
         })
         .collect();
-    if let Some(bad) = grasps
-        .iter()
-        .find(|g| !g.is_finite() || g.w <= 0.0 || g.h <= 0.0)
-    {
-        return Err(format!("answered an invalid rectangle {bad:?}"));
-    }
     grasps.truncate(k.max(1));
     Ok(grasps)
+}
+
+/// The files a request names.
+struct RequestFiles {
+    rgb: PathBuf,
+    /// A 16-bit PNG in 0.1 mm, or the file the depth came from.
+    depth: Option<PathBuf>,
+    /// The same depth as float32 metres in NumPy's own format, which `numpy.load` reads with
+    /// no image library: the PNG's 0.1 mm steps and decoding are what a numpy-only detector
+    /// would otherwise have to write itself.
+    depth_npy: Option<PathBuf>,
+}
+
+/// Writes what an external detector reads that is not on disk yet.
+fn request_files(input: &DetectInput, dir: &Path) -> std::io::Result<RequestFiles> {
+    let rgb = match &input.rgb_path {
+        Some(p) => p.clone(),
+        None => {
+            let p = dir.join(format!("{}.png", input.id));
+            input
+                .rgb
+                .save(&p)
+                .map_err(|e| std::io::Error::other(e.to_string()))?;
+            p
+        }
+    };
+    let (w, h) = (input.rgb.width(), input.rgb.height());
+    // Nothing hit, or no reading: 0, as in the PNG.
+    let metres = |z: f32| if z.is_finite() && z > 0.0 { z } else { 0.0 };
+    let depth = match (&input.depth_path, input.depth) {
+        (Some(p), _) => Some(p.clone()),
+        (None, Some((d, _))) => {
+            let p = dir.join(format!("{}-depth.png", input.id));
+            let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(w, h, |u, v| {
+                let z = metres(d[(v * w + u) as usize]);
+                image::Luma([(z * 10_000.0).round().clamp(0.0, 65_535.0) as u16])
+            });
+            img.save(&p)
+                .map_err(|e| std::io::Error::other(e.to_string()))?;
+            Some(p)
+        }
+        (None, None) => None,
+    };
+    let depth_npy = match input.depth {
+        Some((d, _)) => {
+            use npyz::WriterBuilder;
+            let p = dir.join(format!("{}-depth.npy", input.id));
+            let mut file = std::io::BufWriter::new(std::fs::File::create(&p)?);
+            let mut writer = npyz::WriteOptions::new()
+                .default_dtype()
+                .shape(&[u64::from(h), u64::from(w)])
+                .writer(&mut file)
+                .begin_nd()?;
+            writer.extend(d.iter().map(|&z| metres(z)))?;
+            writer.finish()?;
+            file.flush()?;
+            Some(p)
+        }
+        None => None,
+    };
+    Ok(RequestFiles {
+        rgb,
+        depth,
+        depth_npy,
+    })
 }
 
 pub struct External {
@@ -188,15 +277,16 @@ impl Detector for External {
         let started = Instant::now();
         self.start()?;
         let r = self.running.as_mut().expect("started");
-        let (rgb, depth) =
-            super::ensure_files(input, r.scratch.path()).map_err(|e| DetectError::External {
+        let files =
+            request_files(input, r.scratch.path()).map_err(|e| DetectError::External {
                 command: self.command.clone(),
                 message: format!("cannot write the image for it: {e}"),
             })?;
         let request = serde_json::json!({
             "image": input.id,
-            "rgb": rgb,
-            "depth": depth,
+            "rgb": files.rgb,
+            "depth": files.depth,
+            "depth_npy": files.depth_npy,
             "camera": input.camera,
             "top_k": k,
         });

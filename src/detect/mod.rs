@@ -5,8 +5,8 @@ pub mod batch;
 pub mod external;
 pub mod foreground;
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use image::RgbImage;
@@ -110,6 +110,48 @@ pub trait Detector: Send {
         k: usize,
         seed: u64,
     ) -> Result<Detection, DetectError>;
+}
+
+/// Makes a detector (one per worker).
+pub type MakeDetector<'a> = &'a (dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync);
+
+/// One detector per worker thread of the current rayon pool, each made when its worker first
+/// needs one, so an external detector is one process per worker however the work is split
+/// (rayon's `map_init` makes one per split: 16 processes for `--jobs 2` on 64 scenes).
+pub struct PerWorker<'a> {
+    make: MakeDetector<'a>,
+    slots: Vec<Mutex<Option<Box<dyn Detector>>>>,
+}
+
+impl<'a> PerWorker<'a> {
+    /// Slots for the pool this is called from.
+    pub fn new(make: MakeDetector<'a>) -> Self {
+        PerWorker {
+            make,
+            slots: (0..rayon::current_num_threads().max(1))
+                .map(|_| Mutex::new(None))
+                .collect(),
+        }
+    }
+
+    /// `f` with this worker's detector. The detector leaves its slot while `f` runs: a worker that
+    /// steals another task while it waits inside `f` (the CNN's batches run on the same pool)
+    /// makes a second detector for that task instead of deadlocking on its own slot.
+    pub fn with<R>(&self, f: impl FnOnce(&mut dyn Detector) -> R) -> Result<R, DetectError> {
+        let i = rayon::current_thread_index().unwrap_or(0) % self.slots.len();
+        let slot = &self.slots[i];
+        let taken = slot.lock().unwrap_or_else(|p| p.into_inner()).take();
+        let mut det = match taken {
+            Some(d) => d,
+            None => (self.make)()?,
+        };
+        let r = f(det.as_mut());
+        let mut back = slot.lock().unwrap_or_else(|p| p.into_inner());
+        if back.is_none() {
+            *back = Some(det);
+        }
+        Ok(r)
+    }
 }
 
 /// Settings shared by the detectors.
@@ -486,43 +528,6 @@ impl Detector for RandomOnObject {
             .collect();
         Ok(Detection::since(started, grasps, 0, Vec::new()))
     }
-}
-
-/// Writes what an external detector reads when the input is not on disk yet.
-pub fn ensure_files(
-    input: &DetectInput,
-    dir: &Path,
-) -> std::io::Result<(PathBuf, Option<PathBuf>)> {
-    let rgb = match &input.rgb_path {
-        Some(p) => p.clone(),
-        None => {
-            let p = dir.join(format!("{}.png", input.id));
-            input
-                .rgb
-                .save(&p)
-                .map_err(|e| std::io::Error::other(e.to_string()))?;
-            p
-        }
-    };
-    let depth = match (&input.depth_path, input.depth) {
-        (Some(p), _) => Some(p.clone()),
-        (None, Some((d, _))) => {
-            let p = dir.join(format!("{}-depth.png", input.id));
-            let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(
-                input.rgb.width(),
-                input.rgb.height(),
-                |u, v| {
-                    let z = d[(v * input.rgb.width() + u) as usize];
-                    image::Luma([(z * 10_000.0).round().clamp(0.0, 65_535.0) as u16])
-                },
-            );
-            img.save(&p)
-                .map_err(|e| std::io::Error::other(e.to_string()))?;
-            Some(p)
-        }
-        (None, None) => None,
-    };
-    Ok((rgb, depth))
 }
 
 #[cfg(test)]

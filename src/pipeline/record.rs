@@ -18,8 +18,9 @@ pub struct SceneContext<'a> {
     pub prepared: &'a Prepared,
     pub detector: &'a str,
     pub detect_seed: u64,
-    /// The scene's ground-truth positives (empty when it has none).
-    pub truth: &'a [Grasp],
+    /// The scene's ground-truth positives (empty when it has none); `None` without a ground
+    /// truth, when no rectangle is judged.
+    pub truth: Option<&'a [Grasp]>,
 }
 
 /// The family of a scene's first object ("mesh", "urdf" or the shape for explicit ones).
@@ -79,7 +80,7 @@ impl SceneContext<'_> {
                 grasp: rectangle,
                 grasp_world: pose,
                 outcome: executed.clone(),
-                rectangle: rectangle.map(|g| rectangle_score(&g, self.truth)),
+                rectangle: rectangle.zip(self.truth).map(|(g, t)| rectangle_score(&g, t)),
                 scene_success,
                 settled_poses: settled,
                 detect_seed: self.detect_seed,
@@ -132,7 +133,7 @@ impl SceneContext<'_> {
             height: frame.rgb.height(),
             depth_m: frame.depth_m.clone(),
             detections: detection.map(|d| d.grasps.clone()).unwrap_or_default(),
-            truth: self.truth.to_vec(),
+            truth: self.truth.unwrap_or_default().to_vec(),
             pso: detection.map(|d| d.trace.clone()).unwrap_or_default(),
             detect_ms: detection.map_or(0.0, |d| d.millis),
             log,

@@ -537,6 +537,17 @@ impl InOrder {
         }
     }
 
+    /// Gives the recording up after a failed run: a file that holds no scene yet (a run that
+    /// failed before its first) is removed; one with scenes stays as `NAME.part`, readable as a
+    /// killed run's.
+    pub fn abandon(self) {
+        if self.next == 0 {
+            let part = self.recorder.part.clone();
+            drop(self.recorder);
+            let _ = std::fs::remove_file(part);
+        }
+    }
+
     /// Writes what is left (scenes after a gap that an interruption left), then finishes the
     /// file; the first write error, if any, is the result.
     pub fn finish(mut self, closing_line: &str) -> Result<PathBuf, RecordError> {

@@ -37,10 +37,14 @@ pub struct TrialRow {
     pub trial: usize,
     pub scene: String,
     pub detector: String,
+    /// 1-based, as in the table: 1 is the detector's best rectangle.
     pub rank: usize,
-    /// The attempt's place in a clearing round (0 first), for rounds.
+    /// The attempt's place in a clearing round (1 first), for rounds.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub attempt: Option<usize>,
+    /// The trial's rectangle was not judged: the recording had no ground truth for it.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub no_ground_truth: bool,
     pub success: bool,
     pub reason: crate::trial::Reason,
     /// The rectangle metric; none for a grasp given in world coordinates.
@@ -67,8 +71,9 @@ pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
             trial: i + 1,
             scene: r.scene,
             detector: r.detector,
-            rank: r.rank,
-            attempt: r.attempt,
+            rank: r.rank + 1,
+            attempt: r.attempt.map(|a| a + 1),
+            no_ground_truth: r.grasp.is_some() && r.rectangle.is_none(),
             success: r.outcome.success,
             reason: r.outcome.reason,
             iou: r.rectangle.map(|x| x.max_iou),
@@ -81,44 +86,58 @@ pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
         .collect())
 }
 
+/// `s` in at most `width` characters: a longer one keeps its end (an external detector's
+/// script name, a scene's number) after an ellipsis, so the columns stay in line.
+fn fit(s: &str, width: usize) -> String {
+    let n = s.chars().count();
+    if n <= width {
+        return s.to_string();
+    }
+    let tail: String = s.chars().skip(n + 1 - width).collect();
+    format!("…{tail}")
+}
+
 pub fn list_table(rows: &[TrialRow]) -> String {
     let mut s = format!(
-        "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5} {:>6} {:<5} {:>7} {:>8} {:>9}\n",
+        "{:>5}  {:<24} {:<16} {:>4}  {:<8} {:<18} {:<18} {:>7} {:>8} {:>9}\n",
         "trial",
         "scene",
         "detector",
         "rank",
         "outcome",
         "reason",
-        "IoU",
-        "angle",
-        "rect",
+        format!("{:>5} {:>6} {:<5}", "IoU", "angle", "rect"),
         "sim s",
         "wall ms",
         "log s"
     );
     for r in rows {
+        let judged = match (r.iou, r.angle_err_deg, r.rectangle_pass) {
+            (Some(iou), Some(angle), Some(pass)) => format!(
+                "{iou:>5.2} {angle:>6.1} {:<5}",
+                if pass { "pass" } else { "fail" }
+            ),
+            _ if r.no_ground_truth => "no ground truth".into(),
+            _ => format!("{:>5} {:>6} {:<5}", "-", "-", "-"),
+        };
         s += &format!(
-            "{:>5}  {:<24} {:<10} {:>4}  {:<8} {:<18} {:>5} {:>6} {:<5} {:>7.2} {:>8.1} {:>9.2}\n",
+            "{:>5}  {:<24} {:<16} {:>4}  {:<8} {:<18} {:<18} {:>7.2} {:>8.1} {:>9.2}\n",
             r.trial,
-            match r.attempt {
-                Some(a) => format!("{} try {}", r.scene, a + 1),
-                None => r.scene.clone(),
-            },
-            r.detector,
-            r.rank + 1,
+            fit(
+                &match r.attempt {
+                    Some(a) => format!("{} try {a}", r.scene),
+                    None => r.scene.clone(),
+                },
+                24
+            ),
+            fit(&r.detector, 16),
+            r.rank,
             if r.success { "held" } else { "failed" },
             serde_json::to_value(r.reason)
                 .ok()
                 .and_then(|v| v.as_str().map(String::from))
                 .unwrap_or_default(),
-            r.iou.map_or("-".into(), |v| format!("{v:.2}")),
-            r.angle_err_deg.map_or("-".into(), |v| format!("{v:.1}")),
-            match r.rectangle_pass {
-                Some(true) => "pass",
-                Some(false) => "fail",
-                None => "-",
-            },
+            judged,
             r.sim_time_s,
             r.wall_ms,
             r.log_time_s

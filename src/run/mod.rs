@@ -6,12 +6,13 @@
 pub mod report;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::detect::{self, DetectInput, Detector, DetectorSettings};
+use crate::detect::{self, DetectInput, DetectorSettings, PerWorker};
 use crate::grasp::{Grasp, GraspPose, RectScore};
 use crate::gripper::Gripper;
 use crate::label::truth::{GroundTruth, SceneTruth, TruthError};
@@ -32,6 +33,9 @@ pub struct RunConfig {
     pub top_k: usize,
     pub seed: u64,
     pub clearing: Clearing,
+    /// Seconds an external detector may take per image (default
+    /// [`DetectorSettings::new`]'s).
+    pub detector_timeout_s: Option<f32>,
 }
 
 /// Which scenes `run` clears ([`crate::pipeline::clear`]) instead of grasping once.
@@ -168,7 +172,7 @@ impl SuiteRun<'_> {
 
     /// One scene through the pipeline: prepare → detect → execute each of the top K → judge →
     /// record.
-    fn scene(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
+    fn scene(&self, det: &PerWorker, scene: &Scene) -> Result<SceneDone, RunError> {
         if self.cfg.clearing.applies_to(scene) {
             return self.round(det, scene);
         }
@@ -176,12 +180,7 @@ impl SuiteRun<'_> {
         let input = DetectInput::from_frame(&prepared.frame, crate::label::sample_id(scene.index));
         let detect_seed = crate::util::mix_seed(self.cfg.seed, scene.index as u64);
         let k = self.cfg.top_k.max(1);
-        let detection =
-            det.detect(&input, k, detect_seed)
-                .map_err(|source| RunError::SceneDetect {
-                    scene: scene.name.clone(),
-                    source,
-                })?;
+        let detection = detect_on(det, scene, &input, k, detect_seed)?;
         let started = std::time::Instant::now();
         let protocol = &self.suite.spec.trial;
         let mut tapes = Vec::new();
@@ -216,7 +215,7 @@ impl SuiteRun<'_> {
                 prepared: &prepared,
                 detector: &self.detector_name,
                 detect_seed,
-                truth: &truth.positives,
+                truth: Some(&truth.positives),
             };
             let log = vec![
                 prepared.settle_line(),
@@ -257,7 +256,7 @@ impl SuiteRun<'_> {
     /// One clearing round ([`crate::pipeline::clear`]): look, grasp the top detection, take away
     /// what was held, settle, look again, until the table is clear, K attempts in a row fail or
     /// nothing is detected. The scene's result describes the first attempt; the round all.
-    fn round(&self, det: &mut dyn Detector, scene: &Scene) -> Result<SceneDone, RunError> {
+    fn round(&self, det: &PerWorker, scene: &Scene) -> Result<SceneDone, RunError> {
         let started = std::time::Instant::now();
         let (prepared, truth) = self.prepare(scene)?;
         let settings = self.cfg.clearing.settings;
@@ -267,7 +266,7 @@ impl SuiteRun<'_> {
             prepared: &prepared,
             detector: &self.detector_name,
             detect_seed: crate::util::mix_seed(self.cfg.seed, scene.index as u64),
-            truth: &truth.positives,
+            truth: Some(&truth.positives),
         };
         let placed = prepared.world.objects.len();
         let mut world = prepared.world.clone();
@@ -290,12 +289,7 @@ impl SuiteRun<'_> {
             };
             let input = DetectInput::from_frame(&frame, crate::label::sample_id(scene.index));
             let seed = clear::attempt_seed(ctx.detect_seed, index);
-            let detection =
-                det.detect(&input, 1, seed)
-                    .map_err(|source| RunError::SceneDetect {
-                        scene: scene.name.clone(),
-                        source,
-                    })?;
+            let detection = detect_on(det, scene, &input, 1, seed)?;
             let Some(&grasp) = detection.grasps.first() else {
                 images.push(frame.rgb);
                 break RoundEnd::NoDetection;
@@ -425,7 +419,10 @@ pub fn run_suite(
 ) -> Result<RunOutput, RunError> {
     let truth = GroundTruth::load(suite, gripper)?;
     let camera = crate::render::Camera::from(&suite.spec.camera);
-    let settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
+    let mut settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
+    if let Some(t) = cfg.detector_timeout_s {
+        settings.external_timeout_s = t;
+    }
     let run = SuiteRun {
         suite,
         gripper,
@@ -436,29 +433,28 @@ pub fn run_suite(
         record: record.is_some(),
     };
     progress.set_length(suite.scenes.len() as u64);
+    let make = || detect::by_name(&cfg.detector, model.clone(), &settings);
+    let workers = PerWorker::new(&make);
+    // The first failing scene stops those not yet started, so a broken detector is reported
+    // once and a hung one costs one timeout.
+    let failed = AtomicBool::new(false);
     let results: Vec<Result<Option<SceneImages>, RunError>> = suite
         .scenes
         .par_iter()
         .enumerate()
-        .map_init(
-            || None,
-            |slot: &mut Option<Box<dyn Detector>>, (position, scene)| {
-                if crate::util::interrupted() {
-                    return Ok(None);
-                }
-                // One detector per worker, made on its first scene.
-                let det = match slot {
-                    Some(d) => d,
-                    None => slot.insert(detect::by_name(&cfg.detector, model.clone(), &settings)?),
-                };
-                let (result, rgb, recordings) = run.scene(det.as_mut(), scene)?;
-                if let Some(sink) = record {
-                    sink(position, recordings);
-                }
-                progress.inc(1);
-                Ok(Some((result, rgb)))
-            },
-        )
+        .map(|(position, scene)| {
+            if crate::util::interrupted() || failed.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let (result, rgb, recordings) = run.scene(&workers, scene).inspect_err(|_| {
+                failed.store(true, Ordering::Relaxed);
+            })?;
+            if let Some(sink) = record {
+                sink(position, recordings);
+            }
+            progress.inc(1);
+            Ok(Some((result, rgb)))
+        })
         .collect();
     let mut out = RunOutput {
         results: Vec::new(),
@@ -471,6 +467,22 @@ pub fn run_suite(
         }
     }
     Ok(out)
+}
+
+/// `det`'s worker's detector on one image of `scene`.
+fn detect_on(
+    det: &PerWorker,
+    scene: &Scene,
+    input: &DetectInput,
+    k: usize,
+    seed: u64,
+) -> Result<crate::detect::Detection, RunError> {
+    det.with(|d| d.detect(input, k, seed))
+        .and_then(|r| r)
+        .map_err(|source| RunError::SceneDetect {
+            scene: scene.name.clone(),
+            source,
+        })
 }
 
 /// Where a run records: `DIR/run.mcap` (`run.mcap.part` while it runs).
@@ -496,6 +508,7 @@ pub struct RunJob {
     pub record: bool,
     pub command_line: String,
     pub clearing: Clearing,
+    pub detector_timeout_s: Option<f32>,
 }
 
 /// What a finished `run` wrote.
@@ -541,6 +554,7 @@ impl RunJob {
             top_k: self.top_k,
             seed: self.seed,
             clearing: self.clearing,
+            detector_timeout_s: self.detector_timeout_s,
         };
         let recorder = if self.record {
             let identity = RunIdentity {
@@ -569,7 +583,7 @@ impl RunJob {
             }
         };
         let sink_ref: RecordSink = &sink;
-        let output = run_suite(
+        let output = match run_suite(
             &self.suite,
             &self.gripper,
             self.model.as_ref().map(|m| m.model.clone()),
@@ -577,7 +591,17 @@ impl RunJob {
             cache,
             progress,
             recorder.is_some().then_some(sink_ref),
-        )?;
+        ) {
+            Ok(o) => o,
+            Err(e) => {
+                if let Some(r) = recorder {
+                    r.into_inner()
+                        .expect("the recorder lock is never poisoned")
+                        .abandon();
+                }
+                return Err(e);
+            }
+        };
         let (scenes, images): (Vec<_>, Vec<_>) = output.results.into_iter().unzip();
         let max_failures = scenes
             .iter()
@@ -722,15 +746,14 @@ pub fn try_grasp(
             // with a stale one) still records.
             let truth = GroundTruth::load(suite, gripper)
                 .ok()
-                .and_then(|t| t.scene(&scene.name).map(|s| s.positives.clone()))
-                .unwrap_or_default();
+                .and_then(|t| t.scene(&scene.name).map(|s| s.positives.clone()));
             let ctx = SceneContext {
                 suite,
                 scene,
                 prepared: &prepared,
                 detector: "given",
                 detect_seed: 0,
-                truth: &truth,
+                truth: truth.as_deref(),
             };
             let success = fault.is_none() && outcome.success;
             let trial = ctx.trial(0, rectangle, pose, &outcome, success, tape);

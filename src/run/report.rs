@@ -329,7 +329,8 @@ impl Report {
 /// Each scene's image with its executed (top-ranked) grasp: green where it held, red where not.
 pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
     use crate::draw;
-    let cols = 8u32;
+    // At most 8 across, and no wider than the scenes need (4 scenes: one row of 4).
+    let cols = (scenes.len() as u32).clamp(1, 8);
     let tile = 224u32;
     let label_h = 14u32;
     let rows = (scenes.len() as u32).div_ceil(cols).max(1);

@@ -491,7 +491,10 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
 }
 
 /// A human-readable listing of a suite's scenes and objects.
-pub fn describe(suite: &Suite) -> String {
+/// Every scene and object of `suite`, each object checked as a world would take it (shapes
+/// loaded, sizes and mass in range), with its size and mass: a mesh with no volume is found here,
+/// not after `label` has spent its time on the scenes before it.
+pub fn describe(suite: &Suite, cache: &super::MeshCache) -> Result<String, SceneError> {
     use super::object::Shape;
     let mut s = format!(
         "suite {:?} ({}), seed {}, {} scenes\n",
@@ -503,34 +506,34 @@ pub fn describe(suite: &Suite) -> String {
     for scene in &suite.scenes {
         s.push_str(&format!("{:>4}  {}\n", scene.index, scene.name));
         for o in &scene.objects {
+            let checked = super::world::CheckedObject::new(suite, scene, o, cache)?;
             let shape = match &o.shape {
-                Shape::Box { size_m } => {
-                    format!("box {:.3}×{:.3}×{:.3} m", size_m.x, size_m.y, size_m.z)
-                }
-                Shape::Cylinder { radius_m, height_m } => {
-                    format!("cylinder r {radius_m:.3} h {height_m:.3} m")
-                }
-                Shape::Capsule { radius_m, height_m } => {
-                    format!("capsule r {radius_m:.3} h {height_m:.3} m")
-                }
-                Shape::Sphere { radius_m } => format!("sphere r {radius_m:.3} m"),
+                Shape::Box { .. } => "box".to_string(),
+                Shape::Cylinder { .. } => "cylinder".to_string(),
+                Shape::Capsule { .. } => "capsule".to_string(),
+                Shape::Sphere { .. } => "sphere".to_string(),
                 Shape::Hull { points_m } => format!("hull of {} points", points_m.len()),
                 Shape::Compound { parts } => format!("compound of {} boxes", parts.len()),
                 Shape::Mesh { path, .. } => format!("mesh {}", path.display()),
                 Shape::Urdf { path, .. } => format!("urdf {}", path.display()),
             };
+            let size = checked.size_m * 1000.0;
             s.push_str(&format!(
-                "        {:<22} {:<12} {}  at ({:+.3}, {:+.3}) yaw {:.0}°\n",
+                "        {:<22} {:<12} {}, {:.0} × {:.0} × {:.0} mm, {:.1} g  at ({:+.3}, {:+.3}) yaw {:.0}°\n",
                 o.name,
                 o.family.as_deref().unwrap_or("-"),
                 shape,
+                size.x,
+                size.y,
+                size.z,
+                checked.mass_properties.mass() * 1000.0,
                 o.position_m[0],
                 o.position_m[1],
                 o.rpy_deg[2]
             ));
         }
     }
-    s
+    Ok(s)
 }
 
 #[cfg(test)]

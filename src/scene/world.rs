@@ -58,6 +58,8 @@ pub struct SceneObject {
     /// The object's value in the instance mask (1-based; 0 is the table or background).
     pub mask_id: u32,
     pub mass_kg: f32,
+    /// The collision shape's extent along the object's own axes.
+    pub size_m: [f32; 3],
 }
 
 /// A settled pose, as stored in records.
@@ -126,6 +128,81 @@ fn polyhedron_visual(parts: &[(Pose, SharedShape)]) -> Option<SharedShape> {
 }
 
 /// Object sizes and masses graspsim simulates faithfully.
+/// An object's shapes and mass properties, checked as a world takes them: what `build` inserts
+/// and what `graspsim scenes` checks without building a world.
+pub struct CheckedObject {
+    pub geom: super::object::ObjectGeometry,
+    /// The collision shape (the compound of `geom.collision`'s parts where there are several).
+    pub shape: SharedShape,
+    pub mass_properties: MassProperties,
+    /// The collision shape's extent along the object's own axes.
+    pub size_m: Vector,
+}
+
+impl CheckedObject {
+    pub fn new(
+        suite: &Suite,
+        scene: &Scene,
+        def: &super::object::ObjectDef,
+        cache: &MeshCache,
+    ) -> Result<CheckedObject, SceneError> {
+        let geom = def.geometry(cache)?;
+        let invalid = |message: String| SceneError::Invalid {
+            path: suite.path.clone(),
+            context: format!("scene {:?}, object {:?}", scene.name, def.name),
+            message,
+        };
+        if geom.collision.is_empty() {
+            return Err(invalid("it has no collision shape".into()));
+        }
+        let shape = if geom.collision.len() == 1 && geom.collision[0].0 == Pose::IDENTITY {
+            geom.collision[0].1.clone()
+        } else {
+            SharedShape::compound(geom.collision.clone())
+        };
+        // Contact tolerances are millimetres and the table a metre or so: objects outside
+        // these sizes would be simulated wrongly rather than fail.
+        let aabb = shape.compute_local_aabb();
+        let extent = aabb.maxs - aabb.mins;
+        let (small, large) = (extent.min_element(), extent.max_element());
+        if !(small.is_finite() && large.is_finite()) || small < MIN_OBJECT_EXTENT_M {
+            return Err(invalid(format!(
+                "it is {:.4} × {:.4} × {:.4} m: every side must be at least {} mm (flat or \
+                 degenerate shapes cannot be simulated)",
+                extent.x,
+                extent.y,
+                extent.z,
+                MIN_OBJECT_EXTENT_M * 1000.0
+            )));
+        }
+        if large > MAX_OBJECT_EXTENT_M {
+            return Err(invalid(format!(
+                "it is {large:.3} m across: objects may be at most {MAX_OBJECT_EXTENT_M} m"
+            )));
+        }
+        // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
+        let mass_properties = match (def.mass, geom.mass_kg) {
+            (super::object::MassSpec::Mass(m), _) | (_, Some(m)) => {
+                super::mass::with_mass(&*shape, m)
+            }
+            (super::object::MassSpec::Density(d), None) => super::mass::with_density(&*shape, d),
+        };
+        let mass = mass_properties.mass();
+        if !(mass.is_finite() && (MIN_OBJECT_MASS_KG..=MAX_OBJECT_MASS_KG).contains(&mass)) {
+            return Err(invalid(format!(
+                "its mass is {mass} kg: it must lie in {MIN_OBJECT_MASS_KG}–{MAX_OBJECT_MASS_KG} kg \
+                 (a shape with no volume has none; set mass_kg)"
+            )));
+        }
+        Ok(CheckedObject {
+            geom,
+            shape,
+            mass_properties,
+            size_m: extent,
+        })
+    }
+}
+
 pub const MIN_OBJECT_EXTENT_M: f32 = 0.002;
 pub const MAX_OBJECT_EXTENT_M: f32 = 1.0;
 pub const MIN_OBJECT_MASS_KG: f32 = 1e-5;
@@ -241,41 +318,13 @@ impl World {
     pub fn build(suite: &Suite, scene: &Scene, cache: &MeshCache) -> Result<World, SceneError> {
         let mut w = World::with_table(&suite.spec.table, &suite.spec.physics);
         for (i, def) in scene.objects.iter().enumerate() {
-            let geom = def.geometry(cache)?;
+            let CheckedObject {
+                geom,
+                shape,
+                mass_properties: mprops,
+                size_m,
+            } = CheckedObject::new(suite, scene, def, cache)?;
             let rot = def.rotation();
-            let invalid = |message: String| SceneError::Invalid {
-                path: suite.path.clone(),
-                context: format!("scene {:?}, object {:?}", scene.name, def.name),
-                message,
-            };
-            if geom.collision.is_empty() {
-                return Err(invalid("it has no collision shape".into()));
-            }
-            let shape = if geom.collision.len() == 1 && geom.collision[0].0 == Pose::IDENTITY {
-                geom.collision[0].1.clone()
-            } else {
-                SharedShape::compound(geom.collision.clone())
-            };
-            // Contact tolerances are millimetres and the table a metre or so: objects outside
-            // these sizes would be simulated wrongly rather than fail.
-            let aabb = shape.compute_local_aabb();
-            let extent = aabb.maxs - aabb.mins;
-            let (small, large) = (extent.min_element(), extent.max_element());
-            if !(small.is_finite() && large.is_finite()) || small < MIN_OBJECT_EXTENT_M {
-                return Err(invalid(format!(
-                    "it is {:.4} × {:.4} × {:.4} m: every side must be at least {} mm (flat or \
-                     degenerate shapes cannot be simulated)",
-                    extent.x,
-                    extent.y,
-                    extent.z,
-                    MIN_OBJECT_EXTENT_M * 1000.0
-                )));
-            }
-            if large > MAX_OBJECT_EXTENT_M {
-                return Err(invalid(format!(
-                    "it is {large:.3} m across: objects may be at most {MAX_OBJECT_EXTENT_M} m"
-                )));
-            }
             let z = match def.z_m {
                 Some(z) => z,
                 None => {
@@ -300,15 +349,6 @@ impl World {
                         ColliderRole::Solid
                     },
                 ));
-            // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
-            let mprops = match (def.mass, geom.mass_kg) {
-                (super::object::MassSpec::Mass(m), _) | (_, Some(m)) => {
-                    super::mass::with_mass(&*shape, m)
-                }
-                (super::object::MassSpec::Density(d), None) => {
-                    super::mass::with_density(&*shape, d)
-                }
-            };
             cb = cb.mass_properties(mprops);
             let body = w
                 .physics
@@ -325,12 +365,6 @@ impl World {
                 );
             }
             let mass = w.physics.bodies[body].mass();
-            if !(mass.is_finite() && (MIN_OBJECT_MASS_KG..=MAX_OBJECT_MASS_KG).contains(&mass)) {
-                return Err(invalid(format!(
-                    "its mass is {mass} kg: it must lie in {MIN_OBJECT_MASS_KG}–{MAX_OBJECT_MASS_KG} kg \
-                     (a shape with no volume has none; set mass_kg)"
-                )));
-            }
             w.objects.push(SceneObject {
                 name: def.name.clone(),
                 family: def.family.clone(),
@@ -341,6 +375,7 @@ impl World {
                     .unwrap_or(PALETTE[i % PALETTE.len()]),
                 mask_id,
                 mass_kg: mass,
+                size_m: size_m.to_array(),
             });
         }
         if let Some(c) = &scene.clutter {
