@@ -427,6 +427,14 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
         );
     }
     out!("{}{}", rep.table(), done.summary());
+    if rep.overall().unjudged > 0 {
+        let (suite, name) = (a.suite.display(), &job.suite.spec.name);
+        eprintln!(
+            "note: {suite} names no ground truth, so only physics judged; for the rectangle \
+             metric too, add `ground_truth = \"gt/{name}.json\"` to it and run `graspsim label \
+             {suite} --out logs/label/{name} --update-ground-truth`"
+        );
+    }
     if rep.interrupted {
         return Ok(ExitCode::from(130));
     }

@@ -297,7 +297,7 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
             .iter()
             .filter(|t| t.scene == s.scene)
             .any(|t| t.rectangle.is_some_and(|r| r.pass));
-        assert_eq!(any, s.rectangle.pass, "{}", s.scene);
+        assert_eq!(any, s.rectangle.is_some_and(|r| r.pass), "{}", s.scene);
     }
 }
 
@@ -530,4 +530,37 @@ fn spawn_unseen_run(
         .stderr(stderr)
         .spawn()
         .unwrap()
+}
+
+#[test]
+fn a_suite_without_ground_truth_runs_on_physics_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // The small suite less its `ground_truth` line: a user's own objects, never labelled.
+    std::fs::write(d.join("s.toml"), SUITE.replace("ground_truth = \"gt.json\"\n", "")).unwrap();
+    let g = common::repo("robots/parallel_jaw.toml");
+    let out = common::graspsim(
+        &["run", "s.toml", "--detector", "antipodal", "--gripper", g.to_str().unwrap(), "--out", "o"],
+        d,
+    );
+    let (text, err) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{err}");
+    assert!(text.contains("no ground truth: physical success only"), "{text}");
+    assert!(err.contains("graspsim label s.toml") && err.contains("--update-ground-truth"), "{err}");
+    let report: report::Report =
+        serde_json::from_str(&std::fs::read_to_string(d.join("o/report.json")).unwrap()).unwrap();
+    // Physics judged both scenes as with ground truth: the cube held, the wide block did not.
+    let held: Vec<bool> = report.scenes.iter().map(|s| s.success).collect();
+    assert_eq!(held, [true, false]);
+    assert!(report.scenes.iter().all(|s| s.rectangle.is_none()));
+    let all = report.overall();
+    assert_eq!((all.unjudged, all.rectangle_accuracy_pct), (2, None));
+    assert_eq!(all.physical_success_pct, 50.0);
+    // The recording is complete and says the rectangles were not judged.
+    let list = common::graspsim(&["replay", "o/run.mcap", "--list"], d);
+    let listed = String::from_utf8_lossy(&list.stdout);
+    assert!(list.status.success() && listed.matches("no ground truth").count() == 2, "{listed}");
 }

@@ -26,14 +26,18 @@ pub struct Verdict {
     pub faulted: Vec<FaultedGrasp>,
     /// The rectangle metric over the same K rectangles: the best of them (a passing one of
     /// highest IoU if any passes, else the one of highest IoU); with no detection, a pass-less
-    /// score.
-    pub rectangle: RectScore,
+    /// score; `None` without ground truth (physical success only).
+    pub rectangle: Option<RectScore>,
 }
 
-/// Judges a scene from its executed grasps and the ground-truth positives. `scene_fault` is a
-/// reason the scene cannot be trusted before any grasp (see
-/// [`super::Prepared::not_at_rest`]).
-pub fn judge(scene_fault: Option<String>, executed: &[Executed], positives: &[Grasp]) -> Verdict {
+/// Judges a scene from its executed grasps and the ground-truth positives (`None`: the suite
+/// has no ground truth, and only physics judges). `scene_fault` is a reason the scene cannot be
+/// trusted before any grasp (see [`super::Prepared::not_at_rest`]).
+pub fn judge(
+    scene_fault: Option<String>,
+    executed: &[Executed],
+    positives: Option<&[Grasp]>,
+) -> Verdict {
     let faulted: Vec<FaultedGrasp> = executed
         .iter()
         .filter(|e| e.outcome.reason.is_fault())
@@ -45,15 +49,17 @@ pub fn judge(scene_fault: Option<String>, executed: &[Executed], positives: &[Gr
     let held = executed
         .iter()
         .any(|e| e.outcome.success && !e.outcome.reason.is_fault());
-    let rectangle = executed
-        .iter()
-        .map(|e| rectangle_score(&e.grasp, positives))
-        .max_by(|a, b| {
-            (a.pass, a.max_iou)
-                .partial_cmp(&(b.pass, b.max_iou))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })
-        .unwrap_or_else(|| rectangle_score(&Grasp::new(0.0, 0.0, 0.0, 1.0, 1.0), &[]));
+    let rectangle = positives.map(|positives| {
+        executed
+            .iter()
+            .map(|e| rectangle_score(&e.grasp, positives))
+            .max_by(|a, b| {
+                (a.pass, a.max_iou)
+                    .partial_cmp(&(b.pass, b.max_iou))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .unwrap_or_else(|| rectangle_score(&Grasp::new(0.0, 0.0, 0.0, 1.0, 1.0), &[]))
+    });
     Verdict {
         success: scene_fault.is_none() && held,
         fault: scene_fault,
@@ -84,7 +90,7 @@ mod tests {
                 executed(0, Reason::Penetration, 10.0),
                 executed(1, Reason::Held, 50.0),
             ],
-            &[],
+            Some(&[]),
         );
         assert!(v.success, "the second grasp held");
         assert_eq!(v.faulted.len(), 1);
@@ -109,8 +115,8 @@ mod tests {
                         executed(1, b, 50.0),
                         executed(2, c, 90.0),
                     ];
-                    let top1 = judge(None, &k3[..1], &[]).success;
-                    let top3 = judge(None, &k3, &[]).success;
+                    let top1 = judge(None, &k3[..1], None).success;
+                    let top3 = judge(None, &k3, None).success;
                     assert!(top3 >= top1, "{a:?} {b:?} {c:?}");
                 }
             }
@@ -122,9 +128,10 @@ mod tests {
         let v = judge(
             Some("still moving".into()),
             &[executed(0, Reason::Held, 10.0)],
-            &[],
+            None,
         );
         assert!(!v.success);
+        assert_eq!(v.rectangle, None, "no ground truth, no rectangle verdict");
         assert!(v.fault.is_some());
     }
 
@@ -135,7 +142,7 @@ mod tests {
             executed(0, Reason::Slipped, 10.0),
             executed(1, Reason::Slipped, 90.0),
         ];
-        assert!(!judge(None, &k[..1], &truth).rectangle.pass);
-        assert!(judge(None, &k, &truth).rectangle.pass);
+        assert!(!judge(None, &k[..1], Some(&truth)).rectangle.unwrap().pass);
+        assert!(judge(None, &k, Some(&truth)).rectangle.unwrap().pass);
     }
 }

@@ -65,8 +65,10 @@ pub struct SceneResult {
     /// Any executed grasp held (the paper's multigrasp count when K > 1).
     pub success: bool,
     /// The rectangle metric under the same rule: the best of the executed rectangles against the
-    /// ground-truth positives (for K = 1, the top one).
-    pub rectangle: RectScore,
+    /// ground-truth positives (for K = 1, the top one); `None` when the suite has no ground
+    /// truth (physical success only).
+    pub rectangle: Option<RectScore>,
+    /// 0 also without ground truth (then `rectangle` is `None`).
     pub ground_truth_positives: usize,
     pub detect_ms: f32,
     pub trial_ms: f32,
@@ -134,13 +136,22 @@ struct SuiteRun<'a> {
     gripper: &'a Gripper,
     cache: &'a MeshCache,
     cfg: &'a RunConfig,
-    truth: &'a GroundTruth,
+    /// `None`: the suite names no ground truth, and only physics judges.
+    truth: Option<&'a GroundTruth>,
     detector_name: String,
     record: bool,
 }
 
+/// A scene's ground-truth positives, when there is a ground truth.
+fn positives(truth: Option<&SceneTruth>) -> Option<&[Grasp]> {
+    truth.map(|t| t.positives.as_slice())
+}
+
 /// Whether the settled poses differ from those the ground truth was labelled on.
-fn drifted(prepared: &Prepared, truth: &SceneTruth) -> bool {
+fn drifted(prepared: &Prepared, truth: Option<&SceneTruth>) -> bool {
+    let Some(truth) = truth else {
+        return false;
+    };
     prepared
         .world
         .object_poses()
@@ -154,8 +165,8 @@ fn drifted(prepared: &Prepared, truth: &SceneTruth) -> bool {
 type SceneDone = (SceneResult, Vec<image::RgbImage>, Vec<SceneRecording>);
 
 impl SuiteRun<'_> {
-    /// The scene settled and rendered, with its cached ground truth.
-    fn prepare(&self, scene: &Scene) -> Result<(Prepared, &SceneTruth), RunError> {
+    /// The scene settled and rendered, with its cached ground truth if the suite has one.
+    fn prepare(&self, scene: &Scene) -> Result<(Prepared, Option<&SceneTruth>), RunError> {
         let prepared =
             pipeline::prepare(self.suite, scene, self.cache, None).map_err(|source| {
                 RunError::Prepare {
@@ -163,10 +174,10 @@ impl SuiteRun<'_> {
                     source,
                 }
             })?;
-        let truth = self
-            .truth
-            .scene(&scene.name)
-            .expect("GroundTruth::load checked every scene");
+        let truth = self.truth.map(|t| {
+            t.scene(&scene.name)
+                .expect("GroundTruth::load checked every scene")
+        });
         Ok((prepared, truth))
     }
 
@@ -207,7 +218,7 @@ impl SuiteRun<'_> {
             })
             .collect();
         let trial_ms = started.elapsed().as_secs_f32() * 1000.0;
-        let verdict = pipeline::judge(prepared.not_at_rest(), &executed, &truth.positives);
+        let verdict = pipeline::judge(prepared.not_at_rest(), &executed, positives(truth));
         let recording = self.record.then(|| {
             let ctx = SceneContext {
                 suite: self.suite,
@@ -215,7 +226,7 @@ impl SuiteRun<'_> {
                 prepared: &prepared,
                 detector: &self.detector_name,
                 detect_seed,
-                truth: Some(&truth.positives),
+                truth: positives(truth),
             };
             let log = vec![
                 prepared.settle_line(),
@@ -238,7 +249,7 @@ impl SuiteRun<'_> {
             grasps: detection.grasps,
             executed,
             rectangle: verdict.rectangle,
-            ground_truth_positives: truth.positives.len(),
+            ground_truth_positives: positives(truth).map_or(0, <[Grasp]>::len),
             detect_ms: detection.millis,
             trial_ms,
             drifted: drifted(&prepared, truth),
@@ -266,7 +277,7 @@ impl SuiteRun<'_> {
             prepared: &prepared,
             detector: &self.detector_name,
             detect_seed: crate::util::mix_seed(self.cfg.seed, scene.index as u64),
-            truth: Some(&truth.positives),
+            truth: positives(truth),
         };
         let placed = prepared.world.objects.len();
         let mut world = prepared.world.clone();
@@ -385,7 +396,7 @@ impl SuiteRun<'_> {
             Some((d, e)) => (d.grasps, vec![e], d.millis),
             None => (Vec::new(), Vec::new(), 0.0),
         };
-        let verdict = pipeline::judge(prepared.not_at_rest(), &executed, &truth.positives);
+        let verdict = pipeline::judge(prepared.not_at_rest(), &executed, positives(truth));
         let result = SceneResult {
             scene: scene.name.clone(),
             index: scene.index,
@@ -394,7 +405,7 @@ impl SuiteRun<'_> {
             grasps,
             executed,
             rectangle: verdict.rectangle,
-            ground_truth_positives: truth.positives.len(),
+            ground_truth_positives: positives(truth).map_or(0, <[Grasp]>::len),
             detect_ms: detect_first_ms,
             trial_ms: started.elapsed().as_secs_f32() * 1000.0,
             drifted: drifted(&prepared, truth),
@@ -417,7 +428,13 @@ pub fn run_suite(
     progress: &dyn Progress,
     record: Option<RecordSink>,
 ) -> Result<RunOutput, RunError> {
-    let truth = GroundTruth::load(suite, gripper)?;
+    // A suite that names no ground truth is judged by physics alone; one that names a missing or
+    // stale file is still an error (it says which command regenerates it).
+    let truth = match GroundTruth::load(suite, gripper) {
+        Ok(t) => Some(t),
+        Err(TruthError::NotConfigured { .. }) => None,
+        Err(e) => return Err(e.into()),
+    };
     let camera = crate::render::Camera::from(&suite.spec.camera);
     let mut settings = DetectorSettings::new(camera.m_to_px(gripper.max_opening_m));
     if let Some(t) = cfg.detector_timeout_s {
@@ -428,7 +445,7 @@ pub fn run_suite(
         gripper,
         cache,
         cfg,
-        truth: &truth,
+        truth: truth.as_ref(),
         detector_name: detect::by_name(&cfg.detector, model.clone(), &settings)?.name(),
         record: record.is_some(),
     };

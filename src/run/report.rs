@@ -14,7 +14,12 @@ pub struct Row {
     pub family: String,
     pub scenes: usize,
     pub physical_success_pct: f32,
-    pub rectangle_accuracy_pct: f32,
+    /// Over the scenes with ground truth; `None` when none has (physical success only).
+    pub rectangle_accuracy_pct: Option<f32>,
+    /// Scenes of a suite without ground truth: no rectangle metric, and none of the
+    /// ground-truth counts below include them.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub unjudged: usize,
     pub both_pass: usize,
     pub both_fail: usize,
     /// The rectangle metric says correct, physics says it failed.
@@ -29,7 +34,7 @@ pub struct Row {
     /// Physical success over the graspable scenes only (none when there are none).
     #[serde(default)]
     pub graspable_success_pct: Option<f32>,
-    /// The best physical success possible: graspable over all scenes.
+    /// The best physical success possible: graspable over the judged scenes (0 when none is).
     #[serde(default)]
     pub ceiling_pct: f32,
     /// Executed grasps that ended in a simulation fault (each counted as that grasp failing).
@@ -120,23 +125,34 @@ fn row(family: &str, scenes: &[&SceneResult]) -> Row {
     let mean = |f: &dyn Fn(&SceneResult) -> f32| {
         scenes.iter().map(|s| f(s)).sum::<f32>() / n.max(1) as f32
     };
+    // The rectangle and ground-truth figures are over the judged scenes (all of them, unless
+    // the suite has no ground truth).
+    let judged = count(&|s| s.rectangle.is_some());
+    let pass = |s: &SceneResult| s.rectangle.is_some_and(|r| r.pass);
+    let fail = |s: &SceneResult| s.rectangle.is_some_and(|r| !r.pass);
+    let graspable = |s: &SceneResult| s.rectangle.is_some() && s.ground_truth_positives > 0;
     Row {
         family: family.into(),
         scenes: n,
         physical_success_pct: pct(count(&|s| s.success)),
-        rectangle_accuracy_pct: pct(count(&|s| s.rectangle.pass)),
-        both_pass: count(&|s| s.success && s.rectangle.pass),
-        both_fail: count(&|s| !s.success && !s.rectangle.pass),
-        rectangle_only: count(&|s| !s.success && s.rectangle.pass),
-        physics_only: count(&|s| s.success && !s.rectangle.pass),
-        without_ground_truth: count(&|s| s.ground_truth_positives == 0),
-        graspable: count(&|s| s.ground_truth_positives > 0),
+        rectangle_accuracy_pct: (judged > 0).then(|| 100.0 * count(&pass) as f32 / judged as f32),
+        unjudged: n - judged,
+        both_pass: count(&|s| s.success && pass(s)),
+        both_fail: count(&|s| !s.success && fail(s)),
+        rectangle_only: count(&|s| !s.success && pass(s)),
+        physics_only: count(&|s| s.success && fail(s)),
+        without_ground_truth: count(&|s| s.rectangle.is_some() && s.ground_truth_positives == 0),
+        graspable: count(&graspable),
         graspable_success_pct: {
-            let g = count(&|s| s.ground_truth_positives > 0);
-            let k = count(&|s| s.success && s.ground_truth_positives > 0);
+            let g = count(&graspable);
+            let k = count(&|s| s.success && graspable(s));
             (g > 0).then(|| 100.0 * k as f32 / g as f32)
         },
-        ceiling_pct: pct(count(&|s| s.ground_truth_positives > 0)),
+        ceiling_pct: if judged == 0 {
+            0.0
+        } else {
+            100.0 * count(&graspable) as f32 / judged as f32
+        },
         faults: count(&|s| s.fault.is_some()),
         faulted_grasps: scenes.iter().map(|s| s.faulted_grasps.len()).sum(),
         mean_detect_ms: mean(&|s| s.detect_ms),
@@ -218,11 +234,12 @@ impl Report {
         );
         for r in &self.rows {
             s += &format!(
-                "{:<14} {:>6} {:>9.1} {:>9.1} {:>6} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9.1} {:>9.1}\n",
+                "{:<14} {:>6} {:>9.1} {:>9} {:>6} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9.1} {:>9.1}\n",
                 r.family,
                 r.scenes,
                 r.physical_success_pct,
-                r.rectangle_accuracy_pct,
+                r.rectangle_accuracy_pct
+                    .map_or("-".into(), |p| format!("{p:.1}")),
                 r.both_pass,
                 r.both_fail,
                 r.rectangle_only,
@@ -234,15 +251,19 @@ impl Report {
             );
         }
         let all = self.overall();
-        s += &format!(
-            "graspable scenes (a ground-truth grasp holds): {} of {}, so {:.1} % is the ceiling; \
-             success over graspable scenes {}\n",
-            all.graspable,
-            all.scenes,
-            all.ceiling_pct,
-            all.graspable_success_pct
-                .map_or("-".into(), |p| format!("{p:.1} %"))
-        );
+        if all.unjudged == all.scenes {
+            s += "no ground truth: physical success only (the rectangle columns and no-gt are empty)\n";
+        } else {
+            s += &format!(
+                "graspable scenes (a ground-truth grasp holds): {} of {}, so {:.1} % is the ceiling; \
+                 success over graspable scenes {}\n",
+                all.graspable,
+                all.scenes - all.unjudged,
+                all.ceiling_pct,
+                all.graspable_success_pct
+                    .map_or("-".into(), |p| format!("{p:.1} %"))
+            );
+        }
         if all.rounds > 0 {
             s += &format!(
                 "clearing ({} round(s), each grasped until clear or {} failure(s) in a row):\n",
