@@ -527,3 +527,75 @@ fn the_grip_force_read_on_a_many_sided_hull_is_the_motor_limit() {
         g.max_force_n
     );
 }
+
+/// The bar's tilt from level after the trial, degrees.
+fn tilt_deg(o: &Outcome) -> f32 {
+    let q = o.final_poses[0].orientation;
+    2.0 * q[0].hypot(q[1]).min(1.0).asin().to_degrees()
+}
+
+#[test]
+fn a_centre_of_mass_off_the_middle_tips_a_bar_gripped_away_from_it() {
+    // A 2 kg bar, 16 cm long, at friction 0.3 (0.65 against the pads): gripped 3 cm from its
+    // middle, whichever side, it swings down some way in the hold; with its centre of mass 3 cm
+    // towards +x, gripped there it hangs level, and gripped 3 cm on the other side (6 cm from
+    // it) it swings much further.
+    let bar = |offset: f32| {
+        format!(
+            "[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.16, 0.03, 0.04]\nmass_kg = 2.0\nfriction = 0.3\ncom_offset_m = [{offset}, 0, 0]\n"
+        )
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let g = gripper();
+    let tilts = |offset: f32| {
+        let s = suite(dir.path(), &bar(offset));
+        [-0.03, 0.03].map(|x| {
+            let o = attempt(&s, &g, x, 0.0, 90.0, 0.06);
+            assert_eq!(o.reason, Reason::Held, "offset {offset}, x {x}: {o:?}");
+            tilt_deg(&o)
+        })
+    };
+    let [far, at] = tilts(0.03);
+    let [left, right] = tilts(0.0);
+    assert!(at < 2.0, "gripped at its centre of mass, it tilted {at}°");
+    assert!(far > 30.0, "gripped 6 cm from its centre of mass, it tilted only {far}°");
+    assert!(
+        (left - right).abs() < 3.0 && (5.0..far - 15.0).contains(&left),
+        "without the offset, ±3 cm tilt alike and less: {left}°, {right}°"
+    );
+}
+
+#[test]
+fn the_friction_combine_rule_and_the_pads_friction_decide_a_heavy_grasp() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // The bundled hand with slick pads (μ 0.1).
+    let slick = d.join("slick.toml");
+    let config = std::fs::read_to_string(common::repo("robots/parallel_jaw.toml")).unwrap();
+    let urdf = common::repo("robots/parallel_jaw.urdf");
+    std::fs::write(
+        &slick,
+        config.replace(
+            "urdf = \"parallel_jaw.urdf\"",
+            &format!("urdf = {:?}\npad_friction = 0.1", urdf.display().to_string()),
+        ),
+    )
+    .unwrap();
+    let slick = Gripper::load(&slick, &[], &MeshCache::default()).unwrap();
+    assert_eq!(slick.friction, 0.1);
+    let outcome = |combine: &str, g: &Gripper| {
+        let path = d.join("f.toml");
+        std::fs::write(
+            &path,
+            format!("name = \"f\"\n[physics]\nfriction_combine = \"{combine}\"\n[[scenes]]\nname = \"s\"\n[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.04, 0.05]\nmass_kg = 1.0\nfriction = 1.0\n"),
+        )
+        .unwrap();
+        let s = Suite::load(&path).unwrap();
+        attempt(&s, g, 0.0, 0.0, 90.0, 0.07).reason
+    };
+    // A 1 kg block needs μ ≥ 9.81 / (2 × 40 N) ≈ 0.12 at the pads: averaged, slick pads meet it
+    // at 0.55 and hold; by the minimum at 0.1 and slip; rubber pads by the minimum at 1.0 hold.
+    assert_eq!(outcome("average", &slick), Reason::Held);
+    assert_eq!(outcome("min", &slick), Reason::Slipped);
+    assert_eq!(outcome("min", &gripper()), Reason::Held);
+}

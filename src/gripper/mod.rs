@@ -84,6 +84,10 @@ pub struct GripperConfig {
     /// treats a URDF's meshes; the default), "parts" (one per object of the file) or "vhacd".
     #[serde(default)]
     pub mesh_collision: Option<String>,
+    /// The friction coefficient of the hand's surfaces, pads included (default 1.0: a rubber
+    /// pad); it meets an object's by the suite's `[physics] friction_combine`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pad_friction: Option<f32>,
 }
 
 const DEFAULT_FORCE_N: f32 = 40.0;
@@ -437,6 +441,15 @@ impl Gripper {
             friction: 1.0,
             files: Vec::new(),
         };
+        if let Some(mu) = g.config.pad_friction {
+            if !(mu.is_finite() && mu >= 0.0) {
+                return Err(config_err(
+                    config_path,
+                    format!("pad_friction must be a number ≥ 0, got {mu}"),
+                ));
+            }
+            g.friction = mu;
+        }
         g.canonicalise();
         g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
         if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {
@@ -523,6 +536,7 @@ impl Gripper {
                 ColliderBuilder::new(s.clone())
                     .position(*p)
                     .friction(self.friction)
+                    .friction_combine_rule(world.friction_combine)
                     .user_data(robot_data),
                 Some(palm),
             );
@@ -541,6 +555,7 @@ impl Gripper {
                     ColliderBuilder::new(s.clone())
                         .position(*p)
                         .friction(self.friction)
+                        .friction_combine_rule(world.friction_combine)
                         .mass_properties(crate::scene::mass::with_mass(&**s, f.mass_kg / n))
                         .user_data(robot_data),
                     Some(body),

@@ -84,6 +84,8 @@ pub struct ObjectDef {
     pub color: Option<[f32; 3]>,
     pub mass: MassSpec,
     pub friction: f32,
+    /// The centre of mass's offset from where the shape puts it, in the object's frame.
+    pub com_offset_m: [f32; 3],
 }
 
 /// The physical make-up of an object in its own frame.
@@ -234,6 +236,14 @@ impl ObjectDef {
             Some(z) => Some(finite(z, "z_m")?),
             None => None,
         };
+        let com_offset_m = match spec.com_offset_m {
+            Some([x, y, z]) => [
+                finite(x, "com_offset_m[0]")?,
+                finite(y, "com_offset_m[1]")?,
+                finite(z, "com_offset_m[2]")?,
+            ],
+            None => [0.0; 3],
+        };
         Ok(ObjectDef {
             name: spec
                 .name
@@ -251,6 +261,7 @@ impl ObjectDef {
             color: spec.color,
             mass,
             friction,
+            com_offset_m,
         })
     }
 

@@ -388,6 +388,41 @@ pub struct PhysicsSpec {
     pub settle_assist_damping: f32,
     /// Height above the table at which generated objects are released.
     pub drop_height_m: f32,
+    /// How two surfaces' friction coefficients meet (rapier's combine rules). `average`, the
+    /// default, is rapier's and what every suite was labelled with; a pad at 1.0 on an object
+    /// at 0.4 then grips at 0.7. PyBullet and MuJoCo multiply and take the larger respectively:
+    /// set this (or the coefficients) so that the pair's coefficient is the one measured.
+    #[serde(skip_serializing_if = "FrictionCombine::is_average")]
+    pub friction_combine: FrictionCombine,
+}
+
+/// [`PhysicsSpec::friction_combine`].
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionCombine {
+    #[default]
+    Average,
+    Min,
+    Multiply,
+    Max,
+}
+
+impl FrictionCombine {
+    /// Left out of the settings' hash at its default, so that ground truth labelled before the
+    /// setting existed stays current.
+    fn is_average(&self) -> bool {
+        *self == FrictionCombine::Average
+    }
+
+    pub fn rule(self) -> rapier3d::prelude::CoefficientCombineRule {
+        use rapier3d::prelude::CoefficientCombineRule as R;
+        match self {
+            FrictionCombine::Average => R::Average,
+            FrictionCombine::Min => R::Min,
+            FrictionCombine::Multiply => R::Multiply,
+            FrictionCombine::Max => R::Max,
+        }
+    }
 }
 
 impl Default for PhysicsSpec {
@@ -416,6 +451,7 @@ impl Default for PhysicsSpec {
             settle_assist_after_s: 2.0,
             settle_assist_damping: 10.0,
             drop_height_m: 0.005,
+            friction_combine: FrictionCombine::Average,
         }
     }
 }
@@ -618,4 +654,8 @@ pub struct ObjectSpec {
     pub density_kgpm3: Option<f32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub friction: Option<f32>,
+    /// The centre of mass in the object's own frame, moved from where its shape puts it (a
+    /// bottle's liquid low, a hammer's head), metres.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub com_offset_m: Option<[f32; 3]>,
 }

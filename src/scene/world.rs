@@ -187,6 +187,17 @@ impl CheckedObject {
             }
             (super::object::MassSpec::Density(d), None) => super::mass::with_density(&*shape, d),
         };
+        // The same principal moments about a centre of mass moved inside the shape (a weight
+        // placed in it), as a URDF's inertial origin states them.
+        let mut mass_properties = mass_properties;
+        mass_properties.local_com += Vector::from(def.com_offset_m);
+        let com = mass_properties.local_com;
+        if !aabb.contains_local_point(com) {
+            return Err(invalid(format!(
+                "its centre of mass ({:.3}, {:.3}, {:.3}) m lies outside its shape's bounds",
+                com.x, com.y, com.z
+            )));
+        }
         let mass = mass_properties.mass();
         if !(mass.is_finite() && (MIN_OBJECT_MASS_KG..=MAX_OBJECT_MASS_KG).contains(&mass)) {
             return Err(invalid(format!(
@@ -219,6 +230,8 @@ pub struct World {
     /// Objects the scene's clutter arrangement left out (no room when packing, rolled out of a
     /// pile's region).
     pub left_out: Vec<String>,
+    /// How friction coefficients meet; every collider put in the world (a gripper's too) uses it.
+    pub friction_combine: CoefficientCombineRule,
 }
 
 impl Clone for World {
@@ -249,6 +262,7 @@ impl Clone for World {
             time_s: self.time_s,
             steps: self.steps,
             left_out: self.left_out.clone(),
+            friction_combine: self.friction_combine,
         }
     }
 }
@@ -301,6 +315,7 @@ impl World {
                 table.thickness_m / 2.0,
             )
             .friction(table.friction)
+            .friction_combine_rule(physics.friction_combine.rule())
             .user_data(user_data(0, ColliderRole::Solid)),
         );
         World {
@@ -311,6 +326,7 @@ impl World {
             time_s: 0.0,
             steps: 0,
             left_out: Vec::new(),
+            friction_combine: physics.friction_combine.rule(),
         }
     }
 
@@ -341,6 +357,7 @@ impl World {
             let has_visual = visual.is_some();
             let mut cb = ColliderBuilder::new(shape.clone())
                 .friction(def.friction)
+                .friction_combine_rule(w.friction_combine)
                 .user_data(user_data(
                     mask_id,
                     if has_visual {
