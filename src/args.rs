@@ -58,7 +58,9 @@ pub struct DetectorArgs {
 fn positive_seconds(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(v) if v > 0.0 && v <= 86_400.0 => Ok(v),
-        _ => Err(format!("{s:?} is not a number of seconds above 0 (at most 86400)")),
+        _ => Err(format!(
+            "{s:?} is not a number of seconds above 0 (at most 86400)"
+        )),
     }
 }
 

@@ -142,7 +142,14 @@ fn a_reader_that_goes_away_ends_the_command_quietly() {
     std::fs::write(dir.path().join("s.toml"), GOOD).unwrap();
     let gripper = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/parallel_jaw.toml");
     let mut child = Command::new(env!("CARGO_BIN_EXE_graspsim"))
-        .args(["try", "s.toml", "--scene", "cube", "--grasp", "111.5,111.5,0,20,70"])
+        .args([
+            "try",
+            "s.toml",
+            "--scene",
+            "cube",
+            "--grasp",
+            "111.5,111.5,0,20,70",
+        ])
         .arg("--gripper")
         .arg(&gripper)
         .current_dir(dir.path())
@@ -155,7 +162,10 @@ fn a_reader_that_goes_away_ends_the_command_quietly() {
     drop(child.stdout.take());
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{err}"
+    );
     assert_eq!(out.status.code(), Some(0), "{err}");
 }
 
@@ -309,12 +319,30 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("all reproduce"));
     // The suite has no ground truth: the rectangle is not judged, and the table says so; the
     // table and the JSON number the rank alike.
-    let table = String::from_utf8_lossy(&succeeds(&["replay", "t.mcap", "--list"], d).stdout).to_string();
-    assert!(table.contains("no ground truth") && !table.contains("0.00"), "{table}");
+    let table =
+        String::from_utf8_lossy(&succeeds(&["replay", "t.mcap", "--list"], d).stdout).to_string();
+    assert!(
+        table.contains("no ground truth") && !table.contains("0.00"),
+        "{table}"
+    );
     let rows: serde_json::Value =
-        serde_json::from_slice(&succeeds(&["replay", "t.mcap", "--list", "--json"], d).stdout).unwrap();
-    assert_eq!((rows[0]["rank"].as_u64(), rows[0]["no_ground_truth"].as_bool()), (Some(1), Some(true)), "{rows}");
-    assert!(table.lines().nth(1).is_some_and(|l| l.split_whitespace().nth(3) == Some("1")), "{table}");
+        serde_json::from_slice(&succeeds(&["replay", "t.mcap", "--list", "--json"], d).stdout)
+            .unwrap();
+    assert_eq!(
+        (
+            rows[0]["rank"].as_u64(),
+            rows[0]["no_ground_truth"].as_bool()
+        ),
+        (Some(1), Some(true)),
+        "{rows}"
+    );
+    assert!(
+        table
+            .lines()
+            .nth(1)
+            .is_some_and(|l| l.split_whitespace().nth(3) == Some("1")),
+        "{table}"
+    );
     let try_fails = |flag: &str, value: &str, gripper: &str, needles: &[&str]| {
         fails_with(
             &[

@@ -100,14 +100,23 @@ fn a_detector_that_fails_is_reported_once_and_leaves_no_stray_file() {
     let dir = labelled();
     let d = dir.path();
     let said_once = |err: &str, needle: &str| {
-        assert_eq!(err.matches(needle).count(), 1, "{needle:?} not said once: {err}");
+        assert_eq!(
+            err.matches(needle).count(),
+            1,
+            "{needle:?} not said once: {err}"
+        );
         assert_eq!(err.matches("error:").count(), 1, "{err}");
         assert!(!err.contains("panicked"), "{err}");
     };
 
     // Dies on its third request: one error, naming the scene it was given; at most one
     // process per worker ever started (each may die on its own third request).
-    let det = detector(d, "dies.sh", 2, "echo 'Traceback: the detector died' >&2; exit 1");
+    let det = detector(
+        d,
+        "dies.sh",
+        2,
+        "echo 'Traceback: the detector died' >&2; exit 1",
+    );
     let out = run(d, &det, "2", &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
@@ -127,7 +136,10 @@ fn a_detector_that_fails_is_reported_once_and_leaves_no_stray_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     said_once(&err, "no answer within 6.0 s");
-    assert!(took < Duration::from_secs(11), "took {took:?}: more than one timeout");
+    assert!(
+        took < Duration::from_secs(11),
+        "took {took:?}: more than one timeout"
+    );
     // It failed before the first scene was recorded: nothing is left behind.
     assert!(!d.join("o/run.mcap.part").exists() && !d.join("o/run.mcap").exists());
 

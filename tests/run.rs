@@ -537,10 +537,23 @@ fn a_suite_without_ground_truth_runs_on_physics_alone() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     // The small suite less its `ground_truth` line: a user's own objects, never labelled.
-    std::fs::write(d.join("s.toml"), SUITE.replace("ground_truth = \"gt.json\"\n", "")).unwrap();
+    std::fs::write(
+        d.join("s.toml"),
+        SUITE.replace("ground_truth = \"gt.json\"\n", ""),
+    )
+    .unwrap();
     let g = common::repo("robots/parallel_jaw.toml");
     let out = common::graspsim(
-        &["run", "s.toml", "--detector", "antipodal", "--gripper", g.to_str().unwrap(), "--out", "o"],
+        &[
+            "run",
+            "s.toml",
+            "--detector",
+            "antipodal",
+            "--gripper",
+            g.to_str().unwrap(),
+            "--out",
+            "o",
+        ],
         d,
     );
     let (text, err) = (
@@ -548,8 +561,14 @@ fn a_suite_without_ground_truth_runs_on_physics_alone() {
         String::from_utf8_lossy(&out.stderr),
     );
     assert!(out.status.success(), "{err}");
-    assert!(text.contains("no ground truth: physical success only"), "{text}");
-    assert!(err.contains("graspsim label s.toml") && err.contains("--update-ground-truth"), "{err}");
+    assert!(
+        text.contains("no ground truth: physical success only"),
+        "{text}"
+    );
+    assert!(
+        err.contains("graspsim label s.toml") && err.contains("--update-ground-truth"),
+        "{err}"
+    );
     let report: report::Report =
         serde_json::from_str(&std::fs::read_to_string(d.join("o/report.json")).unwrap()).unwrap();
     // Physics judged both scenes as with ground truth: the cube held, the wide block did not.
@@ -562,5 +581,8 @@ fn a_suite_without_ground_truth_runs_on_physics_alone() {
     // The recording is complete and says the rectangles were not judged.
     let list = common::graspsim(&["replay", "o/run.mcap", "--list"], d);
     let listed = String::from_utf8_lossy(&list.stdout);
-    assert!(list.status.success() && listed.matches("no ground truth").count() == 2, "{listed}");
+    assert!(
+        list.status.success() && listed.matches("no ground truth").count() == 2,
+        "{listed}"
+    );
 }

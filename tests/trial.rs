@@ -558,7 +558,10 @@ fn a_centre_of_mass_off_the_middle_tips_a_bar_gripped_away_from_it() {
     let [far, at] = tilts(0.03);
     let [left, right] = tilts(0.0);
     assert!(at < 2.0, "gripped at its centre of mass, it tilted {at}°");
-    assert!(far > 30.0, "gripped 6 cm from its centre of mass, it tilted only {far}°");
+    assert!(
+        far > 30.0,
+        "gripped 6 cm from its centre of mass, it tilted only {far}°"
+    );
     assert!(
         (left - right).abs() < 3.0 && (5.0..far - 15.0).contains(&left),
         "without the offset, ±3 cm tilt alike and less: {left}°, {right}°"
@@ -577,7 +580,10 @@ fn the_friction_combine_rule_and_the_pads_friction_decide_a_heavy_grasp() {
         &slick,
         config.replace(
             "urdf = \"parallel_jaw.urdf\"",
-            &format!("urdf = {:?}\npad_friction = 0.1", urdf.display().to_string()),
+            &format!(
+                "urdf = {:?}\npad_friction = 0.1",
+                urdf.display().to_string()
+            ),
         ),
     )
     .unwrap();

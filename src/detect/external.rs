@@ -277,11 +277,10 @@ impl Detector for External {
         let started = Instant::now();
         self.start()?;
         let r = self.running.as_mut().expect("started");
-        let files =
-            request_files(input, r.scratch.path()).map_err(|e| DetectError::External {
-                command: self.command.clone(),
-                message: format!("cannot write the image for it: {e}"),
-            })?;
+        let files = request_files(input, r.scratch.path()).map_err(|e| DetectError::External {
+            command: self.command.clone(),
+            message: format!("cannot write the image for it: {e}"),
+        })?;
         let request = serde_json::json!({
             "image": input.id,
             "rgb": files.rgb,

@@ -80,7 +80,9 @@ impl SceneContext<'_> {
                 grasp: rectangle,
                 grasp_world: pose,
                 outcome: executed.clone(),
-                rectangle: rectangle.zip(self.truth).map(|(g, t)| rectangle_score(&g, t)),
+                rectangle: rectangle
+                    .zip(self.truth)
+                    .map(|(g, t)| rectangle_score(&g, t)),
                 scene_success,
                 settled_poses: settled,
                 detect_seed: self.detect_seed,
