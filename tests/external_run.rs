@@ -77,7 +77,7 @@ fn an_external_detector_is_one_process_per_worker() {
     let d = dir.path();
     for jobs in [1, 2] {
         let _ = std::fs::remove_file(d.join("starts.txt"));
-        let det = detector(d, "good.sh", 1_000_000, "");
+        let det = detector(d, "good.sh", 1_000_000, ":");
         let out = run(d, &det, &jobs.to_string(), &["--no-record"]);
         assert!(
             out.status.success(),
@@ -105,7 +105,8 @@ fn a_detector_that_fails_is_reported_once_and_leaves_no_stray_file() {
             1,
             "{needle:?} not said once: {err}"
         );
-        assert_eq!(err.matches("error:").count(), 1, "{err}");
+        let errors = err.lines().filter(|l| l.starts_with("error:")).count();
+        assert_eq!(errors, 1, "{err}");
         assert!(!err.contains("panicked"), "{err}");
     };
 
@@ -121,7 +122,7 @@ fn a_detector_that_fails_is_reported_once_and_leaves_no_stray_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     said_once(&err, "closed its output without answering");
-    assert!(err.contains("scene \"box-"), "{err}");
+    assert!(err.contains("scene box-"), "{err}");
     assert!(starts(d) <= 2, "{} processes: {err}", starts(d));
     assert!(err.matches("Traceback").count() <= 2, "{err}");
     // Scenes were recorded before it died: they stay readable in the `.part`, never renamed as

@@ -685,3 +685,41 @@ pub fn verify(
         notes,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(scene: &str, detector: &str, judged: bool) -> TrialRow {
+        TrialRow {
+            trial: 1,
+            scene: scene.into(),
+            detector: detector.into(),
+            rank: 1,
+            attempt: None,
+            no_ground_truth: !judged,
+            success: true,
+            reason: crate::trial::Reason::Held,
+            iou: judged.then_some(0.61),
+            angle_err_deg: judged.then_some(4.0),
+            rectangle_pass: judged.then_some(true),
+            sim_time_s: 3.2,
+            wall_ms: 12.0,
+            log_time_s: 1.5,
+        }
+    }
+
+    #[test]
+    fn long_names_and_unjudged_rectangles_keep_the_columns_in_line() {
+        let long = "external:python3 /home/someone/projects/detectors/ggcnn_wrapper.py --gpu";
+        let table = list_table(&[
+            row("cube", "pso-cnn", true),
+            row("a-scene-with-a-very-long-name-0042", long, false),
+        ]);
+        let widths: Vec<usize> = table.lines().map(|l| l.chars().count()).collect();
+        assert!(widths.windows(2).all(|w| w[0] == w[1]), "{table}");
+        // The detector's end (its script and flags) and the scene's number are what is kept.
+        assert!(table.contains("…rapper.py --gpu") && table.contains("name-0042"), "{table}");
+        assert!(table.contains("no ground truth") && table.contains("0.61"), "{table}");
+    }
+}
