@@ -42,6 +42,12 @@ fn case(
 fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
     let gripper = common::repo("robots/parallel_jaw.toml");
     let g = gripper.to_str().unwrap();
+    // A suite without `ground_truth` runs on physics alone (`run::a_suite_without_ground_truth…`);
+    // one naming a file that is not there is an error.
+    let names_missing_truth = BOX.replace(
+        "name = \"t\"\n",
+        "name = \"t\"\nground_truth = \"gt.json\"\n",
+    );
     let render = |f: &str| {
         vec!["render", f, "--out", "o"]
             .into_iter()
@@ -124,8 +130,8 @@ fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
             &["GRASPSIM_SHARD_COUNT"],
         ),
         case(
-            "a run with no ground truth for its suite",
-            &[("s.toml", BOX)],
+            "a run whose suite names a ground truth that is not there",
+            &[("s.toml", &names_missing_truth)],
             &[
                 "run",
                 "s.toml",
@@ -137,7 +143,11 @@ fn every_catalogued_bad_input_gets_a_clear_message_and_its_exit_code() {
                 "o",
             ],
             1,
-            &["names no ground_truth file"],
+            &[
+                "cannot read the ground truth",
+                "gt.json",
+                "graspsim label s.toml",
+            ],
         ),
         case(
             "merging a report that is not a shard's",

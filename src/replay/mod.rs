@@ -719,7 +719,13 @@ mod tests {
         let widths: Vec<usize> = table.lines().map(|l| l.chars().count()).collect();
         assert!(widths.windows(2).all(|w| w[0] == w[1]), "{table}");
         // The detector's end (its script and flags) and the scene's number are what is kept.
-        assert!(table.contains("…rapper.py --gpu") && table.contains("name-0042"), "{table}");
-        assert!(table.contains("no ground truth") && table.contains("0.61"), "{table}");
+        assert!(
+            table.contains("…rapper.py --gpu") && table.contains("name-0042"),
+            "{table}"
+        );
+        assert!(
+            table.contains("no ground truth") && table.contains("0.61"),
+            "{table}"
+        );
     }
 }
