@@ -4,6 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 mod args;
+mod terminal;
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -23,41 +24,13 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 /// `print!` that returns a write error instead of panicking, so a reader that went away
 /// (`graspsim … | head`) ends the command quietly.
 macro_rules! out {
-    ($($t:tt)*) => { emit(format_args!($($t)*))? };
+    ($($t:tt)*) => { terminal::emit(format_args!($($t)*))? };
 }
 
 /// `println!` the same way.
 macro_rules! outln {
-    () => { emit(format_args!("\n"))? };
-    ($($t:tt)*) => { emit(format_args!("{}\n", format_args!($($t)*)))? };
-}
-
-fn emit(text: std::fmt::Arguments) -> std::io::Result<()> {
-    use std::io::Write;
-    let mut stdout = std::io::stdout().lock();
-    stdout.write_fmt(text).and_then(|_| stdout.flush())
-}
-
-/// Whether `e` is standard output's reader having gone away.
-fn is_broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-    })
-}
-
-/// The error and its causes, each said once: a library error's message often already holds its
-/// source's (`scene X: {source}`), and `{:#}` would print that source again after it.
-fn said_once(e: &anyhow::Error) -> String {
-    let mut text = e.to_string();
-    for cause in e.chain().skip(1) {
-        let c = cause.to_string();
-        if !text.contains(&c) {
-            text += ": ";
-            text += &c;
-        }
-    }
-    text
+    () => { terminal::emit(format_args!("\n"))? };
+    ($($t:tt)*) => { terminal::emit(format_args!("{}\n", format_args!($($t)*)))? };
 }
 
 fn write_out(path: &Path, text: &str) -> Result<()> {
@@ -93,9 +66,9 @@ fn main() -> ExitCode {
     match dispatch(Cli::parse().command) {
         Ok(code) => code,
         // What was asked for was written until the reader stopped reading: as `cat | head`.
-        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) if terminal::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", said_once(&e));
+            eprintln!("error: {}", terminal::said_once(&e));
             ExitCode::from(1)
         }
     }

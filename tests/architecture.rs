@@ -33,7 +33,8 @@ fn rust_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
     }
 }
 
-/// `crate::NAME` references in the library (the binary, main.rs and args.rs, is not a module).
+/// `crate::NAME` references in the library (the binary, main.rs, args.rs and terminal.rs, is not
+/// a module).
 fn code_graph() -> Graph {
     let src = repo("src");
     let mut files = Vec::new();
@@ -42,7 +43,7 @@ fn code_graph() -> Graph {
     for f in files {
         let rel = f.strip_prefix(&src).unwrap();
         let name = rel.to_string_lossy();
-        if name == "main.rs" || name == "args.rs" || name == "lib.rs" {
+        if ["main.rs", "args.rs", "terminal.rs", "lib.rs"].contains(&name.as_ref()) {
             continue;
         }
         let from = module_of(rel);
