@@ -58,8 +58,6 @@ pub struct SceneObject {
     /// The object's value in the instance mask (1-based; 0 is the table or background).
     pub mask_id: u32,
     pub mass_kg: f32,
-    /// The collision shape's extent along the object's own axes.
-    pub size_m: [f32; 3],
 }
 
 /// A settled pose, as stored in records.
@@ -127,7 +125,6 @@ fn polyhedron_visual(parts: &[(Pose, SharedShape)]) -> Option<SharedShape> {
     SharedShape::trimesh(vertices, indices).ok()
 }
 
-/// Object sizes and masses graspsim simulates faithfully.
 /// An object's shapes and mass properties, checked as a world takes them: what `build` inserts
 /// and what `graspsim scenes` checks without building a world.
 pub struct CheckedObject {
@@ -181,7 +178,7 @@ impl CheckedObject {
             )));
         }
         // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
-        let mass_properties = match (def.mass, geom.mass_kg) {
+        let mut mass_properties = match (def.mass, geom.mass_kg) {
             (super::object::MassSpec::Mass(m), _) | (_, Some(m)) => {
                 super::mass::with_mass(&*shape, m)
             }
@@ -189,7 +186,6 @@ impl CheckedObject {
         };
         // The same principal moments about a centre of mass moved inside the shape (a weight
         // placed in it), as a URDF's inertial origin states them.
-        let mut mass_properties = mass_properties;
         mass_properties.local_com += Vector::from(def.com_offset_m);
         let com = mass_properties.local_com;
         if !aabb.contains_local_point(com) {
@@ -214,6 +210,7 @@ impl CheckedObject {
     }
 }
 
+/// Object sizes and masses graspsim simulates faithfully.
 pub const MIN_OBJECT_EXTENT_M: f32 = 0.002;
 pub const MAX_OBJECT_EXTENT_M: f32 = 1.0;
 pub const MIN_OBJECT_MASS_KG: f32 = 1e-5;
@@ -338,7 +335,7 @@ impl World {
                 geom,
                 shape,
                 mass_properties: mprops,
-                size_m,
+                ..
             } = CheckedObject::new(suite, scene, def, cache)?;
             let rot = def.rotation();
             let z = match def.z_m {
@@ -392,7 +389,6 @@ impl World {
                     .unwrap_or(PALETTE[i % PALETTE.len()]),
                 mask_id,
                 mass_kg: mass,
-                size_m: size_m.to_array(),
             });
         }
         if let Some(c) = &scene.clutter {
