@@ -100,6 +100,11 @@ fn bad_meshes_and_urdfs_get_clear_errors() {
     )
     .unwrap();
     std::fs::write(d.join("nomesh.urdf"), "<robot name=\"r\"><link name=\"a\"><collision><geometry><mesh filename=\"gone.stl\"/></geometry></collision></link></robot>").unwrap();
+    let box_link = |inertial: &str| {
+        format!("<robot name=\"r\"><link name=\"a\">{inertial}<collision><geometry><box size=\"0.03 0.03 0.03\"/></geometry></collision></link></robot>")
+    };
+    std::fs::write(d.join("rod.urdf"), box_link("<inertial><mass value=\"0.1\"/><inertia ixx=\"1e-4\" iyy=\"1e-5\" izz=\"1e-5\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>")).unwrap();
+    std::fs::write(d.join("neg.urdf"), box_link("<inertial><mass value=\"-0.1\"/><inertia ixx=\"1e-5\" iyy=\"1e-5\" izz=\"1e-5\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>")).unwrap();
     let suite = |shape: &str, path: &str| {
         format!("name = \"t\"\n[[scenes]]\nname = \"m\"\n[[scenes.objects]]\nshape = \"{shape}\"\npath = \"{path}\"\ncollision = \"hull\"\n")
             .replace("collision = \"hull\"\n", if shape == "mesh" { "collision = \"hull\"\n" } else { "" })
@@ -112,6 +117,16 @@ fn bad_meshes_and_urdfs_get_clear_errors() {
             "urdf",
             "nomesh.urdf",
             vec!["nomesh.urdf", "gone.stl", "not found"],
+        ),
+        (
+            "urdf",
+            "rod.urdf",
+            vec!["rod.urdf", "<inertia>", "triangle inequality"],
+        ),
+        (
+            "urdf",
+            "neg.urdf",
+            vec!["neg.urdf", "mass must be positive"],
         ),
     ]
     .into_iter()

@@ -382,3 +382,63 @@ fn an_object_dropped_off_the_table_is_reported() {
     let r = world.settle(&suite.spec.physics);
     assert_eq!(r.fell_off, vec!["object-0".to_string()]);
 }
+
+/// An L standing on end: a 2 × 2 × 10 cm post, its link frame at the bottom face, and a 6 cm arm
+/// along +x at its top; the URDF's inertial origin at `com`.
+fn ell_urdf(dir: &Path, name: &str, com: [f32; 3]) -> String {
+    let [x, y, z] = com;
+    std::fs::write(
+        dir.join(format!("{name}.urdf")),
+        format!(
+            r#"<?xml version="1.0"?>
+<robot name="ell"><link name="ell">
+  <inertial><origin xyz="{x} {y} {z}"/><mass value="0.2"/>
+    <inertia ixx="2e-4" iyy="1.9e-4" izz="5e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+  <collision><origin xyz="0 0 0.05"/><geometry><box size="0.02 0.02 0.1"/></geometry></collision>
+  <collision><origin xyz="0.04 0 0.09"/><geometry><box size="0.06 0.02 0.02"/></geometry></collision>
+</link></robot>"#
+        ),
+    )
+    .unwrap();
+    format!(
+        "\n[[scenes]]\nname = \"{name}\"\n[[scenes.objects]]\nshape = \"urdf\"\npath = \"{name}.urdf\"\n"
+    )
+}
+
+#[test]
+fn a_urdf_inertial_origin_moves_the_settled_pose_as_pybullet_says() {
+    // PyBullet 3.2 on the same files (loadURDF with URDF_USE_INERTIA_FROM_FILE, 240 Hz, friction
+    // 0.8, 4 s): with the centre of mass where the shape puts it (15 mm out, beyond the post's
+    // 1 cm half-width) the L topples onto its arm's end, its post's axis at (0.80, 0, 0.60); with
+    // it low in the post (a heavy base) or at the link origin (no <origin>), it stands.
+    let dir = tempfile::tempdir().unwrap();
+    let coms = [[0.015, 0.0, 0.066], [0.004, 0.0, 0.04], [0.0; 3]];
+    let mut toml = String::from("name = \"ells\"\n");
+    for (name, com) in ["shape-centre", "heavy-base", "no-origin"].iter().zip(coms) {
+        toml += &ell_urdf(dir.path(), name, com);
+    }
+    let suite = suite_from(dir.path(), &toml);
+    let cache = MeshCache::default();
+    let mut axes = Vec::new();
+    for (k, com) in coms.iter().enumerate() {
+        let (world, _) = settle_and_render(&suite, k, &cache);
+        let body = &world.physics.bodies[world.objects[0].body];
+        let mp = body.mass_properties().local_mprops;
+        assert!((mp.local_com - rapier3d::math::Vector::from(*com)).length() < 1e-6);
+        // The tensor as written (the principal moments, whichever order the solver gives them).
+        let mut moments = mp.principal_inertia().to_array();
+        moments.sort_by(f32::total_cmp);
+        for (got, want) in moments.iter().zip([5e-5, 1.9e-4, 2e-4]) {
+            assert!((got / want - 1.0).abs() < 1e-3, "moments {moments:?}");
+        }
+        axes.push(world.object_pose(0).rotation * rapier3d::math::Vector::Z);
+    }
+    let fallen = axes[0];
+    assert!(
+        (fallen - rapier3d::math::Vector::new(0.8, 0.0, 0.6)).length() < 0.05,
+        "the toppled post's axis is {fallen:?}"
+    );
+    for (k, up) in axes.iter().enumerate().skip(1) {
+        assert!(up.z > 0.999, "L {k} fell: its post's axis is {up:?}");
+    }
+}

@@ -10,7 +10,7 @@
 //! density that scales the tensor to about 1, the solver's tolerance is far below every entry;
 //! the moments are then rescaled to the real mass, which leaves the axes alone.
 
-use rapier3d::math::Real;
+use rapier3d::math::{Matrix, Real, Vector};
 use rapier3d::parry::mass_properties::MassProperties;
 use rapier3d::parry::shape::Shape;
 
@@ -29,6 +29,46 @@ pub fn with_mass(shape: &dyn Shape, mass_kg: Real) -> MassProperties {
     let mut mp = shape.mass_properties(1.0 / (volume * r2));
     mp.set_mass(mass_kg, true);
     mp
+}
+
+/// Mass properties from a stated inertia tensor about `com` (the object's axes), as a URDF's
+/// `<inertial>` gives them; refused when no rigid body could have it.
+pub fn with_inertia_tensor(
+    com: Vector,
+    mass_kg: Real,
+    tensor: Matrix,
+) -> Result<MassProperties, String> {
+    let scale = tensor
+        .to_cols_array()
+        .iter()
+        .fold(0.0 as Real, |a, v| a.max(v.abs()));
+    if !(scale > 0.0 && scale.is_finite()) {
+        return Err("the tensor is zero".into());
+    }
+    // Diagonalised at unit scale, for the eigen solver's absolute tolerance (module docs).
+    let unit = MassProperties::with_inertia_matrix(com, mass_kg, tensor * (1.0 / scale));
+    let moments = unit.principal_inertia();
+    let [a, b, c] = moments.to_array();
+    // Negative eigenvalues come back as 0.
+    if moments.min_element() < 1e-6 {
+        return Err("its principal moments must all be positive".into());
+    }
+    // A mass distribution's moments obey the triangle inequality; 1 % slack for rounded figures.
+    if a > 1.01 * (b + c) || b > 1.01 * (a + c) || c > 1.01 * (a + b) {
+        return Err(format!(
+            "its principal moments ({:.3e}, {:.3e}, {:.3e}) kg·m² break the triangle inequality \
+             (each must be at most the sum of the other two): no rigid body has them",
+            a * scale,
+            b * scale,
+            c * scale
+        ));
+    }
+    Ok(MassProperties::with_principal_inertia_frame(
+        com,
+        mass_kg,
+        moments * scale,
+        unit.principal_inertia_local_frame,
+    ))
 }
 
 /// `shape`'s mass properties at a density (kg/m³).

@@ -63,6 +63,8 @@ pub enum Shape {
 pub enum MassSpec {
     Mass(f32),
     Density(f32),
+    /// Neither given: what an object URDF's `<inertial>` states, else the default density.
+    Unstated,
 }
 
 /// Default density: a light plastic or wooden household object.
@@ -94,7 +96,19 @@ pub struct ObjectGeometry {
     /// A finer shape for the camera when the collision shape is an approximation (meshes).
     pub visual: Option<SharedShape>,
     pub color: Option<[f32; 3]>,
-    pub mass_kg: Option<f32>,
+    /// What the file states of its mass (an object URDF's `<inertial>`).
+    pub inertial: Option<DeclaredInertial>,
+}
+
+/// An object file's own statement of its mass properties, in the object's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeclaredInertial {
+    pub mass_kg: f32,
+    /// The centre of mass (the inertial `<origin>`'s xyz).
+    pub com_m: Vector,
+    /// The inertia tensor about the centre of mass in the object's axes (the stated tensor turned
+    /// by the origin's rpy); `None` where the file states none (all six entries zero).
+    pub inertia_kgm2: Option<rapier3d::math::Matrix>,
 }
 
 fn positive(v: f32, field: &str) -> Result<f32, String> {
@@ -221,7 +235,7 @@ impl ObjectDef {
             (Some(_), Some(_)) => return Err("give `mass_kg` or `density_kgpm3`, not both".into()),
             (Some(m), None) => MassSpec::Mass(positive(m, "mass_kg")?),
             (None, Some(d)) => MassSpec::Density(positive(d, "density_kgpm3")?),
-            (None, None) => MassSpec::Density(DEFAULT_DENSITY_KGPM3),
+            (None, None) => MassSpec::Unstated,
         };
         let friction = spec.friction.unwrap_or(DEFAULT_FRICTION);
         if !(friction.is_finite() && friction >= 0.0) {
@@ -277,7 +291,7 @@ impl ObjectDef {
             collision: vec![(Pose::IDENTITY, shape)],
             visual: None,
             color: None,
-            mass_kg: None,
+            inertial: None,
         };
         Ok(match &self.shape {
             Shape::Box { size_m } => plain(SharedShape::cuboid(
@@ -314,7 +328,7 @@ impl ObjectDef {
                     .collect(),
                 visual: None,
                 color: None,
-                mass_kg: None,
+                inertial: None,
             },
             Shape::Mesh {
                 path,
@@ -328,7 +342,7 @@ impl ObjectDef {
                     collision: hulls.into_iter().map(|h| (Pose::IDENTITY, h)).collect(),
                     visual: Some(m.visual_shape(path)?),
                     color: None,
-                    mass_kg: None,
+                    inertial: None,
                 }
             }
             Shape::Urdf { path, collision } => urdf_object::load(path, *collision, cache)?,

@@ -1,14 +1,15 @@
 //! Objects described by a URDF file: one `<link>` with collision geometry, optional visual
-//! material colour, and an inertial mass.
+//! material colour, and its `<inertial>` (mass, centre of mass, tensor) as written.
 
 use std::path::{Path, PathBuf};
 
-use rapier3d::math::{Pose, Vector};
+use rapier3d::math::{Matrix, Pose, Vector};
 use rapier3d::prelude::SharedShape;
 use rapier3d_urdf::urdf_rs;
 
+use super::mass;
 use super::mesh::{self, MeshCache, MeshCollision};
-use super::object::{cylinder_hull, rpy_rotation, ObjectGeometry};
+use super::object::{cylinder_hull, rpy_rotation, DeclaredInertial, ObjectGeometry};
 use super::SceneError;
 
 fn urdf_err(path: &Path, message: impl Into<String>) -> SceneError {
@@ -200,8 +201,7 @@ pub fn load(
             [c.rgba.0[0] as f32, c.rgba.0[1] as f32, c.rgba.0[2] as f32].map(|v| v.clamp(0.0, 1.0)),
         )
     });
-    let mass = link.inertial.mass.value;
-    let mass_kg = (mass.is_finite() && mass > 0.0).then_some(mass as f32);
+    let inertial = declared_inertial(&link.inertial, path)?;
     let visual = if visual.indices.is_empty() {
         None
     } else if !all_meshes {
@@ -215,6 +215,59 @@ pub fn load(
         collision,
         visual,
         color,
-        mass_kg,
+        inertial,
     })
+}
+
+/// The link's `<inertial>` as written: mass, the centre of mass at its `<origin>`, the tensor
+/// turned by the origin's rpy. `None` where it states no mass (urdf-rs reads a missing element as
+/// mass 0): the geometry's, at the suite's density.
+fn declared_inertial(
+    i: &urdf_rs::Inertial,
+    path: &Path,
+) -> Result<Option<DeclaredInertial>, SceneError> {
+    let mass = i.mass.value;
+    if mass == 0.0 {
+        return Ok(None);
+    }
+    if !(mass.is_finite() && mass > 0.0) {
+        return Err(urdf_err(
+            path,
+            format!("<inertial> mass must be positive, got {mass}"),
+        ));
+    }
+    let origin = pose_of(&i.origin);
+    if !origin.translation.is_finite() {
+        return Err(urdf_err(path, "<inertial> origin is not finite"));
+    }
+    let t = &i.inertia;
+    let entries = [t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
+    if entries.iter().any(|v| !v.is_finite()) {
+        return Err(urdf_err(
+            path,
+            "<inertia> has an entry that is not a number",
+        ));
+    }
+    let inertia_kgm2 = if entries.iter().all(|v| *v == 0.0) {
+        None
+    } else {
+        let [ixx, ixy, ixz, iyy, iyz, izz] = entries.map(|v| v as f32);
+        let stated = Matrix::from_cols(
+            Vector::new(ixx, ixy, ixz),
+            Vector::new(ixy, iyy, iyz),
+            Vector::new(ixz, iyz, izz),
+        );
+        let r = Matrix::from_quat(origin.rotation);
+        let tensor = r * stated * r.transpose();
+        // Refused here, with the file's name, rather than when a world is built.
+        mass::with_inertia_tensor(origin.translation, mass as f32, tensor).map_err(|e| {
+            urdf_err(path, format!("<inertia> (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): {e}"))
+        })?;
+        Some(tensor)
+    };
+    Ok(Some(DeclaredInertial {
+        mass_kg: mass as f32,
+        com_m: origin.translation,
+        inertia_kgm2,
+    }))
 }

@@ -5,6 +5,7 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::mesh::MeshCache;
+use super::object::{DeclaredInertial, MassSpec, DEFAULT_DENSITY_KGPM3};
 use super::spec::{PhysicsSpec, TableSpec};
 use super::suite::{Scene, Suite};
 use super::SceneError;
@@ -178,14 +179,29 @@ impl CheckedObject {
             )));
         }
         // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
-        let mut mass_properties = match (def.mass, geom.mass_kg) {
-            (super::object::MassSpec::Mass(m), _) | (_, Some(m)) => {
-                super::mass::with_mass(&*shape, m)
+        let declared = |d: &DeclaredInertial| match d.inertia_kgm2 {
+            Some(t) => super::mass::with_inertia_tensor(d.com_m, d.mass_kg, t)
+                .map_err(|e| invalid(format!("its stated inertia tensor cannot be used: {e}"))),
+            None => {
+                let mut mp = super::mass::with_mass(&*shape, d.mass_kg);
+                mp.local_com = d.com_m;
+                Ok(mp)
             }
-            (super::object::MassSpec::Density(d), None) => super::mass::with_density(&*shape, d),
+        };
+        let mut mass_properties = match (def.mass, &geom.inertial) {
+            // The suite's mass with the file's distribution: moments scale with the mass.
+            (MassSpec::Mass(m), Some(d)) => {
+                let mut mp = declared(d)?;
+                mp.set_mass(m, true);
+                mp
+            }
+            (MassSpec::Mass(m), None) => super::mass::with_mass(&*shape, m),
+            (MassSpec::Density(d), _) => super::mass::with_density(&*shape, d),
+            (MassSpec::Unstated, Some(d)) => declared(d)?,
+            (MassSpec::Unstated, None) => super::mass::with_density(&*shape, DEFAULT_DENSITY_KGPM3),
         };
         // The same principal moments about a centre of mass moved inside the shape (a weight
-        // placed in it), as a URDF's inertial origin states them.
+        // placed in it).
         mass_properties.local_com += Vector::from(def.com_offset_m);
         let com = mass_properties.local_com;
         if !aabb.contains_local_point(com) {
@@ -490,7 +506,9 @@ impl World {
     }
 
     /// Indices of objects whose centre of mass is below the table top or outside its extent (the
-    /// body origin of a mesh may sit on its base, so it would not do).
+    /// body origin of a mesh may sit on its base, so it would not do). A file may put the centre
+    /// of mass on the object's bottom face (a URDF whose `<inertial>` has no origin), which
+    /// contact penetration takes a fraction of a millimetre under the top: 5 mm of slack.
     pub fn objects_off_table(&self) -> Vec<usize> {
         let [hx, hy] = [
             self.table_spec.size_m[0] / 2.0,
@@ -501,7 +519,7 @@ impl World {
             .enumerate()
             .filter(|(_, o)| {
                 let t = self.physics.bodies[o.body].center_of_mass();
-                t.is_finite() && (t.z < 0.0 || t.x.abs() > hx || t.y.abs() > hy)
+                t.is_finite() && (t.z < -0.005 || t.x.abs() > hx || t.y.abs() > hy)
             })
             .map(|(i, _)| i)
             .collect()
