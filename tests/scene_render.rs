@@ -442,3 +442,73 @@ fn a_urdf_inertial_origin_moves_the_settled_pose_as_pybullet_says() {
         assert!(up.z > 0.999, "L {k} fell: its post's axis is {up:?}");
     }
 }
+
+#[test]
+fn thin_parts_down_to_half_a_millimetre_settle_flat() {
+    // (name, shape lines, thickness): a 16 × 16 × 0.8 mm plate, a card (dropped flat and, from
+    // 3 cm, tilted 20°), a coin and a 0.5 mm washer.
+    let parts = [
+        (
+            "plate",
+            "shape = \"box\"\nsize_m = [0.016, 0.016, 0.0008]\nmass_kg = 0.0016",
+            0.0008,
+        ),
+        (
+            "card",
+            "shape = \"box\"\nsize_m = [0.0856, 0.054, 0.0008]\nyaw_deg = 30.0",
+            0.0008,
+        ),
+        (
+            "tilted-card",
+            "shape = \"box\"\nsize_m = [0.0856, 0.054, 0.0008]\nroll_deg = 20.0\nz_m = 0.03",
+            0.0008,
+        ),
+        (
+            "coin",
+            "shape = \"cylinder\"\nradius_m = 0.0121\nheight_m = 0.00175\nmass_kg = 0.0057",
+            0.00175,
+        ),
+        (
+            "washer",
+            "shape = \"cylinder\"\nradius_m = 0.008\nheight_m = 0.0005\nmass_kg = 0.0008",
+            0.0005,
+        ),
+    ];
+    let mut toml = String::from("name = \"thin\"\n");
+    for (name, lines, _) in &parts {
+        toml += &format!("[[scenes]]\nname = \"{name}\"\n[[scenes.objects]]\n{lines}\n");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let suite = suite_from(dir.path(), &toml);
+    let cache = MeshCache::default();
+    for (k, (name, _, thickness)) in parts.iter().enumerate() {
+        let (world, frame) = settle_and_render(&suite, k, &cache);
+        let pose = world.object_pose(0);
+        let up = pose.rotation * rapier3d::math::Vector::Z;
+        assert!(up.z > 0.9995, "{name} is not flat: its normal is {up:?}");
+        let z = world.physics.bodies[world.objects[0].body]
+            .center_of_mass()
+            .z;
+        assert!(
+            (z - thickness / 2.0).abs() < 0.0002,
+            "{name}'s middle at {:.2} mm, not {:.2}",
+            z * 1000.0,
+            thickness * 500.0
+        );
+        // The camera sees it, at its height.
+        let [u, v] = frame
+            .camera
+            .world_to_pixel(pose.translation.x, pose.translation.y)
+            .map(|c| c.round() as u32);
+        assert_eq!(frame.mask_at(u, v), world.objects[0].mask_id, "{name}");
+        assert!((frame.height_at(u, v) - thickness).abs() < 0.0003, "{name}");
+    }
+    // Below half a millimetre: refused, saying the limit.
+    let foil = "name = \"f\"\n[[scenes]]\nname = \"foil\"\n[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.02, 0.02, 0.0003]\n";
+    let suite = suite_from(dir.path(), foil);
+    let err = World::build(&suite, &suite.scenes[0], &cache)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("at least 0.5 mm"), "{err}");
+}

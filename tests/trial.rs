@@ -605,3 +605,41 @@ fn the_friction_combine_rule_and_the_pads_friction_decide_a_heavy_grasp() {
     assert_eq!(outcome("min", &slick), Reason::Slipped);
     assert_eq!(outcome("min", &gripper()), Reason::Held);
 }
+
+#[test]
+fn thin_parts_on_the_table_are_simulated_not_faulted() {
+    // A coin and a card lying flat. The fingertips stop `table_clearance_m` (3 mm) above the
+    // table, over both: the jaws close on nothing. With the clearance at 0.3 mm the pads reach
+    // the coin's 1.75 mm edge and the card's 0.8 mm one; whether they pinch it off the table is
+    // the physics' answer, but it must be a physical one, never a fault.
+    let g = common::gripper();
+    let dir = tempfile::tempdir().unwrap();
+    for (part, opening) in [
+        (
+            "shape = \"cylinder\"\nradius_m = 0.0121\nheight_m = 0.00175\nmass_kg = 0.0057",
+            0.04,
+        ),
+        ("shape = \"box\"\nsize_m = [0.0856, 0.054, 0.0008]", 0.075),
+    ] {
+        for (clearance, default) in [("", true), ("[trial]\ntable_clearance_m = 0.0003\n", false)] {
+            let s = suite(dir.path(), &format!("[[scenes.objects]]\n{part}\n"));
+            let s = if default {
+                s
+            } else {
+                let text = std::fs::read_to_string(&s.path).unwrap();
+                std::fs::write(&s.path, format!("{text}\n{clearance}")).unwrap();
+                Suite::load(&s.path).unwrap()
+            };
+            for yaw in [0.0, 90.0] {
+                let o = attempt(&s, &g, 0.0, 0.0, yaw, opening);
+                assert!(!o.reason.is_fault(), "{part} at {yaw}°: {:?}", o.reason);
+                if default {
+                    assert_eq!(o.reason, Reason::Empty, "{part} at {yaw}°");
+                } else {
+                    // The pads came down beside the part and closed on it.
+                    assert!(o.grasp_height_m < 0.0003 + g.fingertip_below_tcp_m() + 1e-4);
+                }
+            }
+        }
+    }
+}

@@ -85,6 +85,12 @@ pub struct SceneResult {
     /// A cleared scene's round: every attempt in order (the fields above describe its first).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub round: Option<Round>,
+    /// A one-object scene's object: its mass as simulated and its friction coefficient (the
+    /// report groups success by them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_kg: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f32>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -256,6 +262,8 @@ impl SuiteRun<'_> {
             fault: verdict.fault,
             faulted_grasps: verdict.faulted,
             round: None,
+            mass_kg: (scene.objects.len() == 1).then(|| prepared.world.objects[0].mass_kg),
+            friction: (scene.objects.len() == 1).then(|| scene.objects[0].friction),
         };
         Ok((
             result,
@@ -412,6 +420,8 @@ impl SuiteRun<'_> {
             fault: verdict.fault,
             faulted_grasps: verdict.faulted,
             round: Some(round),
+            mass_kg: None,
+            friction: None,
         };
         Ok((result, images, recordings))
     }
@@ -655,6 +665,7 @@ impl RunJob {
             top_k: self.top_k,
             seed: self.seed,
             rows: report::rows(&scenes),
+            by_property: report::property_rows(&scenes),
             scenes,
             interrupted: output.interrupted,
             recording,

@@ -94,6 +94,10 @@ pub struct Report {
     pub top_k: usize,
     pub seed: u64,
     pub rows: Vec<Row>,
+    /// The one-object scenes by their object's mass and by its friction (rows named by the bin:
+    /// `mass 50–150 g`, `friction 0.5–0.7`); empty when no scene has one object.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub by_property: Vec<Row>,
     pub scenes: Vec<SceneResult>,
     /// Stopped by Ctrl-C: `scenes` are those finished before.
     #[serde(default)]
@@ -210,6 +214,44 @@ pub fn rows(scenes: &[SceneResult]) -> Vec<Row> {
     out
 }
 
+/// Mass bins (upper bounds, kg) and their names: a can of drink is about 0.35 kg, a tool 0.5.
+const MASS_BINS: &[(f32, &str)] = &[
+    (0.05, "mass < 50 g"),
+    (0.15, "mass 50–150 g"),
+    (0.4, "mass 150–400 g"),
+    (f32::INFINITY, "mass ≥ 400 g"),
+];
+/// Friction bins (upper bounds): smooth plastic and card, wood, rubber.
+const FRICTION_BINS: &[(f32, &str)] = &[
+    (0.5, "friction < 0.5"),
+    (0.7, "friction 0.5–0.7"),
+    (f32::INFINITY, "friction ≥ 0.7"),
+];
+
+/// Rows of the one-object scenes by mass bin, then by friction bin (bins with no scene left out).
+pub fn property_rows(scenes: &[SceneResult]) -> Vec<Row> {
+    let binned = |value: fn(&SceneResult) -> Option<f32>, bins: &[(f32, &str)]| {
+        bins.iter()
+            .enumerate()
+            .filter_map(|(i, (hi, name))| {
+                let lo = if i == 0 {
+                    f32::NEG_INFINITY
+                } else {
+                    bins[i - 1].0
+                };
+                let inside: Vec<&SceneResult> = scenes
+                    .iter()
+                    .filter(|s| value(s).is_some_and(|v| v >= lo && v < *hi))
+                    .collect();
+                (!inside.is_empty()).then(|| row(name, &inside))
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut out = binned(|s| s.mass_kg, MASS_BINS);
+    out.extend(binned(|s| s.friction, FRICTION_BINS));
+    out
+}
+
 impl Report {
     /// The terminal table.
     pub fn table(&self) -> String {
@@ -309,6 +351,23 @@ impl Report {
         }
         if self.top_k > 1 {
             s += "rect-acc% counts a scene when any of its executed rectangles passes, as success% counts any that held\n";
+        }
+        if !self.by_property.is_empty() {
+            s += &format!(
+                "one-object scenes by their object's properties:\n{:<18} {:>6} {:>9} {:>10} {:>9}\n",
+                "", "scenes", "success%", "graspable", "of those%"
+            );
+            for r in &self.by_property {
+                s += &format!(
+                    "{:<18} {:>6} {:>9.1} {:>10} {:>9}\n",
+                    r.family,
+                    r.scenes,
+                    r.physical_success_pct,
+                    r.graspable,
+                    r.graspable_success_pct
+                        .map_or("-".into(), |p| format!("{p:.1}"))
+                );
+            }
         }
         for x in &self.scenes {
             for f in &x.faulted_grasps {
@@ -546,6 +605,7 @@ pub fn merge(mut shards: Vec<Report>) -> Result<Report, MergeError> {
     Ok(Report {
         command_line: format!("graspsim merge ({count} shards)"),
         rows: rows(&scenes),
+        by_property: property_rows(&scenes),
         scenes,
         interrupted: shards.iter().any(|r| r.interrupted),
         recording: None,

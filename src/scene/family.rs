@@ -30,6 +30,109 @@ pub const FAMILIES: &[(&str, &str)] = &[
     ("spheres", "balls and capsules"),
 ];
 
+/// What a family's objects are made of: the ranges each object's density (kg/m³) and friction
+/// coefficient are drawn from, uniformly, and the real objects the ranges stand for.
+pub struct Material {
+    pub density_kgpm3: (f32, f32),
+    pub friction: (f32, f32),
+    pub like: &'static str,
+}
+
+/// Every family's material, and `mesh` for meshes drawn into a pool.
+pub const MATERIALS: &[(&str, Material)] = &[
+    (
+        "boxes",
+        Material {
+            density_kgpm3: (150.0, 700.0),
+            friction: (0.4, 0.8),
+            like: "packaging from cereal boxes to wooden blocks",
+        },
+    ),
+    (
+        "cylinders",
+        Material {
+            density_kgpm3: (300.0, 1000.0),
+            friction: (0.4, 0.9),
+            like: "cans and bottles, near empty to full",
+        },
+    ),
+    (
+        "polyhedra",
+        Material {
+            density_kgpm3: (400.0, 1200.0),
+            friction: (0.5, 1.0),
+            like: "moulded plastic parts, stones",
+        },
+    ),
+    (
+        "compounds",
+        Material {
+            density_kgpm3: (400.0, 800.0),
+            friction: (0.5, 0.9),
+            like: "wooden and plastic toys, brackets",
+        },
+    ),
+    (
+        "blobs",
+        Material {
+            density_kgpm3: (600.0, 1100.0),
+            friction: (0.4, 0.8),
+            like: "fruit and vegetables (mostly water), waxy to dry skins",
+        },
+    ),
+    (
+        "prisms",
+        Material {
+            density_kgpm3: (300.0, 900.0),
+            friction: (0.4, 0.9),
+            like: "pencils, erasers, extrusions",
+        },
+    ),
+    (
+        "spheres",
+        Material {
+            density_kgpm3: (200.0, 1100.0),
+            friction: (0.5, 1.0),
+            like: "foam to rubber balls",
+        },
+    ),
+    (
+        "mesh",
+        Material {
+            density_kgpm3: (300.0, 1000.0),
+            friction: (0.4, 0.9),
+            like: "household items: bottles, mugs, fruit, tools",
+        },
+    ),
+];
+
+pub fn material(family: &str) -> &'static Material {
+    MATERIALS
+        .iter()
+        .find(|(n, _)| *n == family)
+        .map(|(_, m)| m)
+        .unwrap_or(&MATERIALS[MATERIALS.len() - 1].1)
+}
+
+/// The generator that draws objects' materials: a stream of its own beside the shapes', so
+/// drawing them leaves every shape, pose and colour as the seed made it before materials were
+/// drawn.
+fn material_rng(seed: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(1);
+    rng
+}
+
+/// Draws `o`'s density and friction from `family`'s ranges (rounded to 10 kg/m³ and 0.01, as a
+/// person would write them).
+fn draw_material(o: &mut ObjectSpec, family: &str, rng: &mut ChaCha8Rng) {
+    let m = material(family);
+    let density = uniform(rng, m.density_kgpm3.0, m.density_kgpm3.1);
+    let friction = uniform(rng, m.friction.0, m.friction.1);
+    o.density_kgpm3 = Some((density / 10.0).round() * 10.0);
+    o.friction = Some((friction * 100.0).round() / 100.0);
+}
+
 pub fn is_family(name: &str) -> bool {
     FAMILIES.iter().any(|(n, _)| *n == name)
 }
@@ -253,11 +356,13 @@ pub fn generate(family: &str, count: usize, seed: u64) -> Option<Vec<ObjectSpec>
         return None;
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut materials = material_rng(seed);
     Some(
         (0..count)
             .map(|i| {
                 let mut o = make(family, &mut rng);
                 o.name = Some(format!("{family}-{i}"));
+                draw_material(&mut o, family, &mut materials);
                 o
             })
             .collect(),
@@ -281,11 +386,13 @@ pub fn generate_from_pool(
     seed: u64,
 ) -> Vec<(ObjectSpec, Option<String>)> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut materials = material_rng(seed);
     (0..count)
         .map(|i| match &pool[rng.random_range(0..pool.len())] {
             PoolItem::Family(f) => {
                 let mut o = make(f, &mut rng);
                 o.name = Some(format!("{f}-{i}"));
+                draw_material(&mut o, f, &mut materials);
                 (o, Some(f.clone()))
             }
             PoolItem::Mesh(path) => {
@@ -293,7 +400,7 @@ pub fn generate_from_pool(
                     .file_stem()
                     .map(|s| s.to_string_lossy().into_owned())
                     .unwrap_or_else(|| "mesh".into());
-                let o = ObjectSpec {
+                let mut o = ObjectSpec {
                     name: Some(format!("{stem}-{i}")),
                     shape: "mesh".into(),
                     path: Some(path.clone()),
@@ -302,6 +409,7 @@ pub fn generate_from_pool(
                     color: Some(color(&mut rng)),
                     ..Default::default()
                 };
+                draw_material(&mut o, "mesh", &mut materials);
                 (o, Some("mesh".into()))
             }
         })
@@ -354,5 +462,52 @@ pub fn place(
         placed.push((pos, r));
         o.x_m = pos[0];
         o.y_m = pos[1];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_family_draws_its_materials_from_its_stated_ranges() {
+        for (family, _) in FAMILIES {
+            let m = material(family);
+            assert!(
+                MATERIALS.iter().any(|(n, _)| n == family),
+                "{family} has no material"
+            );
+            let objects = generate(family, 40, 11).unwrap();
+            let densities: Vec<f32> = objects.iter().map(|o| o.density_kgpm3.unwrap()).collect();
+            let frictions: Vec<f32> = objects.iter().map(|o| o.friction.unwrap()).collect();
+            for (d, f) in densities.iter().zip(&frictions) {
+                assert!(
+                    (m.density_kgpm3.0..=m.density_kgpm3.1).contains(d),
+                    "{family}: {d}"
+                );
+                assert!((m.friction.0..=m.friction.1).contains(f), "{family}: {f}");
+            }
+            let spread = |v: &[f32]| {
+                v.iter().cloned().fold(f32::MIN, f32::max)
+                    - v.iter().cloned().fold(f32::MAX, f32::min)
+            };
+            // Drawn, not one constant: 40 draws cover most of each range.
+            assert!(spread(&densities) > 0.6 * (m.density_kgpm3.1 - m.density_kgpm3.0));
+            assert!(spread(&frictions) > 0.6 * (m.friction.1 - m.friction.0));
+        }
+    }
+
+    #[test]
+    fn drawing_materials_leaves_the_shapes_as_the_seed_made_them() {
+        // The shapes' generator never sees the materials' draws: the same objects come out of
+        // `make` alone.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let alone: Vec<ObjectSpec> = (0..6).map(|_| make("polyhedra", &mut rng)).collect();
+        let generated = generate("polyhedra", 6, 5).unwrap();
+        for (a, g) in alone.iter().zip(&generated) {
+            assert_eq!(a.points_m, g.points_m);
+            assert_eq!(a.yaw_deg, g.yaw_deg);
+            assert_eq!(a.color, g.color);
+        }
     }
 }

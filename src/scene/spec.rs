@@ -581,6 +581,12 @@ pub struct GenerateSpec {
     /// Side of the square region a pile or packed arrangement fills (m).
     #[serde(default = "default_region_m")]
     pub region_m: f32,
+    /// Every object at this density instead of its family's draw (kg/m³).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_kgpm3: Option<f32>,
+    /// Every object at this friction coefficient instead of its family's draw.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f32>,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]

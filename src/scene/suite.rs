@@ -284,6 +284,18 @@ impl Suite {
                     pool.extend(g.meshes.iter().cloned().map(family::PoolItem::Mesh));
                     family::generate_from_pool(&pool, g.count, seed)
                 };
+                let objs: Vec<_> = objs
+                    .into_iter()
+                    .map(|(mut o, fam)| {
+                        if g.density_kgpm3.is_some() {
+                            o.density_kgpm3 = g.density_kgpm3;
+                        }
+                        if g.friction.is_some() {
+                            o.friction = g.friction;
+                        }
+                        (o, fam)
+                    })
+                    .collect();
                 if g.arrangement == ArrangementSpec::Scattered {
                     generated.extend(objs);
                     continue;
@@ -517,16 +529,26 @@ pub fn describe(suite: &Suite, cache: &super::MeshCache) -> Result<String, Scene
                 Shape::Mesh { path, .. } => format!("mesh {}", path.display()),
                 Shape::Urdf { path, .. } => format!("urdf {}", path.display()),
             };
-            let size = checked.size_m * 1000.0;
+            // Thin parts in tenths of a millimetre.
+            let mm = |m: f32| {
+                let v = m * 1000.0;
+                if v < 10.0 {
+                    format!("{v:.1}")
+                } else {
+                    format!("{v:.0}")
+                }
+            };
+            let size = checked.size_m;
             s.push_str(&format!(
-                "        {:<22} {:<12} {}, {:.0} × {:.0} × {:.0} mm, {:.1} g  at ({:+.3}, {:+.3}) yaw {:.0}°\n",
+                "        {:<22} {:<12} {}, {} × {} × {} mm, {:.1} g, μ {:.2}  at ({:+.3}, {:+.3}) yaw {:.0}°\n",
                 o.name,
                 o.family.as_deref().unwrap_or("-"),
                 shape,
-                size.x,
-                size.y,
-                size.z,
+                mm(size.x),
+                mm(size.y),
+                mm(size.z),
                 checked.mass_properties.mass() * 1000.0,
+                o.friction,
                 o.position_m[0],
                 o.position_m[1],
                 o.rpy_deg[2]
@@ -586,5 +608,42 @@ mod shard_tests {
         ]))
         .unwrap_err();
         assert!(e.0.contains("does not exist"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod material_tests {
+    use super::Suite;
+    use std::path::Path;
+
+    #[test]
+    fn a_generator_can_set_every_objects_density_and_friction() {
+        let text = |extra: &str| {
+            format!("name = \"m\"\n[[scenes]]\nname = \"b\"\n[[scenes.generate]]\nfamily = \"boxes\"\ncount = 4\n{extra}")
+        };
+        let drawn = Suite::from_toml(&text(""), Path::new("m.toml")).unwrap();
+        let fixed = Suite::from_toml(
+            &text("density_kgpm3 = 900.0\nfriction = 0.35\n"),
+            Path::new("m.toml"),
+        )
+        .unwrap();
+        let frictions = |s: &Suite| {
+            s.scenes[0]
+                .objects
+                .iter()
+                .map(|o| o.friction)
+                .collect::<Vec<_>>()
+        };
+        assert!(frictions(&fixed).iter().all(|f| *f == 0.35));
+        assert!(frictions(&drawn).iter().all(|f| (0.4..=0.8).contains(f)));
+        assert!(fixed.scenes[0]
+            .objects
+            .iter()
+            .all(|o| o.mass == crate::scene::object::MassSpec::Density(900.0)));
+        // The same shapes either way.
+        assert_eq!(
+            drawn.scenes[0].objects[2].shape,
+            fixed.scenes[0].objects[2].shape
+        );
     }
 }

@@ -227,7 +227,7 @@ impl CheckedObject {
 }
 
 /// Object sizes and masses graspsim simulates faithfully.
-pub const MIN_OBJECT_EXTENT_M: f32 = 0.002;
+pub const MIN_OBJECT_EXTENT_M: f32 = 0.0005;
 pub const MAX_OBJECT_EXTENT_M: f32 = 1.0;
 pub const MIN_OBJECT_MASS_KG: f32 = 1e-5;
 pub const MAX_OBJECT_MASS_KG: f32 = 500.0;

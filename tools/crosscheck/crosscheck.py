@@ -64,6 +64,8 @@ TABLE_FRICTION_COMBINED = 0.9
 _margin = os.environ.get("CROSSCHECK_PYBULLET_MARGIN")
 MARGIN = {} if _margin is None else {"collisionMargin": float(_margin)}
 SOLVER_ITERATIONS = int(os.environ.get("CROSSCHECK_PYBULLET_ITERATIONS", "150"))
+# Whose moments of inertia PyBullet's bodies take (`--pybullet-inertia`; see Bullet.add_object).
+INERTIA = "bullet"
 
 KINDS = ["centred", "rotated-45", "rotated-90", "off-centre-1cm", "off-centre-2cm", "tight"]
 
@@ -121,15 +123,47 @@ def box_obj(path, size, offset=(0, 0, 0)):
             f.write("f %d %d %d\n" % a)
 
 
+def obj_volume_centroid(path):
+    """A closed OBJ mesh's volume and centroid (signed tetrahedra from the origin)."""
+    vs, fs = [], []
+    with open(path) as f:
+        for line in f:
+            t = line.split()
+            if t and t[0] == "v":
+                vs.append([float(x) for x in t[1:4]])
+            elif t and t[0] == "f":
+                fs.append([int(x.split("/")[0]) - 1 for x in t[1:]])
+    v = np.array(vs)
+    vol, c = 0.0, np.zeros(3)
+    for face in fs:
+        for k in range(1, len(face) - 1):
+            a, b, d = v[face[0]], v[face[k]], v[face[k + 1]]
+            dv = float(a @ np.cross(b, d)) / 6.0
+            vol += dv
+            c += dv * (a + b + d) / 4.0
+    # Faces wound inwards give a negative volume and the same centroid.
+    return abs(vol), c / vol
+
+
 def urdf(path, name, mass, parts):
-    """parts: (mesh file name, xyz, rpy)."""
+    """parts: (mesh file name, xyz, rpy). graspsim takes an `<inertial>` as written, so it states
+    the centre of mass where the parts' volumes put it (their overlaps counted twice, as a
+    compound's mass properties count them) and no tensor (graspsim then takes the geometry's)."""
     cols = "".join(
         '<collision><origin xyz="%g %g %g" rpy="%g %g %g"/><geometry><mesh filename="%s"/></geometry></collision>'
         % (*xyz, *rpy, m) for m, xyz, rpy in parts)
+    total, moment = 0.0, np.zeros(3)
+    for m, xyz, rpy in parts:
+        vol, c = obj_volume_centroid(os.path.join(os.path.dirname(path), m))
+        q = pb.getQuaternionFromEuler(rpy)
+        total += vol
+        moment += vol * (np.array(xyz) + rotate(q, c))
+    com = moment / total
     with open(path, "w") as f:
         f.write('<?xml version="1.0"?>\n<robot name="%s"><link name="%s">'
-                '<inertial><mass value="%g"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>'
-                '%s</link></robot>\n' % (name, name, mass, cols))
+                '<inertial><origin xyz="%.6f %.6f %.6f"/><mass value="%g"/>'
+                '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial>'
+                '%s</link></robot>\n' % (name, name, *com, mass, cols))
 
 
 def make_objects(out, small, set_seed=0):
@@ -218,15 +252,26 @@ class Bullet:
                           physicsClientId=c, **MARGIN)
 
     def add_object(self, geo, body_pose):
-        """The object from graspsim's exported geometry; PyBullet's base frame is its centre of
-        mass, so parts are placed relative to it."""
+        """The object from graspsim's exported geometry. PyBullet's base frame is its inertial
+        frame, so the parts are placed in it and the body's pose is converted both ways. With
+        `INERTIA` "bullet" (the default, as the README's figures were measured) the frame is
+        the centre of mass on the body's axes, the mass spread over the parts and the moments
+        Bullet's own estimate from each part's bounding box; with "graspsim" it takes graspsim's
+        principal moments and axes (a URDF's stated tensor, the hull's exact one)."""
         c = self.cid
         com = np.array(geo["center_of_mass_m"])
+        exact = INERTIA == "graspsim"
+        frame = list(geo["inertia_frame"]) if exact else [0, 0, 0, 1]
+        frame_inv = pb.invertTransform([0, 0, 0], frame)[1]
+
+        def local(v):
+            return rotate(frame_inv, np.array(v) - com)
+
         poss = []
         types, radii, lengths, verts_list, orns = [], [], [], [], []
         for p in geo["parts"]:
             if p["kind"] == "hull":
-                pts = (np.array(p["points_m"]) - com).tolist()
+                pts = [local(v).tolist() for v in p["points_m"]]
                 types.append(pb.GEOM_MESH)
                 verts_list.append(pts)
                 radii.append(0)
@@ -238,10 +283,10 @@ class Bullet:
                 verts_list.append([])
                 radii.append(p["radius_m"])
                 lengths.append(0)
-                poss.append((np.array(p["center_m"]) - com).tolist())
+                poss.append(local(p["center_m"]).tolist())
                 orns.append([0, 0, 0, 1])
             elif p["kind"] == "capsule":
-                a, b = np.array(p["a_m"]), np.array(p["b_m"])
+                a, b = local(p["a_m"]), local(p["b_m"])
                 axis = b - a
                 length = float(np.linalg.norm(axis))
                 z = np.array([0, 0, 1.0])
@@ -257,7 +302,7 @@ class Bullet:
                 verts_list.append([])
                 radii.append(p["radius_m"])
                 lengths.append(length)
-                poss.append(((a + b) / 2 - com).tolist())
+                poss.append(((a + b) / 2).tolist())
                 orns.append(q)
         col_ids = []
         for i, ty in enumerate(types):
@@ -272,25 +317,30 @@ class Bullet:
                 col_ids.append(pb.createCollisionShape(pb.GEOM_CAPSULE, radius=radii[i], height=lengths[i],
                                                        collisionFramePosition=poss[i],
                                                        collisionFrameOrientation=orns[i], physicsClientId=c))
-        # One multi-body: the first part is the base, the rest are fixed links (a compound).
+        # One multi-body: the first part is the base, the rest are fixed links (a compound). With
+        # graspsim's moments the base carries the whole mass and the links only their shapes (a
+        # milligram each: Featherstone's fixed joints pass their contacts to the whole body).
         base = col_ids[0]
         n = len(col_ids) - 1
         m = geo["mass_kg"]
-        # Mass spread over the links; their own inertias come from Bullet, close enough for a
-        # rigid compound held between two fingers.
-        masses = [m / len(col_ids)] * n
+        base_mass, link_mass = (m, 1e-6) if exact else (m / len(col_ids), m / len(col_ids))
         body = pb.createMultiBody(
-            baseMass=m / len(col_ids), baseCollisionShapeIndex=base,
-            linkMasses=masses, linkCollisionShapeIndices=col_ids[1:],
+            baseMass=base_mass, baseCollisionShapeIndex=base,
+            linkMasses=[link_mass] * n, linkCollisionShapeIndices=col_ids[1:],
             linkVisualShapeIndices=[-1] * n, linkPositions=[[0, 0, 0]] * n,
             linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
             linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
             linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
             physicsClientId=c)
+        if exact:
+            pb.changeDynamics(body, -1, localInertiaDiagonal=list(geo["principal_inertia_kgm2"]),
+                              physicsClientId=c)
         for link in range(-1, n):
             pb.changeDynamics(body, link, lateralFriction=geo["friction"],
                               physicsClientId=c, **MARGIN)
         self.com = com
+        self.frame = frame
+        self.frame_inv = frame_inv
         self.obj = body
         self.set_body_pose(body_pose)
         return body
@@ -299,11 +349,13 @@ class Bullet:
         """pose: graspsim body frame (position, quaternion xyzw)."""
         q = pose["orientation"]
         pos = np.array(pose["position_m"]) + rotate(q, self.com)
-        pb.resetBasePositionAndOrientation(self.obj, pos.tolist(), q, physicsClientId=self.cid)
+        pb.resetBasePositionAndOrientation(self.obj, pos.tolist(), quat_mul(q, self.frame),
+                                           physicsClientId=self.cid)
         pb.resetBaseVelocity(self.obj, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
 
     def body_pose(self):
-        pos, q = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
+        pos, q_inertial = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
+        q = quat_mul(q_inertial, self.frame_inv)
         return {"position_m": (np.array(pos) - rotate(q, self.com)).tolist(), "orientation": list(q)}
 
     def settle(self, max_s=5.0, quiet_s=0.25):
@@ -656,8 +708,13 @@ def main():
                     help="keep OUT/mujoco.jsonl from an earlier run on the same trials")
     ap.add_argument("--min-agreement", type=float, default=None,
                     help="exit 1 when agreement (%%) falls below this")
+    ap.add_argument("--pybullet-inertia", choices=["bullet", "graspsim"], default="bullet",
+                    help="PyBullet's moments of inertia: Bullet's own estimate from each part's bounding box "
+                         "(as the README's figures were measured) or graspsim's exact ones")
     ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
     args = ap.parse_args()
+    global INERTIA
+    INERTIA = args.pybullet_inertia
     out = os.path.abspath(args.out)
     os.makedirs(os.path.join(out, "geometry"), exist_ok=True)
 
