@@ -82,6 +82,21 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         2
     );
     assert_eq!(all.without_ground_truth, 1);
+    // By property: the 100 g cube and the 220 g block (500 kg/m³) fall in two mass bins, and
+    // both in one friction bin (0.8).
+    assert_eq!(one[0].mass_kg.map(|m| (m * 1000.0).round()), Some(100.0));
+    let by = report::property_rows(&one);
+    let names: Vec<(&str, usize)> = by.iter().map(|r| (r.family.as_str(), r.scenes)).collect();
+    assert_eq!(
+        names,
+        [
+            ("mass 50–150 g", 1),
+            ("mass 150–400 g", 1),
+            ("friction ≥ 0.7", 2)
+        ]
+    );
+    assert_eq!(by[0].physical_success_pct, 100.0);
+    assert_eq!(by[1].physical_success_pct, 0.0);
 
     // A baseline where both held: the cube still holds, the block newly fails, 50 points down.
     let make = |scenes: Vec<SceneResult>| report::Report {
@@ -96,6 +111,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         top_k: 2,
         seed: 0,
         rows: report::rows(&scenes),
+        by_property: report::property_rows(&scenes),
         scenes,
         interrupted: false,
         recording: None,

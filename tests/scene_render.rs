@@ -512,3 +512,119 @@ fn thin_parts_down_to_half_a_millimetre_settle_flat() {
         .to_string();
     assert!(err.contains("at least 0.5 mm"), "{err}");
 }
+
+/// A 6 × 6 × 2 cm box as an OBJ whose top face carries `top` (a material with a texture map
+/// over the face, or one of several flat materials by group).
+fn write_box_obj(dir: &Path, name: &str, top_halves: bool) {
+    let (a, h) = (0.03f32, 0.01f32);
+    let mut obj = format!("mtllib {name}.mtl\n");
+    for (x, y, z) in [
+        (-a, -a, -h),
+        (a, -a, -h),
+        (a, a, -h),
+        (-a, a, -h),
+        (-a, -a, h),
+        (a, -a, h),
+        (a, a, h),
+        (-a, a, h),
+        (0.0, -a, h),
+        (0.0, a, h),
+    ] {
+        obj += &format!("v {x} {y} {z}\n");
+    }
+    obj += "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5 0.5\n";
+    // Sides and bottom in the first material, at one texture coordinate.
+    obj += "usemtl first\n";
+    for f in [
+        [1, 3, 2],
+        [1, 4, 3],
+        [1, 2, 6],
+        [1, 6, 5],
+        [2, 3, 7],
+        [2, 7, 6],
+        [3, 4, 8],
+        [3, 8, 7],
+        [4, 1, 5],
+        [4, 5, 8],
+    ] {
+        obj += &format!("f {}/5 {}/5 {}/5\n", f[0], f[1], f[2]);
+    }
+    if top_halves {
+        // Two groups: the top's left half in the first material, its right half in the second.
+        obj += "g left\nusemtl first\nf 5/5 9/5 10/5\nf 5/5 10/5 8/5\n";
+        obj += "g right\nusemtl second\nf 9/5 6/5 7/5\nf 9/5 7/5 10/5\n";
+    } else {
+        obj += "f 5/1 6/2 7/3\nf 5/1 7/3 8/4\n";
+    }
+    std::fs::write(dir.join(format!("{name}.obj")), obj).unwrap();
+    let mtl = if top_halves {
+        "newmtl first\nKd 0.9 0.2 0.15\nnewmtl second\nKd 0.15 0.3 0.9\n".to_string()
+    } else {
+        format!("newmtl first\nKd 1 1 1\nmap_Kd {name}.png\n")
+    };
+    std::fs::write(dir.join(format!("{name}.mtl")), mtl).unwrap();
+}
+
+#[test]
+fn textured_and_multi_material_objs_render_as_they_look() {
+    let dir = tempfile::tempdir().unwrap();
+    // A checkerboard of 4 × 4-texel squares, red and blue.
+    let tex = image::RgbImage::from_fn(16, 16, |x, y| {
+        if (x / 4 + y / 4) % 2 == 0 {
+            image::Rgb([220, 40, 40])
+        } else {
+            image::Rgb([40, 40, 220])
+        }
+    });
+    tex.save(dir.path().join("checker.png")).unwrap();
+    write_box_obj(dir.path(), "checker", false);
+    write_box_obj(dir.path(), "halves", true);
+    let toml = "name = \"looks\"\n[[scenes]]\nname = \"checker\"\n[[scenes.objects]]\nshape = \"mesh\"\npath = \"checker.obj\"\ncollision = \"hull\"\n\
+                [[scenes]]\nname = \"halves\"\n[[scenes.objects]]\nshape = \"mesh\"\npath = \"halves.obj\"\ncollision = \"hull\"\n";
+    let suite = suite_from(dir.path(), toml);
+    let cache = MeshCache::default();
+    // Pixels of the top face (its middle 5 × 5 cm), as (r, g, b) and x in metres.
+    let top = |k: usize| {
+        let (world, frame) = settle_and_render(&suite, k, &cache);
+        let t = world.object_pose(0).translation;
+        let mut px = Vec::new();
+        for v in 0..frame.camera.height_px {
+            for u in 0..frame.camera.width_px {
+                let [x, y] = frame.camera.pixel_to_world(u as f32, v as f32);
+                if (x - t.x).abs() < 0.025 && (y - t.y).abs() < 0.025 {
+                    assert_eq!(frame.mask_at(u, v), 1);
+                    let c = frame.rgb.get_pixel(u, v).0.map(i32::from);
+                    px.push((c, x - t.x));
+                }
+            }
+        }
+        px
+    };
+    let checker = top(0);
+    let red = checker.iter().filter(|(c, _)| c[0] > c[2] + 60).count();
+    let blue = checker.iter().filter(|(c, _)| c[2] > c[0] + 60).count();
+    // A flat colour would put every pixel on one side; the texture puts about half on each
+    // (bilinear blending grey-ish at the squares' borders).
+    let n = checker.len();
+    assert!(n > 1500, "{n} top pixels");
+    assert!(
+        red > n * 3 / 10 && blue > n * 3 / 10,
+        "red {red}, blue {blue} of {n}"
+    );
+    // Two groups, two materials: the left half red, the right half blue (1 mm from the seam).
+    let halves = top(1);
+    for (c, x) in &halves {
+        if *x < -0.001 {
+            assert!(c[0] > c[2] + 60, "left half pixel {c:?}");
+        } else if *x > 0.001 {
+            assert!(c[2] > c[0] + 60, "right half pixel {c:?}");
+        }
+    }
+    // A texture the MTL names that is not there: an error naming it.
+    std::fs::remove_file(dir.path().join("checker.png")).unwrap();
+    let err = World::build(&suite, &suite.scenes[0], &cache)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("checker.png"), "{err}");
+}

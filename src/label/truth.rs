@@ -73,7 +73,10 @@ pub struct Inputs {
 /// an older revision then describe another simulator, and are refused like edited inputs.
 /// 1: mass properties at a well-scaled density (`scene::mass`).
 /// 2: fingers' rotations locked on the bodies instead of by joint rows (`gripper`).
-pub const PHYSICS_REVISION: u32 = 2;
+/// 3: an object URDF's `<inertial>` origin and tensor used as written (`scene::urdf_object`), and
+///    generated objects drawing their density and friction from their family's ranges
+///    (`scene::family`: the same suite file now makes other objects, which its hash cannot see).
+pub const PHYSICS_REVISION: u32 = 3;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {

@@ -14,6 +14,7 @@ use rayon::prelude::*;
 pub use camera::{Camera, CameraFile, CameraInfo, Intrinsics, CAMERA_FRAME};
 
 use crate::image_io::{self, write_png, ImageIoError};
+use crate::scene::mesh::Surface;
 use crate::scene::world::{decode_user_data, ColliderRole, World};
 use crate::scene::{NoiseSpec, RenderSpec};
 
@@ -136,6 +137,9 @@ struct Look {
     ambient: f32,
     table: [f32; 3],
     objects: Vec<[f32; 3]>,
+    /// By mask id: a textured or multi-material mesh's look, and the shift the domain
+    /// randomisation gave its object's colour (applied to the surface's colours alike).
+    surfaces: Vec<Option<(std::sync::Arc<Surface>, [f32; 3])>>,
     table_noise: f32,
     seed: u64,
 }
@@ -149,6 +153,7 @@ impl Look {
         for o in &world.objects {
             objects[o.mask_id as usize - 1] = o.color;
         }
+        let plain = objects.clone();
         let mut table = world.table_spec.color;
         if spec.randomize {
             let j = |k: u64| hash01(seed, 1, k) * 2.0 - 1.0;
@@ -165,17 +170,57 @@ impl Look {
         if light.z <= 0.05 {
             light.z = 0.05;
         }
+        let mut surfaces = vec![None; ids];
+        for o in &world.objects {
+            if let Some(sf) = &o.surface {
+                let k = o.mask_id as usize - 1;
+                let shift = [0, 1, 2].map(|ch| objects[k][ch] - plain[k][ch]);
+                surfaces[k] = Some((sf.clone(), shift));
+            }
+        }
         Look {
             light: light.normalize(),
             ambient: spec.ambient,
             table,
             objects,
+            surfaces,
             table_noise: if spec.randomize {
                 spec.table_noise
             } else {
                 0.0
             },
             seed,
+        }
+    }
+
+    /// An object's colour where a ray met it: its surface's (material, texture) where it has
+    /// one and the ray met its visual mesh, else its flat colour.
+    fn object_color(
+        &self,
+        id: u32,
+        collider: &Collider,
+        ray: &Ray,
+        hit: &RayIntersection,
+    ) -> [f32; 3] {
+        let k = id as usize - 1;
+        let flat = self.objects.get(k).copied().unwrap_or([1.0, 0.0, 1.0]);
+        let Some(Some((surface, shift))) = self.surfaces.get(k) else {
+            return flat;
+        };
+        let Some(mesh) = collider.shape().as_trimesh() else {
+            return flat;
+        };
+        let t = hit.subshape as usize;
+        let Some(&indices) = mesh.indices().get(t) else {
+            return flat;
+        };
+        let local = collider
+            .position()
+            .inverse_transform_point(ray.point_at(hit.time_of_impact));
+        let bary = barycentric(mesh.triangle(t as u32), local);
+        match surface.color(indices, t, bary) {
+            Some(c) => [0, 1, 2].map(|ch| (c[ch] + shift[ch]).clamp(0.0, 1.0)),
+            None => flat,
         }
     }
 
@@ -246,10 +291,7 @@ pub fn render(
                             }
                             c
                         } else {
-                            look.objects
-                                .get(id as usize - 1)
-                                .copied()
-                                .unwrap_or([1.0, 0.0, 1.0])
+                            look.object_color(id, &pw.colliders[handle], &ray, &hit)
                         };
                         (look.shade(base, n), hit.time_of_impact, id)
                     }
@@ -276,6 +318,20 @@ pub fn render(
         depth_m,
         mask,
     }
+}
+
+/// Barycentric coordinates of `p` (on or near the triangle's plane) in `tri`.
+fn barycentric(tri: Triangle, p: Vector) -> [f32; 3] {
+    let (e0, e1, ep) = (tri.b - tri.a, tri.c - tri.a, p - tri.a);
+    let (d00, d01, d11) = (e0.dot(e0), e0.dot(e1), e1.dot(e1));
+    let (d20, d21) = (ep.dot(e0), ep.dot(e1));
+    let det = d00 * d11 - d01 * d01;
+    if det.abs() < f32::EPSILON * d00.max(d11).max(f32::MIN_POSITIVE) {
+        return [1.0, 0.0, 0.0];
+    }
+    let v = (d11 * d20 - d01 * d21) / det;
+    let w = (d00 * d21 - d01 * d20) / det;
+    [1.0 - v - w, v, w]
 }
 
 /// A standard normal deviate from integers (Box–Muller on two hashes).

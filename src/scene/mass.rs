@@ -41,7 +41,7 @@ pub fn with_inertia_tensor(
     let scale = tensor
         .to_cols_array()
         .iter()
-        .fold(0.0 as Real, |a, v| a.max(v.abs()));
+        .fold(0.0, |a: Real, v| a.max(v.abs()));
     if !(scale > 0.0 && scale.is_finite()) {
         return Err("the tensor is zero".into());
     }

@@ -48,6 +48,96 @@ pub struct TriMeshData {
     pub indices: Vec<[u32; 3]>,
     /// Where each of the file's objects starts in `indices` (one entry for STL).
     pub part_starts: Vec<usize>,
+    /// How it looks, where the file says (an OBJ's MTL materials).
+    pub surface: Option<Surface>,
+}
+
+/// A mesh's look from its OBJ materials: each triangle's material, and texture coordinates per
+/// vertex where a material has a texture map.
+#[derive(Debug, Clone, Default)]
+pub struct Surface {
+    pub materials: Vec<SurfaceMaterial>,
+    /// Per triangle, an index into `materials` or [`OWN_COLOR`].
+    pub triangle_material: Vec<u32>,
+    /// Per vertex (OBJ's `vt`, v up from the image's bottom); empty when the file has none.
+    pub uv: Vec<[f32; 2]>,
+}
+
+/// A triangle without a material (a URDF part whose mesh has none): the object's flat colour.
+pub const OWN_COLOR: u32 = u32::MAX;
+
+#[derive(Debug, Clone)]
+pub struct SurfaceMaterial {
+    /// MTL `Kd`.
+    pub diffuse: [f32; 3],
+    /// MTL `map_Kd`, multiplied by the diffuse colour as renderers do.
+    pub texture: Option<std::sync::Arc<image::RgbImage>>,
+}
+
+impl SurfaceMaterial {
+    /// The colour at texture coordinates `uv` (repeating; bilinear).
+    pub fn color_at(&self, uv: [f32; 2]) -> [f32; 3] {
+        let Some(t) = &self.texture else {
+            return self.diffuse;
+        };
+        let (w, h) = (t.width() as f32, t.height() as f32);
+        let x = uv[0].rem_euclid(1.0) * w - 0.5;
+        let y = (1.0 - uv[1].rem_euclid(1.0)) * h - 0.5;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let texel = |dx: f32, dy: f32| {
+            let px = (x0 + dx).rem_euclid(w) as u32;
+            let py = (y0 + dy).rem_euclid(h) as u32;
+            t.get_pixel(px.min(t.width() - 1), py.min(t.height() - 1)).0
+        };
+        let mut out = [0.0; 3];
+        for (ch, o) in out.iter_mut().enumerate() {
+            let c = |dx, dy| texel(dx, dy)[ch] as f32 / 255.0;
+            let top = c(0.0, 0.0) * (1.0 - fx) + c(1.0, 0.0) * fx;
+            let bottom = c(0.0, 1.0) * (1.0 - fx) + c(1.0, 1.0) * fx;
+            *o = (top * (1.0 - fy) + bottom * fy) * self.diffuse[ch];
+        }
+        out
+    }
+}
+
+impl Surface {
+    /// The colour of triangle `triangle` at barycentric coordinates `bary` (of its three
+    /// vertices, in `indices` order); `None` for the object's own colour.
+    pub fn color(&self, indices: [u32; 3], triangle: usize, bary: [f32; 3]) -> Option<[f32; 3]> {
+        let m = self
+            .materials
+            .get(*self.triangle_material.get(triangle)? as usize)?;
+        if m.texture.is_none() || self.uv.is_empty() {
+            return Some(m.diffuse);
+        }
+        let mut uv = [0.0; 2];
+        for (k, &i) in indices.iter().enumerate() {
+            let t = self.uv.get(i as usize)?;
+            uv[0] += bary[k] * t[0];
+            uv[1] += bary[k] * t[1];
+        }
+        Some(m.color_at(uv))
+    }
+
+    /// Appends `other` (whose triangles and vertices follow this one's).
+    pub fn extend(&mut self, other: &Surface, vertices_before: usize, vertices_after: usize) {
+        let offset = self.materials.len() as u32;
+        self.materials.extend(other.materials.iter().cloned());
+        self.triangle_material
+            .extend(other.triangle_material.iter().map(|&m| {
+                if m == OWN_COLOR {
+                    m
+                } else {
+                    m + offset
+                }
+            }));
+        if !other.uv.is_empty() || !self.uv.is_empty() {
+            self.uv.resize(vertices_before, [0.0; 2]);
+            self.uv.extend(other.uv.iter().copied());
+            self.uv.resize(vertices_after, [0.0; 2]);
+        }
+    }
 }
 
 fn mesh_err(path: &Path, message: impl Into<String>) -> SceneError {
@@ -87,28 +177,84 @@ fn load_obj(path: &Path) -> Result<TriMeshData, SceneError> {
         single_index: true,
         ..Default::default()
     };
-    let (models, _materials) =
+    let (models, materials) =
         tobj::load_obj(path, &opts).map_err(|e| mesh_err(path, format!("cannot read OBJ: {e}")))?;
+    let materials = materials.map_err(|e| {
+        mesh_err(
+            path,
+            format!("cannot read its material library (mtllib): {e}"),
+        )
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let materials = materials
+        .iter()
+        .map(|m| {
+            let texture = match m.diffuse_texture.as_deref() {
+                Some(name) => Some(std::sync::Arc::new(load_texture(path, &dir.join(name))?)),
+                None => None,
+            };
+            Ok(SurfaceMaterial {
+                diffuse: m.diffuse.unwrap_or([0.8; 3]).map(|c| c.clamp(0.0, 1.0)),
+                texture,
+            })
+        })
+        .collect::<Result<Vec<_>, SceneError>>()?;
     let mut data = TriMeshData {
         vertices: Vec::new(),
         indices: Vec::new(),
         part_starts: Vec::new(),
+        surface: None,
     };
+    let mut triangle_material = Vec::new();
+    let mut uv = Vec::new();
     for model in models {
         data.part_starts.push(data.indices.len());
         let base = data.vertices.len() as u32;
         let m = &model.mesh;
+        let n = m.positions.len() / 3;
         data.vertices.extend(
             m.positions
                 .chunks_exact(3)
                 .map(|p| Vector::new(p[0], p[1], p[2])),
         );
+        // With `single_index` the texture coordinates follow the positions.
+        if m.texcoords.len() == 2 * n {
+            uv.resize(base as usize, [0.0; 2]);
+            uv.extend(m.texcoords.chunks_exact(2).map(|t| [t[0], t[1]]));
+        }
         for tri in m.indices.chunks_exact(3) {
             data.indices
                 .push([base + tri[0], base + tri[1], base + tri[2]]);
+            // A group without `usemtl` takes the first material, as viewers show it.
+            triangle_material.push(m.material_id.unwrap_or(0) as u32);
         }
     }
+    if !materials.is_empty() {
+        if !uv.is_empty() {
+            uv.resize(data.vertices.len(), [0.0; 2]);
+        }
+        data.surface = Some(Surface {
+            materials,
+            triangle_material,
+            uv,
+        });
+    }
     Ok(data)
+}
+
+/// A texture map: PNG or JPEG, named by an MTL file beside `mesh`.
+fn load_texture(mesh: &Path, file: &Path) -> Result<image::RgbImage, SceneError> {
+    image::ImageReader::open(file)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| mesh_err(mesh, format!("texture {}: {e}", file.display())))?
+        .decode()
+        .map(|i| i.to_rgb8())
+        .map_err(|e| {
+            mesh_err(
+                mesh,
+                format!("texture {} cannot be decoded: {e}", file.display()),
+            )
+        })
 }
 
 fn load_stl(path: &Path) -> Result<TriMeshData, SceneError> {
@@ -127,6 +273,7 @@ fn load_stl(path: &Path) -> Result<TriMeshData, SceneError> {
             .map(|f| f.vertices.map(|i| i as u32))
             .collect(),
         part_starts: vec![0],
+        surface: None,
     })
 }
 

@@ -95,6 +95,8 @@ pub struct ObjectGeometry {
     pub collision: Vec<(Pose, SharedShape)>,
     /// A finer shape for the camera when the collision shape is an approximation (meshes).
     pub visual: Option<SharedShape>,
+    /// How `visual` looks, triangle by triangle (an OBJ's materials and textures).
+    pub surface: Option<std::sync::Arc<mesh::Surface>>,
     pub color: Option<[f32; 3]>,
     /// What the file states of its mass (an object URDF's `<inertial>`).
     pub inertial: Option<DeclaredInertial>,
@@ -290,6 +292,7 @@ impl ObjectDef {
         let plain = |shape: SharedShape| ObjectGeometry {
             collision: vec![(Pose::IDENTITY, shape)],
             visual: None,
+            surface: None,
             color: None,
             inertial: None,
         };
@@ -327,6 +330,7 @@ impl ObjectDef {
                     })
                     .collect(),
                 visual: None,
+                surface: None,
                 color: None,
                 inertial: None,
             },
@@ -341,6 +345,7 @@ impl ObjectDef {
                 ObjectGeometry {
                     collision: hulls.into_iter().map(|h| (Pose::IDENTITY, h)).collect(),
                     visual: Some(m.visual_shape(path)?),
+                    surface: m.surface.clone().map(std::sync::Arc::new),
                     color: None,
                     inertial: None,
                 }

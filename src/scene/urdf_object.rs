@@ -168,6 +168,7 @@ pub fn load(
         vertices: Vec::new(),
         indices: Vec::new(),
         part_starts: Vec::new(),
+        surface: None,
     };
     let all_meshes = link
         .collision
@@ -183,9 +184,18 @@ pub fn load(
             visual
                 .vertices
                 .extend(m.vertices.iter().map(|v| pose.transform_point(*v)));
+            let triangles_before = visual.indices.len();
             visual
                 .indices
                 .extend(m.indices.iter().map(|t| t.map(|k| k + base)));
+            if let Some(sf) = &m.surface {
+                // Earlier parts without materials keep the object's own colour.
+                let surface = visual.surface.get_or_insert_with(mesh::Surface::default);
+                surface
+                    .triangle_material
+                    .resize(triangles_before, mesh::OWN_COLOR);
+                surface.extend(sf, base as usize, visual.vertices.len());
+            }
         }
     }
     let color = link.visual.iter().find_map(|v| {
@@ -202,6 +212,15 @@ pub fn load(
         )
     });
     let inertial = declared_inertial(&link.inertial, path)?;
+    if let Some(surface) = &mut visual.surface {
+        surface
+            .triangle_material
+            .resize(visual.indices.len(), mesh::OWN_COLOR);
+        if !surface.uv.is_empty() {
+            surface.uv.resize(visual.vertices.len(), [0.0; 2]);
+        }
+    }
+    let surface = visual.surface.clone().map(std::sync::Arc::new);
     let visual = if visual.indices.is_empty() {
         None
     } else if !all_meshes {
@@ -212,6 +231,7 @@ pub fn load(
         Some(visual.visual_shape(path)?)
     };
     Ok(ObjectGeometry {
+        surface: if visual.is_some() { surface } else { None },
         collision,
         visual,
         color,

@@ -59,6 +59,8 @@ pub struct SceneObject {
     /// The object's value in the instance mask (1-based; 0 is the table or background).
     pub mask_id: u32,
     pub mass_kg: f32,
+    /// How its visual mesh looks where its file says (materials, textures); `color` elsewhere.
+    pub surface: Option<std::sync::Arc<super::mesh::Surface>>,
 }
 
 /// A settled pose, as stored in records.
@@ -405,6 +407,7 @@ impl World {
                     .unwrap_or(PALETTE[i % PALETTE.len()]),
                 mask_id,
                 mass_kg: mass,
+                surface: geom.surface.clone(),
             });
         }
         if let Some(c) = &scene.clutter {
