@@ -5,9 +5,9 @@
 
 mod common;
 
-/// Agreement of the small set with PyBullet (84 grasps on 14 objects: 96.4 % when measured on
-/// physics revision 2), less 5 points.
-const MIN_AGREEMENT_PCT: f64 = 91.4;
+/// Agreement of the small set with PyBullet (84 grasps on 14 objects: 95.2 % when measured on
+/// physics revision 3), less 5 points.
+const MIN_AGREEMENT_PCT: f64 = 90.2;
 /// graspsim against both references on the grasps where they agree (73 of the 84: 97.3 % when
 /// measured), less 5 points.
 const MIN_CONSENSUS_AGREEMENT_PCT: f64 = 92.3;

@@ -377,7 +377,7 @@ fn without_timings(mut r: report::Report) -> serde_json::Value {
             e.outcome.wall_ms = 0.0;
         }
     }
-    for row in &mut r.rows {
+    for row in r.rows.iter_mut().chain(&mut r.by_property) {
         row.mean_detect_ms = 0.0;
         row.mean_trial_ms = 0.0;
     }

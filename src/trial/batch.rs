@@ -90,6 +90,9 @@ pub struct BatchLine {
     pub mass_kg: Option<f32>,
     #[serde(default)]
     pub friction: Option<f32>,
+    /// The centre of mass moved from where the shape puts it (the object's frame, metres).
+    #[serde(default)]
+    pub com_offset_m: Option<[f32; 3]>,
     #[serde(default)]
     pub grasps: Vec<BatchGrasp>,
 }
@@ -208,6 +211,9 @@ impl Batch {
         }
         if let Some(f) = b.friction {
             spec.friction = Some(f);
+        }
+        if let Some(c) = b.com_offset_m {
+            spec.com_offset_m = Some(c);
         }
         let dir = self
             .path

@@ -55,9 +55,17 @@ TCP_IN_PALM = np.array([0.0, 0.0, -0.05])
 TABLE = dict(size=(0.6, 0.6), thickness=0.04)
 FINGER_FRICTION = 1.0
 OBJECT_FRICTION = 1.0
-# rapier combines two frictions by their average, Bullet by their product: the table's 0.8 meets
-# objects of friction 1.0 as 0.9 in graspsim, so PyBullet's table gets 0.9.
+TABLE_FRICTION = 0.8
+# rapier combines two frictions by their average, Bullet by their product, MuJoCo by their
+# maximum (or the geom of higher priority's): the table's 0.8 meets objects of friction 1.0 as 0.9
+# in graspsim, so the references' table gets 0.9.
 TABLE_FRICTION_COMBINED = 0.9
+
+
+def pair_frictions(mu):
+    """The coefficients graspsim's average rule gives an object of friction `mu` against the pads
+    and against the table; each reference is set so that its own rule gives the same pairs."""
+    return (FINGER_FRICTION + mu) / 2.0, (TABLE_FRICTION + mu) / 2.0
 # Bullet pads every convex shape with a collision margin (about 1 mm here: a lying cylinder rests
 # 0.9 mm high). The reference runs with PyBullet's own margin, as its users run it;
 # CROSSCHECK_PYBULLET_MARGIN sets another for the sensitivity study in the README.
@@ -164,6 +172,64 @@ def urdf(path, name, mass, parts):
                 '<inertial><origin xyz="%.6f %.6f %.6f"/><mass value="%g"/>'
                 '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial>'
                 '%s</link></robot>\n' % (name, name, *com, mass, cols))
+
+
+def draw_properties(lines, out, set_seed):
+    """`--properties`: every object's mass (log-uniform 0.03–1 kg) and friction (0.3–1.0) drawn,
+    every other one marked for a centre of mass moved up to 2 cm (placed once its shape is known,
+    `com_offsets`), and four thin parts added (0.8–2.2 mm)."""
+    rng = np.random.default_rng(17 + 1000 * set_seed)
+    thin = [("thin-card", {"shape": "box", "size_m": [0.0856, 0.054, 0.0008]}),
+            ("thin-plate", {"shape": "box", "size_m": [0.06, 0.02, 0.0015]}),
+            ("thin-coin", {"shape": "cylinder", "radius_m": 0.0129, "height_m": 0.0022}),
+            ("thin-disc", {"shape": "cylinder", "radius_m": 0.02, "height_m": 0.001})]
+    lines = lines + [{"id": i, "object": o} for i, o in thin]
+    for k, l in enumerate(lines):
+        l["mass_kg"] = round(float(math.exp(rng.uniform(math.log(0.03), math.log(1.0)))), 4)
+        l["friction"] = round(float(rng.uniform(0.3, 1.0)), 3)
+        if k % 2 == 1 and not l["id"].startswith("thin"):
+            l["com_draw"] = [float(x) for x in rng.normal(size=3)] + [float(rng.uniform(0.005, 0.02))]
+    return lines
+
+
+def com_offsets(lines, geometry_dir):
+    """Turns each line's `com_draw` (a direction and a distance) into a `com_offset_m` that keeps
+    the centre of mass inside the middle 75 % of the object's bounds (a rigid body's centre of
+    mass lies inside its hull; graspsim refuses one outside its bounds)."""
+    for l in lines:
+        draw = l.pop("com_draw", None)
+        if draw is None:
+            continue
+        with open(os.path.join(geometry_dir, l["id"] + ".json")) as f:
+            geo = json.load(f)
+        pts = []
+        for p in geo["parts"]:
+            if p["kind"] == "hull":
+                pts.extend(p["points_m"])
+            elif p["kind"] == "ball":
+                c, r = np.array(p["center_m"]), p["radius_m"]
+                pts.extend([c - r, c + r])
+            else:
+                for e in (p["a_m"], p["b_m"]):
+                    pts.extend([np.array(e) - p["radius_m"], np.array(e) + p["radius_m"]])
+        pts = np.array(pts)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        mid, half = (lo + hi) / 2, (hi - lo) / 2 * 0.75
+        com = np.array(geo["center_of_mass_m"])
+        d = np.array(draw[:3]) / max(1e-9, np.linalg.norm(draw[:3]))
+        t = draw[3]
+        for ax in range(3):
+            if abs(d[ax]) > 1e-9:
+                bound = (mid[ax] + math.copysign(half[ax], d[ax]) - com[ax]) / d[ax]
+                t = min(t, max(0.0, bound))
+        l["com_offset_m"] = [round(float(v), 5) for v in d * t]
+    return lines
+
+
+def stratum(mass_kg, friction):
+    m = "< 0.1 kg" if mass_kg < 0.1 else ("0.1–0.3 kg" if mass_kg < 0.3 else "≥ 0.3 kg")
+    f = "μ < 0.5" if friction < 0.5 else ("μ 0.5–0.75" if friction < 0.75 else "μ ≥ 0.75")
+    return m, f
 
 
 def make_objects(out, small, set_seed=0):
@@ -335,9 +401,14 @@ class Bullet:
         if exact:
             pb.changeDynamics(body, -1, localInertiaDiagonal=list(geo["principal_inertia_kgm2"]),
                               physicsClientId=c)
+        # Bullet multiplies: pads of 1.0 meet the object at its own coefficient, so that is the
+        # pads' pair, and the table's is divided by it.
+        finger_pair, table_pair = pair_frictions(geo["friction"])
         for link in range(-1, n):
-            pb.changeDynamics(body, link, lateralFriction=geo["friction"],
+            pb.changeDynamics(body, link, lateralFriction=finger_pair,
                               physicsClientId=c, **MARGIN)
+        pb.changeDynamics(self.table, -1, lateralFriction=table_pair / finger_pair,
+                          physicsClientId=c, **MARGIN)
         self.com = com
         self.frame = frame
         self.frame_inv = frame_inv
@@ -581,7 +652,37 @@ def mujoco_report(gs_rows, pb_rows, mj_rows, mj_cpu_s):
     }
 
 
-def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
+def strata_report(gs_rows, pb_rows, mj_rows, out):
+    """Agreement per stratum of the object's mass and friction (as graspsim simulated them):
+    with PyBullet, and with both references where they agree."""
+    props = {}
+    for g in gs_rows:
+        if g["id"] not in props:
+            with open(os.path.join(out, "geometry", g["id"] + ".json")) as f:
+                geo = json.load(f)
+            props[g["id"]] = stratum(geo["mass_kg"], geo["friction"])
+    cells = {}
+    for k, (g, p) in enumerate(zip(gs_rows, pb_rows)):
+        c = cells.setdefault(props[g["id"]], {"grasps": 0, "agree": 0, "objects": set(), "consensus": 0,
+                                              "consensus_agree": 0})
+        a, b = bool(g["success"]), bool(p["success"])
+        c["grasps"] += 1
+        c["agree"] += a == b
+        c["objects"].add(g["id"])
+        if mj_rows is not None and b == bool(mj_rows[k]["success"]):
+            c["consensus"] += 1
+            c["consensus_agree"] += a == b
+    out_cells = []
+    for (m, f), c in sorted(cells.items()):
+        out_cells.append({"mass": m, "friction": f, "objects": len(c["objects"]), "grasps": c["grasps"],
+                          "agreement_pct": 100 * c["agree"] / c["grasps"],
+                          "consensus_grasps": c["consensus"],
+                          "consensus_agreement_pct": (100 * c["consensus_agree"] / c["consensus"]
+                                                      if c["consensus"] else None)})
+    return out_cells
+
+
+def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None, strata=None):
     by_id = {}
     pairs = []
     kinds = {}
@@ -635,6 +736,8 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
     }
     if mj is not None:
         rep["mujoco"] = mj
+    if strata is not None:
+        rep["strata"] = strata
     with open(os.path.join(out, "report.json"), "w") as f:
         json.dump(rep, f, indent=1)
     lines = [
@@ -676,6 +779,15 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None):
         lines += ["", "where the three differ (graspsim / PyBullet / MuJoCo):"]
         for d in mj["three_way"]:
             lines.append(f"- {d['id']} {d['kind']}: {d['graspsim']} / {d['pybullet']} / {d['mujoco']}")
+    if strata is not None:
+        lines += ["", "By the object's mass and friction:", "",
+                  "| mass | friction | objects | grasps | graspsim–PyBullet | graspsim – both references where they agree |",
+                  "|---|---|---|---|---|---|"]
+        for c in strata:
+            cons = ("-" if c["consensus_agreement_pct"] is None
+                    else f"{c['consensus_agreement_pct']:.1f} % of {c['consensus_grasps']}")
+            lines.append(f"| {c['mass']} | {c['friction']} | {c['objects']} | {c['grasps']} | "
+                         f"{c['agreement_pct']:.1f} % | {cons} |")
     with open(os.path.join(out, "report.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines[:12]))
@@ -712,6 +824,9 @@ def main():
                     help="PyBullet's moments of inertia: Bullet's own estimate from each part's bounding box "
                          "(as the README's figures were measured) or graspsim's exact ones")
     ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
+    ap.add_argument("--properties", action="store_true",
+                    help="draw every object's mass (0.03–1 kg) and friction (0.3–1.0), move every other "
+                         "one's centre of mass up to 2 cm, add thin parts; report agreement per stratum")
     args = ap.parse_args()
     global INERTIA
     INERTIA = args.pybullet_inertia
@@ -719,12 +834,22 @@ def main():
     os.makedirs(os.path.join(out, "geometry"), exist_ok=True)
 
     lines = make_objects(out, args.small, args.set_seed)
-    with open(os.path.join(out, "objects.jsonl"), "w") as f:
-        for l in lines:
-            f.write(json.dumps(l) + "\n")
-    subprocess.run([args.graspsim, "trials", os.path.join(out, "objects.jsonl"), "--geometry",
-                    os.path.join(out, "geometry"), "--out", os.path.join(out, "objects.out.jsonl")],
-                   check=True, cwd=ROOT)
+    if args.properties:
+        lines = draw_properties(lines, out, args.set_seed)
+
+    def export_geometry():
+        with open(os.path.join(out, "objects.jsonl"), "w") as f:
+            for l in lines:
+                f.write(json.dumps({k: v for k, v in l.items() if k != "com_draw"}) + "\n")
+        subprocess.run([args.graspsim, "trials", os.path.join(out, "objects.jsonl"), "--geometry",
+                        os.path.join(out, "geometry"), "--out", os.path.join(out, "objects.out.jsonl")],
+                       check=True, cwd=ROOT)
+
+    export_geometry()
+    if any("com_draw" in l for l in lines):
+        # The offsets need the shapes' bounds, which the first export gave.
+        lines = com_offsets(lines, os.path.join(out, "geometry"))
+        export_geometry()
 
     sim = Bullet()
     trials = []
@@ -825,7 +950,8 @@ def main():
                 for r in mj_rows:
                     f.write(json.dumps(r) + "\n")
         mj = mujoco_report(gs_rows, pb_rows, mj_rows, mj_cpu)
-    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out, unrested, mj)
+    strata = strata_report(gs_rows, pb_rows, mj_rows if args.mujoco else None, out) if args.properties else None
+    rep = report(gs_rows, pb_rows, gs_cpu, pb_cpu, out, unrested, mj, strata)
     bad = []
     if args.min_agreement is not None and rep["agreement_pct"] < args.min_agreement:
         bad.append(f"agreement {rep['agreement_pct']:.1f} % < {args.min_agreement} %")

@@ -74,7 +74,11 @@ class Mujoco:
         t = P["TABLE"]["thickness"]
         fh, ph = FINGER_HALF, PALM_HALF
         # The table's priority makes its friction the pair's (MuJoCo otherwise takes the larger of
-        # two geoms' frictions): 0.9, what rapier's average of 0.8 and 1.0 gives an object.
+        # two geoms' frictions): what rapier's average of 0.8 and the object's gives (0.9 for an
+        # object of 1.0). Pads and object both carry the pads' pair, so the larger is that.
+        mu = geo["friction"]
+        finger_pair = (P["FINGER_FRICTION"] + mu) / 2.0
+        table_pair = (P["TABLE_FRICTION"] + mu) / 2.0
         xml = f"""
 <mujoco model="crosscheck">
   <compiler angle="radian"/>
@@ -83,13 +87,13 @@ class Mujoco:
   </option>
   <default>
     <geom solref="{SOLREF_S:.9g} 1"/>
-    <default class="obj"><geom friction="{geo['friction']:.9g} 0.005 0.0001" density="0"/></default>
-    <default class="hand"><geom friction="{P['FINGER_FRICTION']:.9g} 0.005 0.0001" density="0"/></default>
+    <default class="obj"><geom friction="{finger_pair:.9g} 0.005 0.0001" density="0"/></default>
+    <default class="hand"><geom friction="{finger_pair:.9g} 0.005 0.0001" density="0"/></default>
   </default>
   <asset>{''.join(assets)}</asset>
   <worldbody>
     <geom name="table" type="box" size="{sx / 2:.9g} {sy / 2:.9g} {t / 2:.9g}" pos="0 0 {-t / 2:.9g}"
-          friction="{P['TABLE_FRICTION_COMBINED']:.9g} 0.005 0.0001" priority="1"/>
+          friction="{table_pair:.9g} 0.005 0.0001" priority="1"/>
     <body name="object" pos="{_f(body_pose['position_m'])}" quat="{_f(_xyzw_to_wxyz(body_pose['orientation']))}">
       <freejoint name="object"/>
       <inertial pos="{_f(geo['center_of_mass_m'])}" quat="{_f(_xyzw_to_wxyz(geo['inertia_frame']))}"
