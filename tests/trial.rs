@@ -539,7 +539,12 @@ fn a_centre_of_mass_off_the_middle_tips_a_bar_gripped_away_from_it() {
     // A 2 kg bar, 16 cm long, at friction 0.3 (0.65 against the pads): gripped 3 cm from its
     // middle, whichever side, it swings down some way in the hold; with its centre of mass 3 cm
     // towards +x, gripped there it hangs level, and gripped 3 cm on the other side (6 cm from
-    // it) it swings much further.
+    // it) it swings much further. PyBullet 3.2 on the same bar (the cross-check's protocol and
+    // friction pairs, graspsim's exported geometry and centre of mass) agrees on the first two:
+    // 0.2° at the centre of mass, 67° from 6 cm (graspsim ~54°). Without the offset it swings
+    // the bar 60° from ±3 cm where graspsim swings it ~16°: graspsim's pads resist turning
+    // about the grasp axis more than PyBullet's (a uniform-pressure 2 cm patch would allow about
+    // 47°). Not yet resolved; the assertion below guards graspsim's own behaviour.
     let bar = |offset: f32| {
         format!(
             "[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.16, 0.03, 0.04]\nmass_kg = 2.0\nfriction = 0.3\ncom_offset_m = [{offset}, 0, 0]\n"
