@@ -78,3 +78,76 @@ fn the_small_crosscheck_agrees_with_pybullet() {
         );
     }
 }
+
+/// The small set with every object's mass and friction drawn and every other centre of mass
+/// moved (`--properties`: 102 grasps on 17 objects, 90.2 % against PyBullet when measured on physics
+/// revision 3), less 5 points.
+const MIN_PROPERTIES_AGREEMENT_PCT: f64 = 85.2;
+
+#[test]
+fn the_small_crosscheck_across_properties_reports_each_stratum() {
+    let Ok(python) = std::env::var("GRASPSIM_PYTHON") else {
+        eprintln!("GRASPSIM_PYTHON not set: the PyBullet cross-check is left to .ci/run");
+        return;
+    };
+    let has_pybullet = std::process::Command::new(&python)
+        .args(["-c", "import pybullet, numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_pybullet {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI's Python lacks pybullet"
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(&python)
+        .arg(common::repo("tools/crosscheck/crosscheck.py"))
+        .args([
+            "--small",
+            "--properties",
+            "--graspsim",
+            env!("CARGO_BIN_EXE_graspsim"),
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&read("report.json")).unwrap();
+    assert!(
+        report["agreement_pct"].as_f64().unwrap() >= MIN_PROPERTIES_AGREEMENT_PCT,
+        "{report}"
+    );
+    // The objects carry drawn properties: masses and frictions spread, centres of mass moved,
+    // the thin parts in.
+    let lines: Vec<serde_json::Value> = read("objects.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let frictions: Vec<f64> = lines
+        .iter()
+        .map(|l| l["friction"].as_f64().unwrap())
+        .collect();
+    assert!(frictions.iter().any(|f| *f < 0.5) && frictions.iter().any(|f| *f > 0.75));
+    assert!(
+        lines
+            .iter()
+            .filter(|l| l["com_offset_m"].is_array())
+            .count()
+            >= 5
+    );
+    assert!(lines.iter().any(|l| l["id"] == "thin-card"));
+    // Every grasp falls in one stratum, and the strata span several mass and friction bins.
+    let strata = report["strata"].as_array().unwrap();
+    let grasps: u64 = strata.iter().map(|c| c["grasps"].as_u64().unwrap()).sum();
+    assert_eq!(grasps, report["grasps"].as_u64().unwrap());
+    assert!(strata.len() >= 4, "{strata:?}");
+}
