@@ -56,12 +56,24 @@ fn pool(n: usize) -> rayon::ThreadPool {
         .expect("worker threads start")
 }
 
+/// One timed pass of a detector over the bench's images.
+#[derive(Debug, Clone, Copy)]
+struct LatencySample {
+    median_ms: f64,
+    p95_ms: f64,
+    median_evaluations: f64,
+    p95_evaluations: f64,
+}
+
+/// The nearest-rank percentile `p` (0–1) of `v`.
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
     v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * p).round() as usize]
+    // The smallest value with at least a fraction p of the sample at or below it.
+    let rank = (p * v.len() as f64).ceil() as usize;
+    v[rank.clamp(1, v.len()) - 1]
 }
 
 /// What the benchmarks run on.
@@ -205,44 +217,68 @@ pub fn bench(
         Some(("≥ 8000/s on 2 cores", &|_, v| v >= 8000.0)),
     );
 
-    // Detection per image: each worker its own detector, images shared out.
-    let detect_times = |name: &str| {
-        let t = Instant::now();
-        let mut ms: Vec<f64> = prepared
+    // Detection per image: each worker its own detector, images shared out. The median and the
+    // p95 rows (and the evaluations) come from one timed sample per worker count: measured
+    // separately, the p95 of one sample fell below the median of another on `--quick`.
+    let detect_sample = |name: &str| {
+        let mut sample: Vec<(f64, f64)> = prepared
             .par_iter()
             .map_init(
                 || detect::by_name(name, Some(model.clone()), &settings).expect("known detector"),
                 |det, p| {
                     let input = detect_input(p);
                     let s = Instant::now();
-                    det.detect(&input, 1, 0).expect("detection runs");
-                    s.elapsed().as_secs_f64() * 1000.0
+                    let d = det.detect(&input, 1, 0).expect("detection runs");
+                    (s.elapsed().as_secs_f64() * 1000.0, d.evaluations as f64)
                 },
             )
             .collect();
-        let wall = t.elapsed().as_secs_f64();
-        let n = ms.len() as f64;
-        (
-            percentile(&mut ms, 0.5),
-            percentile(&mut ms, 0.95),
-            n / wall,
-        )
+        let mut ms: Vec<f64> = sample.iter().map(|s| s.0).collect();
+        let mut evals: Vec<f64> = sample.drain(..).map(|s| s.1).collect();
+        LatencySample {
+            median_ms: percentile(&mut ms, 0.5),
+            p95_ms: percentile(&mut ms, 0.95),
+            median_evaluations: percentile(&mut evals, 0.5),
+            p95_evaluations: percentile(&mut evals, 0.95),
+        }
     };
     for name in ["pso-cnn", "grid-cnn"] {
         let goal: Goal =
             (name == "pso-cnn").then_some(("≤ 50 ms median on 2 cores", &|_, v| v <= 50.0));
+        // By worker count, the timed sample the median row took (its second call).
+        let samples = std::sync::Mutex::new([None::<LatencySample>; 3]);
         row(
             "detect",
             &format!("{name} median per image"),
             "ms",
-            &|_| detect_times(name).0,
+            &|n| {
+                let s = detect_sample(name);
+                samples.lock().expect("never poisoned")[n.min(2)] = Some(s);
+                s.median_ms
+            },
             goal,
         );
+        let samples = samples.into_inner().expect("never poisoned");
+        let of = |n: usize| samples[n.min(2)].expect("the median row measured it");
         row(
             "detect",
             &format!("{name} p95 per image"),
             "ms",
-            &|_| detect_times(name).1,
+            &|n| of(n).p95_ms,
+            None,
+        );
+        row(
+            "detect",
+            &format!("{name} CNN evaluations, median"),
+            "",
+            &|n| of(n).median_evaluations,
+            None,
+        );
+        row(
+            "detect",
+            &format!("{name} CNN evaluations, p95"),
+            "",
+            &|n| of(n).p95_evaluations,
             None,
         );
     }
@@ -374,12 +410,10 @@ impl BenchReport {
             "stage", "measure", "--jobs 1", "--jobs 2", "goal"
         );
         for r in &self.rows {
-            let fmt = |v: f64| {
-                if r.unit == "ms" {
-                    format!("{v:.2} ms")
-                } else {
-                    format!("{v:.1}/s")
-                }
+            let fmt = |v: f64| match r.unit.as_str() {
+                "ms" => format!("{v:.2} ms"),
+                "1/s" => format!("{v:.1}/s"),
+                _ => format!("{v:.0}"),
             };
             let goal = match (&r.goal, r.meets_goal) {
                 (Some(g), Some(true)) => format!("{g}: met"),
@@ -396,5 +430,24 @@ impl BenchReport {
             );
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::percentile;
+
+    #[test]
+    fn percentiles_are_nearest_rank_and_ordered() {
+        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        assert_eq!(percentile(&mut v, 0.5), 50.0);
+        assert_eq!(percentile(&mut v, 0.95), 95.0);
+        assert_eq!(percentile(&mut v, 1.0), 100.0);
+        assert_eq!(percentile(&mut v, 0.0), 1.0);
+        // Four images, as `--quick` times: the median is the second, the p95 the largest.
+        let mut four = vec![7.0, 512.0, 3.0, 9.0];
+        assert_eq!(percentile(&mut four, 0.5), 7.0);
+        assert_eq!(percentile(&mut four, 0.95), 512.0);
+        assert!(percentile(&mut [], 0.5).is_nan());
     }
 }

@@ -687,3 +687,44 @@ fn an_object_urdf_with_several_mesh_collisions_and_origins_loads() {
     .unwrap();
     succeeds(&["render", "s.toml", "--out", "r"], dir.path());
 }
+
+#[test]
+fn bench_quick_reports_ordered_percentiles() {
+    // From the repository root, as its message asks; `--quick` times four images per detector.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_graspsim"))
+        .args(["bench", "--quick", "--json"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = report["rows"].as_array().unwrap();
+    let value = |measure: &str, jobs: &str| {
+        rows.iter()
+            .find(|r| r["measure"] == measure)
+            .unwrap_or_else(|| panic!("no row {measure:?}: {rows:?}"))[jobs]
+            .as_f64()
+            .unwrap()
+    };
+    for name in ["pso-cnn", "grid-cnn"] {
+        for jobs in ["jobs_1", "jobs_2"] {
+            for (low, high) in [
+                (
+                    format!("{name} median per image"),
+                    format!("{name} p95 per image"),
+                ),
+                (
+                    format!("{name} CNN evaluations, median"),
+                    format!("{name} CNN evaluations, p95"),
+                ),
+            ] {
+                let (m, p) = (value(&low, jobs), value(&high, jobs));
+                assert!(m > 0.0 && p >= m, "{name} {jobs}: {low} {m} > {high} {p}");
+            }
+        }
+    }
+}
