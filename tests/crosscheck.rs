@@ -12,11 +12,11 @@ const MIN_AGREEMENT_PCT: f64 = 90.2;
 /// measured), less 5 points.
 const MIN_CONSENSUS_AGREEMENT_PCT: f64 = 92.3;
 
-#[test]
-fn the_small_crosscheck_agrees_with_pybullet() {
+/// The Python that `GRASPSIM_PYTHON` names, when it has pybullet (on CI it must).
+fn python_with_pybullet() -> Option<String> {
     let Ok(python) = std::env::var("GRASPSIM_PYTHON") else {
         eprintln!("GRASPSIM_PYTHON not set: the PyBullet cross-check is left to .ci/run");
-        return;
+        return None;
     };
     let has_pybullet = std::process::Command::new(&python)
         .args(["-c", "import pybullet, numpy"])
@@ -28,8 +28,16 @@ fn the_small_crosscheck_agrees_with_pybullet() {
             "CI's Python ({python}) lacks pybullet: .ci/run installs it"
         );
         eprintln!("{python} has no pybullet: cross-check skipped");
-        return;
+        return None;
     }
+    Some(python)
+}
+
+#[test]
+fn the_small_crosscheck_agrees_with_pybullet() {
+    let Some(python) = python_with_pybullet() else {
+        return;
+    };
     let has_mujoco = std::process::Command::new(&python)
         .args(["-c", "import mujoco"])
         .output()
@@ -86,21 +94,9 @@ const MIN_PROPERTIES_AGREEMENT_PCT: f64 = 85.2;
 
 #[test]
 fn the_small_crosscheck_across_properties_reports_each_stratum() {
-    let Ok(python) = std::env::var("GRASPSIM_PYTHON") else {
-        eprintln!("GRASPSIM_PYTHON not set: the PyBullet cross-check is left to .ci/run");
+    let Some(python) = python_with_pybullet() else {
         return;
     };
-    let has_pybullet = std::process::Command::new(&python)
-        .args(["-c", "import pybullet, numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has_pybullet {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI's Python lacks pybullet"
-        );
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let out = std::process::Command::new(&python)
         .arg(common::repo("tools/crosscheck/crosscheck.py"))
