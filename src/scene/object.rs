@@ -108,9 +108,10 @@ pub struct DeclaredInertial {
     pub mass_kg: f32,
     /// The centre of mass (the inertial `<origin>`'s xyz).
     pub com_m: Vector,
-    /// The inertia tensor about the centre of mass in the object's axes (the stated tensor turned
-    /// by the origin's rpy); `None` where the file states none (all six entries zero).
-    pub inertia_kgm2: Option<rapier3d::math::Matrix>,
+    /// The whole statement when it has a tensor (the stated one turned by the origin's rpy,
+    /// diagonalised when the file was read); `None` where the file states none (all six entries
+    /// zero): the geometry's moments about `com_m`.
+    pub mass_properties: Option<rapier3d::parry::mass_properties::MassProperties>,
 }
 
 fn positive(v: f32, field: &str) -> Result<f32, String> {

@@ -268,7 +268,7 @@ fn declared_inertial(
             "<inertia> has an entry that is not a number",
         ));
     }
-    let inertia_kgm2 = if entries.iter().all(|v| *v == 0.0) {
+    let mass_properties = if entries.iter().all(|v| *v == 0.0) {
         None
     } else {
         let [ixx, ixy, ixz, iyy, iyz, izz] = entries.map(|v| v as f32);
@@ -280,14 +280,15 @@ fn declared_inertial(
         let r = Matrix::from_quat(origin.rotation);
         let tensor = r * stated * r.transpose();
         // Refused here, with the file's name, rather than when a world is built.
-        mass::with_inertia_tensor(origin.translation, mass as f32, tensor).map_err(|e| {
-            urdf_err(path, format!("<inertia> (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): {e}"))
-        })?;
-        Some(tensor)
+        Some(
+            mass::with_inertia_tensor(origin.translation, mass as f32, tensor).map_err(|e| {
+                urdf_err(path, format!("<inertia> (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): {e}"))
+            })?,
+        )
     };
     Ok(Some(DeclaredInertial {
         mass_kg: mass as f32,
         com_m: origin.translation,
-        inertia_kgm2,
+        mass_properties,
     }))
 }

@@ -181,25 +181,23 @@ impl CheckedObject {
             )));
         }
         // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
-        let declared = |d: &DeclaredInertial| match d.inertia_kgm2 {
-            Some(t) => super::mass::with_inertia_tensor(d.com_m, d.mass_kg, t)
-                .map_err(|e| invalid(format!("its stated inertia tensor cannot be used: {e}"))),
-            None => {
+        let declared = |d: &DeclaredInertial| {
+            d.mass_properties.unwrap_or_else(|| {
                 let mut mp = super::mass::with_mass(&*shape, d.mass_kg);
                 mp.local_com = d.com_m;
-                Ok(mp)
-            }
+                mp
+            })
         };
         let mut mass_properties = match (def.mass, &geom.inertial) {
             // The suite's mass with the file's distribution: moments scale with the mass.
             (MassSpec::Mass(m), Some(d)) => {
-                let mut mp = declared(d)?;
+                let mut mp = declared(d);
                 mp.set_mass(m, true);
                 mp
             }
             (MassSpec::Mass(m), None) => super::mass::with_mass(&*shape, m),
             (MassSpec::Density(d), _) => super::mass::with_density(&*shape, d),
-            (MassSpec::Unstated, Some(d)) => declared(d)?,
+            (MassSpec::Unstated, Some(d)) => declared(d),
             (MassSpec::Unstated, None) => super::mass::with_density(&*shape, DEFAULT_DENSITY_KGPM3),
         };
         // The same principal moments about a centre of mass moved inside the shape (a weight

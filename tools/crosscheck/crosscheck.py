@@ -174,7 +174,7 @@ def urdf(path, name, mass, parts):
                 '%s</link></robot>\n' % (name, name, *com, mass, cols))
 
 
-def draw_properties(lines, out, set_seed):
+def draw_properties(lines, set_seed):
     """`--properties`: every object's mass (log-uniform 0.03–1 kg) and friction (0.3–1.0) drawn,
     every other one marked for a centre of mass moved up to 2 cm (placed once its shape is known,
     `com_offsets`), and four thin parts added (0.8–2.2 mm)."""
@@ -835,7 +835,7 @@ def main():
 
     lines = make_objects(out, args.small, args.set_seed)
     if args.properties:
-        lines = draw_properties(lines, out, args.set_seed)
+        lines = draw_properties(lines, args.set_seed)
 
     def export_geometry():
         with open(os.path.join(out, "objects.jsonl"), "w") as f:
