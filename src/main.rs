@@ -200,9 +200,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 .with_context(|| format!("cannot create {}", a.out.display()))?;
             let path = a.out.join("report.json");
             write_out(&path, &serde_json::to_string_pretty(&rep)?)?;
+            let page = graspsim::run::review_merged(&a.out, &rep, base.as_ref())?;
             outln!(
-                "wrote {} from {} shard reports",
+                "wrote {} and {} from {} shard reports",
                 path.display(),
+                page.display(),
                 a.reports.len()
             );
             for r in &rep.recordings {
@@ -386,6 +388,7 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
         },
         suite,
         gripper,
+        baseline: baseline.clone(),
     };
     util::stop_on_ctrl_c();
     let bar = TerminalBar::new("scenes");

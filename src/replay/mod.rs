@@ -239,11 +239,7 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
         message,
     };
     if let Some(m) = sp.image {
-        let img = CompressedImage::decode(m.data.as_slice())
-            .map_err(|e| bad(format!("/camera/rgb does not decode: {e}")))?;
-        let rgb = image::load_from_memory(&img.data)
-            .map_err(|e| bad(format!("/camera/rgb is not an image: {e}")))?
-            .to_rgb8();
+        let rgb = decode_rgb(rec, m)?;
         // Drawn after scaling, so that lines keep their recorded thickness.
         let scale = 3;
         let mut big = image::imageops::resize(
@@ -332,6 +328,119 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
         let path = dir.join("trial.gif");
         write_gif(&path, &gif_frames).map_err(|e| write_err(&path, e))?;
         out.gif = Some(path);
+    }
+    Ok(out)
+}
+
+/// What the review page shows of one scene from its recording.
+pub struct ScenePictures {
+    /// The camera image the detector saw.
+    pub image: Option<RgbImage>,
+    /// The key moments of the scene's first executed grasp ([`key_frames`]).
+    pub strip: Option<RgbImage>,
+}
+
+/// The indices of a trial's key moments among its frames, named: the start, the gripper at its
+/// lowest (closed on what it grips: it closes without moving down), its highest after that
+/// (lifted), and the end (after the hold). A trial that stopped early keeps the moments it had.
+fn key_moments(heights: &[Option<f64>]) -> Vec<(usize, &'static str)> {
+    let n = heights.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let h: Vec<f64> = heights.iter().map(|h| h.unwrap_or(0.0)).collect();
+    let lowest = h.iter().copied().fold(f64::INFINITY, f64::min);
+    // Still within half a millimetre of the lowest: closing and letting the grip settle.
+    let first_low = h.iter().position(|&v| v <= lowest + 5e-4).unwrap_or(0);
+    let closed = (first_low..n)
+        .take_while(|&k| h[k] <= lowest + 5e-4)
+        .last()
+        .unwrap_or(first_low);
+    let highest = h[closed..]
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let lifted = (closed..n)
+        .find(|&k| h[k] >= highest - 5e-4)
+        .unwrap_or(n - 1);
+    let mut out: Vec<(usize, &'static str)> = Vec::new();
+    for (k, name) in [
+        (0, "start"),
+        (closed, "closed"),
+        (lifted, "lifted"),
+        (n - 1, "end"),
+    ] {
+        if out.last().is_none_or(|&(j, _)| k > j) {
+            out.push((k, name));
+        }
+    }
+    out
+}
+
+/// Trial `n` (1-based) at its key moments, side views of `size` pixels two to a row, each
+/// labelled with its moment and time.
+pub fn key_frames(rec: &Recording, n: usize, size: u32) -> Result<RgbImage, ReplayError> {
+    let sp = span(rec, n)?;
+    let refs: Vec<&SceneUpdate> = sp.world.iter().collect();
+    let heights: Vec<Option<f64>> = refs.iter().map(|u| paint::robot_top_m(u)).collect();
+    let moments = key_moments(&heights);
+    let side = paint::window(&refs, paint::View::Side, "table");
+    let label_h = 14;
+    let cols = (moments.len() as u32).clamp(1, 2);
+    let rows = (moments.len() as u32).div_ceil(2).max(1);
+    let mut strip = RgbImage::from_pixel(cols * size, rows * (size + label_h), draw::WHITE);
+    let t0 = sp.world_times_ns.first().copied().unwrap_or(0);
+    for (i, &(k, name)) in moments.iter().enumerate() {
+        let (x, y) = ((i as u32 % 2) * size, (i as u32 / 2) * (size + label_h));
+        image::imageops::replace(
+            &mut strip,
+            &paint::paint(refs[k], paint::View::Side, side, size),
+            x as i64,
+            (y + label_h) as i64,
+        );
+        let t = (sp.world_times_ns[k] - t0) as f64 * 1e-9;
+        let label = format!("{name} {t:.2} s");
+        draw::text(
+            &mut strip,
+            x as i32 + 3,
+            y as i32 + 3,
+            &label,
+            draw::BLACK,
+            1,
+        );
+    }
+    Ok(strip)
+}
+
+fn decode_rgb(rec: &Recording, m: &crate::record::read::Message) -> Result<RgbImage, ReplayError> {
+    let bad = |message: String| ReplayError::Bad {
+        path: rec.path.clone(),
+        message,
+    };
+    let img = CompressedImage::decode(m.data.as_slice())
+        .map_err(|e| bad(format!("/camera/rgb does not decode: {e}")))?;
+    Ok(image::load_from_memory(&img.data)
+        .map_err(|e| bad(format!("/camera/rgb is not an image: {e}")))?
+        .to_rgb8())
+}
+
+/// Every scene's pictures by name, from the first trial of its best grasp (a round's first
+/// attempt); scenes without a trial are not in the map.
+pub fn scene_pictures(
+    rec: &Recording,
+    size: u32,
+) -> Result<std::collections::BTreeMap<String, ScenePictures>, ReplayError> {
+    let mut out = std::collections::BTreeMap::new();
+    for (i, t) in rec.trials()?.iter().enumerate() {
+        if t.rank != 0 || t.attempt.unwrap_or(0) != 0 || out.contains_key(&t.scene) {
+            continue;
+        }
+        let image = match span(rec, i + 1)?.image {
+            Some(m) => Some(decode_rgb(rec, m)?),
+            None => None,
+        };
+        let strip = Some(key_frames(rec, i + 1, size)?);
+        out.insert(t.scene.clone(), ScenePictures { image, strip });
     }
     Ok(out)
 }
@@ -689,6 +798,21 @@ pub fn verify(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn key_moments_follow_the_palm_down_closed_up_and_held() {
+        // Pre-grasp at 0.20 m, down to 0.05, closing there, up to 0.15, held.
+        let h = |v: &[f64]| v.iter().map(|&x| Some(x)).collect::<Vec<_>>();
+        let full = h(&[0.2, 0.2, 0.12, 0.05, 0.05, 0.0502, 0.1, 0.15, 0.15, 0.1501]);
+        assert_eq!(
+            key_moments(&full),
+            vec![(0, "start"), (5, "closed"), (7, "lifted"), (9, "end")]
+        );
+        // Stopped on the way down (an approach collision): the start and where it stopped.
+        let stopped = h(&[0.2, 0.18, 0.15]);
+        assert_eq!(key_moments(&stopped), vec![(0, "start"), (2, "closed")]);
+        assert!(key_moments(&[]).is_empty());
+    }
 
     fn row(scene: &str, detector: &str, judged: bool) -> TrialRow {
         TrialRow {

@@ -190,6 +190,16 @@ fn project(view: View, p: [f64; 3]) -> (f64, f64, f64) {
     }
 }
 
+/// The top of the gripper in the update (metres above the world origin); none without one.
+/// The whole hand moves with its palm, so this follows the palm's height through a trial.
+pub fn robot_top_m(update: &SceneUpdate) -> Option<f64> {
+    triangles(update)
+        .iter()
+        .filter(|t| t.robot)
+        .flat_map(|t| t.p.iter().map(|p| p[2]))
+        .reduce(f64::max)
+}
+
 /// A window around every entity but `skip` (the table) over all updates, padded, square.
 pub fn window(updates: &[&SceneUpdate], view: View, skip: &str) -> Window {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);

@@ -4,6 +4,7 @@
 //! against the cached ground truth, and recorded. Also `try`: one given grasp down the same path.
 
 pub mod report;
+pub mod review;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -121,6 +122,8 @@ pub enum RunError {
     Scene(#[from] crate::scene::SceneError),
     #[error("{0}")]
     BadGrasp(String),
+    #[error(transparent)]
+    Replay(#[from] crate::replay::ReplayError),
 }
 
 /// A finished scene and its images: one, or one per attempt of a clearing round.
@@ -536,6 +539,8 @@ pub struct RunJob {
     pub command_line: String,
     pub clearing: Clearing,
     pub detector_timeout_s: Option<f32>,
+    /// The report the review page compares with (`--baseline`).
+    pub baseline: Option<Report>,
 }
 
 /// What a finished `run` wrote.
@@ -543,6 +548,7 @@ pub struct Finished {
     pub report: Report,
     pub report_path: PathBuf,
     pub contact_sheet_path: PathBuf,
+    pub review_path: PathBuf,
     /// The folder of per-round contact sheets (`rounds/NAME.png`), when scenes were cleared.
     pub round_sheets: Option<PathBuf>,
 }
@@ -551,9 +557,10 @@ impl Finished {
     /// Where the outputs are, for the terminal.
     pub fn summary(&self) -> String {
         let mut s = format!(
-            "wrote {} and {}\n",
+            "wrote {}, {} and {} (open it in a browser)\n",
             self.report_path.display(),
-            self.contact_sheet_path.display()
+            self.contact_sheet_path.display(),
+            self.review_path.display()
         );
         if let Some(d) = &self.round_sheets {
             s += &format!(
@@ -704,13 +711,75 @@ impl RunJob {
                 round_sheets = Some(rounds_dir.clone());
             }
         }
+        let review_path = self.review(&report, &firsts)?;
         Ok(Finished {
             report,
             report_path,
             contact_sheet_path,
+            review_path,
             round_sheets,
         })
     }
+
+    /// Writes the review page: the images from the run, the trials' key moments from its
+    /// recording, the ground truth's positives where the suite has a current one.
+    fn review(&self, report: &Report, images: &[image::RgbImage]) -> Result<PathBuf, RunError> {
+        let pictures = match &report.recording {
+            Some(path) => {
+                let rec = crate::record::read::Recording::open(Path::new(path))?;
+                crate::replay::scene_pictures(&rec, review::STRIP_PX)?
+            }
+            None => Default::default(),
+        };
+        let truth = GroundTruth::load(&self.suite, &self.gripper).ok();
+        let pages: Vec<review::ScenePage> = report
+            .scenes
+            .iter()
+            .zip(images)
+            .map(|(s, img)| review::ScenePage {
+                image: (img.width() > 0).then_some(img),
+                strip: pictures.get(&s.scene).and_then(|p| p.strip.as_ref()),
+                positives: truth
+                    .as_ref()
+                    .and_then(|t| t.scene(&s.scene))
+                    .map_or(&[], |t| t.positives.as_slice()),
+            })
+            .collect();
+        review::write(&self.out_dir, report, &pages, self.baseline.as_ref())
+    }
+}
+
+/// The review page of a merged report (`merge`), its pictures from the shards' recordings; a
+/// recording that is not where its report says leaves its scenes' cards without pictures, and
+/// the ground truth's rectangles are not drawn (a merged report does not say where its suite is).
+pub fn review_merged(
+    dir: &Path,
+    report: &Report,
+    baseline: Option<&Report>,
+) -> Result<PathBuf, RunError> {
+    let mut pictures = std::collections::BTreeMap::new();
+    for r in report
+        .recordings
+        .iter()
+        .map(Path::new)
+        .filter(|p| p.exists())
+    {
+        let rec = crate::record::read::Recording::open(r)?;
+        pictures.append(&mut crate::replay::scene_pictures(&rec, review::STRIP_PX)?);
+    }
+    let pages: Vec<review::ScenePage> = report
+        .scenes
+        .iter()
+        .map(|s| {
+            let p = pictures.get(&s.scene);
+            review::ScenePage {
+                image: p.and_then(|p| p.image.as_ref()),
+                strip: p.and_then(|p| p.strip.as_ref()),
+                positives: &[],
+            }
+        })
+        .collect();
+    review::write(dir, report, &pages, baseline)
 }
 
 /// The grasp `try` carries out.

@@ -74,7 +74,7 @@ fn is_zero(n: &usize) -> bool {
     *n == 0
 }
 
-fn snake<T: Serialize>(v: &T) -> String {
+pub(crate) fn snake<T: Serialize>(v: &T) -> String {
     serde_json::to_value(v)
         .ok()
         .and_then(|j| j.as_str().map(str::to_string))
