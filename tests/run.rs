@@ -471,6 +471,15 @@ fn four_shards_merged_equal_the_unsharded_run() {
         without_timings(read("merged/report.json")),
         without_timings(whole.clone())
     );
+    // Its review page has every scene, with pictures read back from the shards' recordings.
+    let page = std::fs::read_to_string(d.join("merged/report.html")).unwrap();
+    assert_eq!(page.matches("<article class=\"card").count(), 5);
+    let pictures: Vec<String> = std::fs::read_dir(d.join("merged/review"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(pictures.iter().filter(|n| n.ends_with(".trial.png")).count(), 5);
+    assert_eq!(pictures.len(), 10, "{pictures:?}");
     let e = report::merge(parts[..3].to_vec()).unwrap_err();
     assert!(e.0.contains("shard 3/4 is missing"), "{e}");
     let e = report::merge(vec![
