@@ -1,7 +1,7 @@
 //! graspsim against independent simulators: the small cross-check (tools/crosscheck/) runs the
 //! same grasps on the same objects in PyBullet (and MuJoCo, where the `mujoco` package is
 //! installed) and must agree at least as often as it did when the physics was last changed, less
-//! 5 points (README, "Physics you can trust").
+//! 5 points (docs/physics.md, "Physics you can trust").
 
 mod common;
 

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Re-measures the README's figures after a physics or model change (run from the repository root,
+# Re-measures the figures of the README and docs/ after a physics or model change (run from the repository root,
 # on an otherwise idle machine, after `cargo build --release`; needs .ci/venv with pybullet and
 # mujoco): runs, six detector seeds, clutter, cameras, detect/eval, the external examples, bench
 # twice, and the cross-check on both object sets, with graspsim's moments in PyBullet and across

@@ -10,7 +10,7 @@
 //! world: the fingers' rotations are locked on the bodies and the joints hold only the two
 //! sideways axes. Solved as joint rows, the three angular locks let a gripped finger turn between
 //! substeps (a slider in reduced coordinates, as PyBullet's and MuJoCo's are, cannot), and they
-//! were the costliest rows of a trial. Measured on the cross-check (README): agreement with
+//! were the costliest rows of a trial. Measured on the cross-check (docs/physics.md): agreement with
 //! PyBullet 95.4 → 96.6 %, trials over the force bound 25 → 7, trial rate 1.9×.
 
 use std::collections::{HashMap, HashSet};

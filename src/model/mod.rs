@@ -291,7 +291,7 @@ mod tests {
                 }
             }
         }
-        // The final GraspingNet's size as documented (the README: ~644k parameters).
+        // The final GraspingNet's size as documented (docs/detector.md: ~644k parameters).
         let n = Model::new(Arch::Graspingnet, Channels::Rgb, 1)
             .unwrap()
             .parameter_count();

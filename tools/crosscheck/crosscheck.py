@@ -68,7 +68,7 @@ def pair_frictions(mu):
     return (FINGER_FRICTION + mu) / 2.0, (TABLE_FRICTION + mu) / 2.0
 # Bullet pads every convex shape with a collision margin (about 1 mm here: a lying cylinder rests
 # 0.9 mm high). The reference runs with PyBullet's own margin, as its users run it;
-# CROSSCHECK_PYBULLET_MARGIN sets another for the sensitivity study in the README.
+# CROSSCHECK_PYBULLET_MARGIN sets another for the sensitivity study in docs/physics.md.
 _margin = os.environ.get("CROSSCHECK_PYBULLET_MARGIN")
 MARGIN = {} if _margin is None else {"collisionMargin": float(_margin)}
 SOLVER_ITERATIONS = int(os.environ.get("CROSSCHECK_PYBULLET_ITERATIONS", "150"))
@@ -234,7 +234,7 @@ def stratum(mass_kg, friction):
 
 def make_objects(out, small, set_seed=0):
     """The object lines (without grasps). Paths are relative to `out`. `set_seed` 0 is the set the
-    README reports; another draws new family instances and new scanned blobs and multi-part URDFs
+    docs/physics.md reports; another draws new family instances and new scanned blobs and multi-part URDFs
     (the bundled meshes and object URDFs stay), to check a setting chosen on set 0 elsewhere."""
     odir = os.path.join(out, "objects")
     os.makedirs(odir, exist_ok=True)
@@ -320,7 +320,7 @@ class Bullet:
     def add_object(self, geo, body_pose):
         """The object from graspsim's exported geometry. PyBullet's base frame is its inertial
         frame, so the parts are placed in it and the body's pose is converted both ways. With
-        `INERTIA` "bullet" (the default, as the README's figures were measured) the frame is
+        `INERTIA` "bullet" (the default, as docs/physics.md's figures were measured) the frame is
         the centre of mass on the body's axes, the mass spread over the parts and the moments
         Bullet's own estimate from each part's bounding box; with "graspsim" it takes graspsim's
         principal moments and axes (a URDF's stated tensor, the hull's exact one)."""
@@ -808,7 +808,7 @@ def main():
     ap.add_argument("--small", action="store_true", help="a quick set (CI): 15 objects, 90 grasps")
     ap.add_argument("--suite", help="graspsim takes its physics and protocol from this suite")
     ap.add_argument("--set-seed", type=int, default=0,
-                    help="0: the README's object set; another: new family instances, blobs and "
+                    help="0: the object set docs/physics.md reports; another: new family instances, blobs and "
                          "multi-part URDFs (a held-out set for settings chosen on set 0)")
     ap.add_argument("--reuse-trials", action="store_true",
                     help="keep OUT/trials.jsonl (resting poses and grasps) from an earlier run")
@@ -822,7 +822,7 @@ def main():
                     help="exit 1 when agreement (%%) falls below this")
     ap.add_argument("--pybullet-inertia", choices=["bullet", "graspsim"], default="bullet",
                     help="PyBullet's moments of inertia: Bullet's own estimate from each part's bounding box "
-                         "(as the README's figures were measured) or graspsim's exact ones")
+                         "(as docs/physics.md's figures were measured) or graspsim's exact ones")
     ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
     ap.add_argument("--properties", action="store_true",
                     help="draw every object's mass (0.03–1 kg) and friction (0.3–1.0), move every other "
