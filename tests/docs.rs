@@ -102,11 +102,17 @@ fn broken(page: &Path, target: &str) -> Option<String> {
     }
     let fragment = fragment?;
     if file.extension().is_none_or(|x| x != "md") {
-        return Some(format!("a #{fragment} into {}, which is no page", file.display()));
+        return Some(format!(
+            "a #{fragment} into {}, which is no page",
+            file.display()
+        ));
     }
     let text = std::fs::read_to_string(&file).unwrap();
     (!anchors(&text).contains(fragment)).then(|| {
-        format!("{} has no heading whose anchor is #{fragment}", file.display())
+        format!(
+            "{} has no heading whose anchor is #{fragment}",
+            file.display()
+        )
     })
 }
 
@@ -123,7 +129,10 @@ fn every_link_in_the_readme_and_docs_resolves() {
             }
         }
     }
-    assert!(checked > 20, "only {checked} links found: is the parser right?");
+    assert!(
+        checked > 20,
+        "only {checked} links found: is the parser right?"
+    );
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 
@@ -150,7 +159,10 @@ fn the_checker_finds_what_is_broken() {
 fn the_readme_is_a_guide_of_at_most_250_lines_that_starts_with_the_two_commands() {
     let text = std::fs::read_to_string(repo("README.md")).unwrap();
     let n = text.lines().count();
-    assert!(n <= 250, "README.md has {n} lines; measurements belong in docs/");
+    assert!(
+        n <= 250,
+        "README.md has {n} lines; measurements belong in docs/"
+    );
     let first_block: Vec<&str> = text
         .split("```sh\n")
         .nth(1)

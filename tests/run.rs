@@ -478,7 +478,13 @@ fn four_shards_merged_equal_the_unsharded_run() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(pictures.iter().filter(|n| n.ends_with(".trial.png")).count(), 5);
+    assert_eq!(
+        pictures
+            .iter()
+            .filter(|n| n.ends_with(".trial.png"))
+            .count(),
+        5
+    );
     assert_eq!(pictures.len(), 10, "{pictures:?}");
     let e = report::merge(parts[..3].to_vec()).unwrap_err();
     assert!(e.0.contains("shard 3/4 is missing"), "{e}");

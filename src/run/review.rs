@@ -41,6 +41,13 @@ pub fn write(
     baseline: Option<&Report>,
 ) -> Result<PathBuf, RunError> {
     let pictures = dir.join(PICTURES);
+    // A previous run's pictures in the same folder would linger beside this run's.
+    if pictures.is_dir() {
+        std::fs::remove_dir_all(&pictures).map_err(|source| RunError::Write {
+            path: pictures.clone(),
+            source,
+        })?;
+    }
     std::fs::create_dir_all(&pictures).map_err(|source| RunError::Write {
         path: pictures.clone(),
         source,
