@@ -298,6 +298,30 @@ def rotate(q, v):
     return np.array(pb.multiplyTransforms([0, 0, 0], q, list(v), [0, 0, 0, 1])[0])
 
 
+# A part thinner than this (the fingertips' clearance above the table, metres) is simulated in
+# PyBullet with a collision margin of THIN_MARGIN_M instead of Bullet's default.
+THIN_M = 0.003
+THIN_MARGIN_M = 0.0001
+
+
+def thinnest_m(geo):
+    """The smallest side of the box around an object's exported hull points, balls and capsules
+    (in the body frame: a part lying flat has its thickness there)."""
+    pts = []
+    for p in geo["parts"]:
+        if p["kind"] == "hull":
+            pts += p["points_m"]
+        elif p["kind"] == "ball":
+            r = p["radius_m"]
+            pts += [[c + s * r for c, s in zip(p["center_m"], d)] for d in ([1, 1, 1], [-1, -1, -1])]
+        elif p["kind"] == "capsule":
+            r = p["radius_m"]
+            for e in (p["a_m"], p["b_m"]):
+                pts += [[c + s * r for c in e] for s in (1, -1)]
+    a = np.array(pts)
+    return float((a.max(axis=0) - a.min(axis=0)).min())
+
+
 class Bullet:
     def __init__(self):
         self.cid = pb.connect(pb.DIRECT)
@@ -404,9 +428,16 @@ class Bullet:
         # Bullet multiplies: pads of 1.0 meet the object at its own coefficient, so that is the
         # pads' pair, and the table's is divided by it.
         finger_pair, table_pair = pair_frictions(geo["friction"])
+        # Bullet pads a hull with its collision margin all round; graspsim's hulls have none. On a
+        # part thinner than the fingertips' clearance above the table the pad decides the grasp
+        # (a 2.2 mm coin, padded, stands above a 3 mm fingertip and is pinched), so thin parts get
+        # a margin of 0.1 mm: both sides then simulate the same thickness.
+        margin = MARGIN
+        if not MARGIN and thinnest_m(geo) < THIN_M:
+            margin = {"collisionMargin": THIN_MARGIN_M}
         for link in range(-1, n):
             pb.changeDynamics(body, link, lateralFriction=finger_pair,
-                              physicsClientId=c, **MARGIN)
+                              physicsClientId=c, **margin)
         pb.changeDynamics(self.table, -1, lateralFriction=table_pair / finger_pair,
                           physicsClientId=c, **MARGIN)
         self.com = com
