@@ -76,7 +76,10 @@ pub struct Inputs {
 /// 3: an object URDF's `<inertial>` origin and tensor used as written (`scene::urdf_object`), and
 ///    generated objects drawing their density and friction from their family's ranges
 ///    (`scene::family`: the same suite file now makes other objects, which its hash cannot see).
-pub const PHYSICS_REVISION: u32 = 3;
+/// 4: a polyhedron–box manifold that appears claiming a touch is checked against the separating
+///    axes (`scene::contact`: parry's warm-started first manifolds claimed touches millimetres
+///    apart, and fingers passing a bulge met approach collisions nothing else felt).
+pub const PHYSICS_REVISION: u32 = 4;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {

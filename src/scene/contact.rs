@@ -335,6 +335,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
         let check = ExactCheck {
             deeper_than: self.exact_check_m,
             jumped,
+            fresh: before.is_none(),
         };
         if !exact_polyhedron_cuboid(pos12, g1, g2, prediction, check, manifold) {
             check_penetration(pos12, g1, g2, prediction, manifold);
@@ -342,6 +343,10 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
         Ok(())
     }
 }
+
+/// A first contact claiming a gap below this is checked (the trial's touch threshold,
+/// `trial::TOUCH_GAP_M`).
+const FRESH_TOUCH_M: Real = 0.0005;
 
 /// How much deeper than the separating axes allow a manifold may claim to be before it is rebuilt.
 const DEPTH_TOLERANCE_M: Real = 0.0002;
@@ -356,6 +361,13 @@ struct ExactCheck {
     deeper_than: Real,
     /// This one whatever it claims (its normal jumped, or its contact vanished).
     jumped: bool,
+    /// A manifold that had no point the step before: checked if it claims to touch. parry's
+    /// polygonal search starts from the manifold's last normal even when the manifold was
+    /// emptied, and from a wrong one it can claim a touch between shapes 3 mm apart (measured:
+    /// a finger coming down beside a scanned blob's VHACD part, pushed 4–8 N off it, the
+    /// approach check's 1 N fired; PyBullet and MuJoCo held those grasps). Checking first
+    /// touches keeps the check off resting and gripping contacts, which persist.
+    fresh: bool,
 }
 
 /// A polyhedron against a box: a manifold that claims penetration is checked against the exact
@@ -392,8 +404,9 @@ fn exact_polyhedron_cuboid(
     // claims keeps the cost of the check off every resting contact (measured: a check of every
     // penetrating manifold cost a fifth of the trial rate for +1.5 points of agreement).
     // parry's distance query is no better judge for these pairs (it said 0 where the shapes
-    // were 0.5 mm apart), so shallower claims stand.
-    if deepest >= -check.deeper_than && !check.jumped {
+    // were 0.5 mm apart), so shallower claims stand, but for a first touch (`ExactCheck::fresh`).
+    let first_touch = check.fresh && deepest < FRESH_TOUCH_M;
+    if deepest >= -check.deeper_than && !check.jumped && !first_touch {
         return true;
     }
     let (separation, n1) = if flipped {
@@ -504,6 +517,7 @@ mod tests {
     const DEEP_CLAIMS: ExactCheck = ExactCheck {
         deeper_than: 0.0005,
         jumped: false,
+        fresh: false,
     };
 
     #[test]
@@ -722,5 +736,54 @@ mod tests {
             &mut vanished
         ));
         assert!((deepest(&vanished) + 0.0004).abs() < 1e-4);
+    }
+
+    #[test]
+    fn a_false_first_touch_on_a_scanned_part_is_checked_by_the_separating_axes() {
+        // A VHACD part of a cross-check scanned blob and the parallel-jaw finger pad coming down
+        // beside it in a tight grasp: the separating axes put them millimetres apart, but parry's
+        // first manifold claims a touch (a 4-8 N push the approach check took for a collision,
+        // where PyBullet and MuJoCo felt none).
+        let points: Vec<[f32; 3]> =
+            serde_json::from_str(include_str!("testdata/scan_blob_part.json")).unwrap();
+        let points: Vec<Vector> = points
+            .iter()
+            .map(|p| Vector::new(p[0], p[1], p[2]))
+            .collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&points).unwrap();
+        let pad = rapier3d::parry::shape::Cuboid::new(Vector::new(0.005, 0.01, 0.025));
+        let pos12 = Pose::from_parts(
+            Vector::new(-0.009153156, 0.043415703, 0.010878335),
+            rapier3d::math::Rotation::from_xyzw(-0.27379838, 0.071913704, 0.7140945, 0.6402594),
+        );
+        let deepest = |m: &ContactManifold<ContactManifoldData, ContactData>| {
+            m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
+        };
+        let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
+        // The manifold holds no point (the step before, parry had claimed the two 15 mm deep, and
+        // the deep-claim check had emptied it), but the search starts from the normal it kept.
+        let mut ours = ContactManifold::new();
+        ours.local_n1 = Vector::new(-0.08387566, 0.89128673, -0.44561517);
+        let mut theirs = ours.clone();
+        let (Some((m1, r1)), Some((m2, r2))) = (polygonal(&hull), polygonal(&pad)) else {
+            panic!("both are polygonal");
+        };
+        contact_manifold_pfm_pfm(&pos12, &m1, r1, None, &m2, r2, None, 0.002, &mut theirs);
+        assert!(sat.gap > 0.001, "{sat:?}");
+        assert!(
+            deepest(&theirs) < FRESH_TOUCH_M,
+            "parry alone: {:?}",
+            theirs.points
+        );
+        ContactDispatcher {
+            exact_check_m: 0.0005,
+        }
+        .contact_manifold_convex_convex(&pos12, &hull, &pad, None, None, 0.002, &mut ours)
+        .unwrap();
+        assert!(
+            ours.points.iter().all(|p| p.dist > FRESH_TOUCH_M),
+            "{:?}",
+            ours.points
+        );
     }
 }
