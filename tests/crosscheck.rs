@@ -6,7 +6,7 @@
 mod common;
 
 /// Agreement of the small set with PyBullet (84 grasps on 14 objects: 95.2 % when measured on
-/// physics revision 3), less 5 points.
+/// physics revisions 3 and 4), less 5 points.
 const MIN_AGREEMENT_PCT: f64 = 90.2;
 /// graspsim against both references on the grasps where they agree (73 of the 84: 97.3 % when
 /// measured), less 5 points.
@@ -88,9 +88,9 @@ fn the_small_crosscheck_agrees_with_pybullet() {
 }
 
 /// The small set with every object's mass and friction drawn and every other centre of mass
-/// moved (`--properties`: 102 grasps on 17 objects, 90.2 % against PyBullet when measured on physics
-/// revision 3), less 5 points.
-const MIN_PROPERTIES_AGREEMENT_PCT: f64 = 85.2;
+/// moved (`--properties`: 102 grasps on 17 objects, 95.1 % against PyBullet when measured on physics
+/// revision 4 with the thin parts' PyBullet margin; 90.2 % on revision 3 without), less 5 points.
+const MIN_PROPERTIES_AGREEMENT_PCT: f64 = 90.1;
 
 #[test]
 fn the_small_crosscheck_across_properties_reports_each_stratum() {
