@@ -53,7 +53,9 @@ pub fn write(
         source,
     })?;
     let mut files: Vec<(Option<String>, Option<String>)> = Vec::with_capacity(pages.len());
-    for (s, p) in report.scenes.iter().zip(pages) {
+    let empty = ScenePage::default();
+    for (i, s) in report.scenes.iter().enumerate() {
+        let p = pages.get(i).unwrap_or(&empty);
         let stem = file_stem(s.index, &s.scene);
         let save = |img: Option<&RgbImage>, suffix: &str| -> Result<Option<String>, RunError> {
             let Some(img) = img else { return Ok(None) };
