@@ -514,6 +514,23 @@ fn is_plain(shape: &dyn Shape) -> bool {
 mod tests {
     use super::*;
 
+    type Manifold = ContactManifold<ContactManifoldData, ContactData>;
+
+    /// The deepest point a manifold claims (metres; negative inside).
+    fn deepest(m: &Manifold) -> Real {
+        m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
+    }
+
+    /// The manifold graspsim's dispatcher makes of a hull and a finger pad, with the checks at
+    /// their default depth and 2 mm of prediction.
+    fn with_our_checks(pos12: &Pose, hull: &dyn Shape, pad: &dyn Shape, m: &mut Manifold) {
+        ContactDispatcher {
+            exact_check_m: 0.0005,
+        }
+        .contact_manifold_convex_convex(pos12, hull, pad, None, None, 0.002, m)
+        .unwrap();
+    }
+
     const DEEP_CLAIMS: ExactCheck = ExactCheck {
         deeper_than: 0.0005,
         jumped: false,
@@ -592,9 +609,6 @@ mod tests {
                 0.99769413,
             ),
         );
-        let deepest = |m: &ContactManifold<ContactManifoldData, ContactData>| {
-            m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
-        };
         let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
         assert!((sat.gap - 0.0005).abs() < 1e-4, "{sat:?}");
 
@@ -610,11 +624,7 @@ mod tests {
             "parry alone: {:?}",
             theirs.points
         );
-        ContactDispatcher {
-            exact_check_m: 0.0005,
-        }
-        .contact_manifold_convex_convex(&pos12, &hull, &pad, None, None, 0.002, &mut ours)
-        .unwrap();
+        with_our_checks(&pos12, &hull, &pad, &mut ours);
         assert!(deepest(&ours) > -0.0002, "{:?}", ours.points);
         assert!(
             ours.points.iter().all(|p| p.dist < 0.0025),
@@ -691,9 +701,6 @@ mod tests {
             ));
             m
         };
-        let deepest = |m: &ContactManifold<ContactManifoldData, ContactData>| {
-            m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
-        };
         // Unless the normal jumped, a claim of separation stands (checking all costs too much).
         let mut kept = claim();
         assert!(exact_polyhedron_cuboid(
@@ -756,9 +763,6 @@ mod tests {
             Vector::new(-0.009153156, 0.043415703, 0.010878335),
             rapier3d::math::Rotation::from_xyzw(-0.27379838, 0.071913704, 0.7140945, 0.6402594),
         );
-        let deepest = |m: &ContactManifold<ContactManifoldData, ContactData>| {
-            m.points.iter().map(|p| p.dist).fold(Real::MAX, Real::min)
-        };
         let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
         // The manifold holds no point (the step before, parry had claimed the two 15 mm deep, and
         // the deep-claim check had emptied it), but the search starts from the normal it kept.
@@ -775,11 +779,7 @@ mod tests {
             "parry alone: {:?}",
             theirs.points
         );
-        ContactDispatcher {
-            exact_check_m: 0.0005,
-        }
-        .contact_manifold_convex_convex(&pos12, &hull, &pad, None, None, 0.002, &mut ours)
-        .unwrap();
+        with_our_checks(&pos12, &hull, &pad, &mut ours);
         assert!(
             ours.points.iter().all(|p| p.dist > FRESH_TOUCH_M),
             "{:?}",
