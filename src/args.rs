@@ -178,9 +178,19 @@ pub struct TryArgs {
     pub world: Option<Vec<f32>>,
     #[command(flatten)]
     pub gripper: GripperArgs,
-    /// Record the trial to MCAP.
-    #[arg(long)]
+    /// Record the trial to MCAP (one sample only).
+    #[arg(long, conflicts_with = "samples")]
     pub record: Option<PathBuf>,
+    /// Try the grasp N times, each in a fresh copy of the settled scene with its own draw of the
+    /// uncertainty (sample 1 is the nominal trial); prints p_success with its 95 % interval.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100000))]
+    pub samples: u32,
+    /// The uncertainty the samples draw from: none, calibrated (~1 mm / 1°), typical (~3 mm /
+    /// 3°, friction and mass ±20 %) or harsh (~6 mm / 6°, ±35 %).
+    #[arg(long, default_value = "typical")]
+    pub uncertainty: String,
+    #[command(flatten)]
+    pub jobs: Jobs,
 }
 
 #[derive(Args)]

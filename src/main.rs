@@ -101,6 +101,17 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let suite = Suite::load(&a.suite)?;
             let scene = suite.scene(&a.scene)?;
             let gripper = a.gripper.load(Some(&suite), &cache)?;
+            if a.samples > 1 {
+                let u = graspsim::trial::uncertainty::preset(&a.uncertainty)
+                    .map_err(anyhow::Error::msg)?;
+                let (n, run) = (a.samples as usize, graspsim::run::sampled::try_samples);
+                let s = a
+                    .jobs
+                    .pool()?
+                    .install(|| run(&suite, scene, &gripper, &cache, given, &u, n))?;
+                outln!("{}", serde_json::to_string_pretty(&s)?);
+                return Ok(ExitCode::SUCCESS);
+            }
             let cl = command_line();
             let record = a.record.as_deref().map(|p| (p, cl.as_str()));
             let tried = graspsim::run::try_grasp(&suite, scene, &gripper, &cache, given, record)?;

@@ -5,6 +5,7 @@
 
 pub mod report;
 pub mod review;
+pub mod sampled;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -805,6 +806,27 @@ pub struct Tried {
     pub recording: Option<PathBuf>,
 }
 
+/// The world grasp of a given one (a rectangle through the scene's camera), checked.
+fn given_pose(
+    prepared: &Prepared,
+    given: GivenGrasp,
+) -> Result<(Option<Grasp>, GraspPose), RunError> {
+    let (rectangle, pose) = match given {
+        GivenGrasp::Rectangle(g) => (Some(g), prepared.frame.grasp_pose(&g)),
+        GivenGrasp::World(p) => (None, p),
+    };
+    if [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m]
+        .iter()
+        .any(|v| !v.is_finite())
+        || pose.opening_m <= 0.0
+    {
+        return Err(RunError::BadGrasp(format!(
+            "the grasp needs finite numbers and a positive opening, got {pose:?}"
+        )));
+    }
+    Ok((rectangle, pose))
+}
+
 /// `try`: one given grasp on one scene, down the same path as `run` (same preparation and settle
 /// checks, same execution, same recording when `record` names a file).
 pub fn try_grasp(
@@ -820,19 +842,7 @@ pub fn try_grasp(
             scene: scene.name.clone(),
             source,
         })?;
-    let (rectangle, pose) = match given {
-        GivenGrasp::Rectangle(g) => (Some(g), prepared.frame.grasp_pose(&g)),
-        GivenGrasp::World(p) => (None, p),
-    };
-    if [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m]
-        .iter()
-        .any(|v| !v.is_finite())
-        || pose.opening_m <= 0.0
-    {
-        return Err(RunError::BadGrasp(format!(
-            "the grasp needs finite numbers and a positive opening, got {pose:?}"
-        )));
-    }
+    let (rectangle, pose) = given_pose(&prepared, given)?;
     let protocol = &suite.spec.trial;
     let fault = prepared.not_at_rest();
     let (outcome, recording) = match record {

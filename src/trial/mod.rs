@@ -2,6 +2,7 @@
 //! under the force limit, lift, hold. The object is moved only by contact; success is measured.
 
 pub mod batch;
+pub mod uncertainty;
 
 use std::time::Instant;
 
