@@ -158,7 +158,15 @@ struct TrialSpan<'a> {
 }
 
 fn span(rec: &Recording, n: usize) -> Result<TrialSpan<'_>, ReplayError> {
-    let trials = trials_with_times(rec)?;
+    span_among(rec, &trials_with_times(rec)?, n)
+}
+
+/// [`span`] with the recording's trials already read (reading them is the costly part).
+fn span_among<'a>(
+    rec: &'a Recording,
+    trials: &[(u64, TrialRecord)],
+    n: usize,
+) -> Result<TrialSpan<'a>, ReplayError> {
     let bad = |message: String| ReplayError::Bad {
         path: rec.path.clone(),
         message,
@@ -380,7 +388,10 @@ fn key_moments(heights: &[Option<f64>]) -> Vec<(usize, &'static str)> {
 /// Trial `n` (1-based) at its key moments, side views of `size` pixels two to a row, each
 /// labelled with its moment and time.
 pub fn key_frames(rec: &Recording, n: usize, size: u32) -> Result<RgbImage, ReplayError> {
-    let sp = span(rec, n)?;
+    Ok(key_moment_strip(&span(rec, n)?, size))
+}
+
+fn key_moment_strip(sp: &TrialSpan, size: u32) -> RgbImage {
     let refs: Vec<&SceneUpdate> = sp.world.iter().collect();
     let heights: Vec<Option<f64>> = refs.iter().map(|u| paint::robot_top_m(u)).collect();
     let moments = key_moments(&heights);
@@ -409,7 +420,7 @@ pub fn key_frames(rec: &Recording, n: usize, size: u32) -> Result<RgbImage, Repl
             1,
         );
     }
-    Ok(strip)
+    strip
 }
 
 fn decode_rgb(rec: &Recording, m: &crate::record::read::Message) -> Result<RgbImage, ReplayError> {
@@ -431,15 +442,17 @@ pub fn scene_pictures(
     size: u32,
 ) -> Result<std::collections::BTreeMap<String, ScenePictures>, ReplayError> {
     let mut out = std::collections::BTreeMap::new();
-    for (i, t) in rec.trials()?.iter().enumerate() {
+    let trials = trials_with_times(rec)?;
+    for (i, (_, t)) in trials.iter().enumerate() {
         if t.rank != 0 || t.attempt.unwrap_or(0) != 0 || out.contains_key(&t.scene) {
             continue;
         }
-        let image = match span(rec, i + 1)?.image {
+        let sp = span_among(rec, &trials, i + 1)?;
+        let image = match sp.image {
             Some(m) => Some(decode_rgb(rec, m)?),
             None => None,
         };
-        let strip = Some(key_frames(rec, i + 1, size)?);
+        let strip = Some(key_moment_strip(&sp, size));
         out.insert(t.scene.clone(), ScenePictures { image, strip });
     }
     Ok(out)
