@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand};
 use graspsim::gripper::Gripper;
 use graspsim::model::LoadedModel;
 use graspsim::scene::{MeshCache, Suite};
+use graspsim::trial::uncertainty::Sampling;
 
 use graspsim::cornell::SplitKind;
 
@@ -181,16 +182,40 @@ pub struct TryArgs {
     /// Record the trial to MCAP (one sample only).
     #[arg(long, conflicts_with = "samples")]
     pub record: Option<PathBuf>,
-    /// Try the grasp N times, each in a fresh copy of the settled scene with its own draw of the
-    /// uncertainty (sample 1 is the nominal trial); prints p_success with its 95 % interval.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100000))]
-    pub samples: u32,
-    /// The uncertainty the samples draw from: none, calibrated (~1 mm / 1°), typical (~3 mm /
-    /// 3°, friction and mass ±20 %) or harsh (~6 mm / 6°, ±35 %).
-    #[arg(long, default_value = "typical")]
-    pub uncertainty: String,
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
     #[command(flatten)]
     pub jobs: Jobs,
+}
+
+#[derive(Args)]
+pub struct SamplingArgs {
+    /// Try each executed grasp N times, each in a fresh copy of the settled scene with its own
+    /// draw of the uncertainty (sample 1 is the nominal trial): p_success with its 95 % interval
+    /// (default: the suite's [uncertainty] samples, else 1, the nominal trial alone).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100000))]
+    pub samples: Option<u32>,
+    /// The uncertainty the samples draw from: none, calibrated (~1 mm / 1°), typical (~3 mm /
+    /// 3°, friction and mass ±20 %) or harsh (~6 mm / 6°, ±35 %, objects nudged) (default: the
+    /// suite's [uncertainty], else typical).
+    #[arg(long, value_name = "PRESET")]
+    pub uncertainty: Option<String>,
+    /// A grasp is robust when its p reaches this (default: the suite's, else 0.9).
+    #[arg(long, value_name = "P")]
+    pub robust_threshold: Option<f32>,
+}
+
+impl SamplingArgs {
+    /// What to sample for `suite`: these flags over its [uncertainty].
+    pub fn sampling(&self, suite: &Suite) -> Result<Option<Sampling>> {
+        Sampling::choose(
+            suite.spec.uncertainty.as_ref(),
+            self.samples.map(|n| n as usize),
+            self.uncertainty.as_deref(),
+            self.robust_threshold,
+        )
+        .map_err(anyhow::Error::msg)
+    }
 }
 
 #[derive(Args)]
@@ -411,6 +436,8 @@ pub struct RunArgs {
     pub baseline: Baseline,
     #[command(flatten)]
     pub gripper: GripperArgs,
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
 }
 
 impl TrainArgs {

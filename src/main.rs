@@ -101,14 +101,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let suite = Suite::load(&a.suite)?;
             let scene = suite.scene(&a.scene)?;
             let gripper = a.gripper.load(Some(&suite), &cache)?;
-            if a.samples > 1 {
-                let u = graspsim::trial::uncertainty::preset(&a.uncertainty)
-                    .map_err(anyhow::Error::msg)?;
-                let (n, run) = (a.samples as usize, graspsim::run::sampled::try_samples);
-                let s = a
-                    .jobs
-                    .pool()?
-                    .install(|| run(&suite, scene, &gripper, &cache, given, &u, n))?;
+            if let Some(sa) = a.sampling.sampling(&suite)? {
+                let run = graspsim::run::sampled::try_samples;
+                let s = (a.jobs.pool()?).install(|| run(&suite, scene, &gripper, &cache, given, &sa))?;
                 outln!("{}", serde_json::to_string_pretty(&s)?);
                 return Ok(ExitCode::SUCCESS);
             }
@@ -381,7 +376,7 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
             out_dir.display()
         );
     }
-    let gripper = a.gripper.load(Some(&suite), cache)?;
+    let (gripper, sampling) = (a.gripper.load(Some(&suite), cache)?, a.sampling.sampling(&suite)?);
     let job = graspsim::run::RunJob {
         model: a.detector.model()?,
         detector: a.detector.detector.clone(),
@@ -400,6 +395,7 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
         suite,
         gripper,
         baseline: baseline.clone(),
+        sampling,
     };
     util::stop_on_ctrl_c();
     let bar = TerminalBar::new("scenes");

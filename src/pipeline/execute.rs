@@ -1,6 +1,7 @@
 //! Stage 4 for one grasp: carried out on a fresh copy of the prepared (settled) world, so that
 //! every grasp of a scene meets the same scene.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::Prepared;
@@ -9,6 +10,7 @@ use crate::gripper::Gripper;
 use crate::record::{BodyGeometry, Snapshot};
 use crate::scene::spec::TrialSpec;
 use crate::scene::World;
+use crate::trial::uncertainty::{Draw, Robustness, SampleTrial, Sampling};
 use crate::trial::{self, Outcome};
 
 /// One executed grasp of a scene.
@@ -18,6 +20,9 @@ pub struct Executed {
     pub rank: usize,
     pub grasp: Grasp,
     pub outcome: Outcome,
+    /// Its samples under uncertainty, when the run sampled (`run --samples`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<Robustness>,
 }
 
 /// The world through one trial, sampled for `/world` at [`crate::record::WORLD_HZ`].
@@ -81,4 +86,55 @@ pub fn execute_taped(
     protocol: &TrialSpec,
 ) -> (Outcome, Tape) {
     execute_taped_in(&mut prepared.world.clone(), gripper, pose, protocol)
+}
+
+/// One sample of a grasp under uncertainty: `world` (a copy of the settled scene) gets the
+/// draw's moves, friction and mass, then the robot carries out the drawn grasp with the drawn
+/// force and speed. Returns whether the moved scene came to rest again, and the outcome.
+pub fn execute_drawn(
+    world: &mut World,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    suite: &crate::scene::spec::SuiteSpec,
+    draw: &Draw,
+) -> (bool, Outcome) {
+    let at_rest = draw.apply(world, &suite.physics);
+    let outcome = trial::run(
+        world,
+        &draw.gripper(gripper),
+        &draw.grasp(pose),
+        &draw.protocol(&suite.trial),
+    );
+    (at_rest, outcome)
+}
+
+/// Samples 1 to N−1 of one executed grasp (sample 0 is its nominal trial, already run: whether it
+/// held, and its outcome), each on a fresh copy of the prepared world, in
+/// parallel on the current rayon pool; the result does not depend on the pool.
+pub fn execute_samples(
+    prepared: &Prepared,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    suite: &crate::scene::spec::SuiteSpec,
+    sampling: &Sampling,
+    seed: u64,
+    nominal: (bool, &Outcome),
+) -> Robustness {
+    let scene_at_rest = prepared.settle.at_rest;
+    let objects = prepared.world.objects.len();
+    let trials: Vec<SampleTrial> = (1..sampling.samples)
+        .into_par_iter()
+        .map(|k| {
+            let draw = sampling.uncertainty.draw(seed, k as u64, objects);
+            let mut world = prepared.world.clone();
+            let (at_rest, outcome) = execute_drawn(&mut world, gripper, pose, suite, &draw);
+            SampleTrial {
+                sample: k,
+                success: scene_at_rest && at_rest && outcome.success && !outcome.reason.is_fault(),
+                draw,
+                outcome,
+            }
+        })
+        .collect();
+    Robustness::new(nominal, seed, trials)
 }

@@ -87,6 +87,7 @@ impl SceneContext<'_> {
                 settled_poses: settled,
                 detect_seed: self.detect_seed,
                 attempt: None,
+                robustness: None,
             },
             bodies: tape.bodies,
             snapshots: tape.snapshots,
@@ -105,7 +106,10 @@ impl SceneContext<'_> {
             .zip(tapes)
             .map(|(e, tape)| {
                 let pose = self.prepared.frame.grasp_pose(&e.grasp);
-                self.trial(e.rank, Some(e.grasp), pose, &e.outcome, scene_success, tape)
+                let mut t =
+                    self.trial(e.rank, Some(e.grasp), pose, &e.outcome, scene_success, tape);
+                t.record.robustness = e.robustness.clone();
+                t
             })
             .collect()
     }

@@ -129,6 +129,10 @@ pub struct TrialRecord {
     /// before left, and `replay --verify` re-runs them in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub attempt: Option<usize>,
+    /// Under uncertainty: the grasp's samples after this nominal trial, each with its draw and
+    /// outcome (what `replay --verify` re-runs), and the p they add up to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<crate::trial::uncertainty::Robustness>,
 }
 
 /// One iteration of the swarm on `/pso`.

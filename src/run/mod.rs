@@ -25,6 +25,7 @@ use crate::pipeline::{self, Executed, FaultedGrasp, PrepareError, Prepared};
 use crate::record::{InOrder, RecordError, Recorder, SceneRecording};
 use crate::scene::world::SettleReport;
 use crate::scene::{MeshCache, Scene, Suite};
+use crate::trial::uncertainty::{grasp_seed, Robustness, Sampling};
 use crate::trial::Outcome;
 use crate::util::Progress;
 pub use report::Report;
@@ -38,6 +39,8 @@ pub struct RunConfig {
     /// Seconds an external detector may take per image (default
     /// [`DetectorSettings::new`]'s).
     pub detector_timeout_s: Option<f32>,
+    /// Each executed grasp also tried under uncertainty (`--samples N`); none: once.
+    pub sampling: Option<Sampling>,
 }
 
 /// Which scenes `run` clears ([`crate::pipeline::clear`]) instead of grasping once.
@@ -93,6 +96,26 @@ pub struct SceneResult {
     pub mass_kg: Option<f32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub friction: Option<f32>,
+    /// Under uncertainty (`--samples N`): the best executed grasp's probability of success and
+    /// its Wilson 95 % interval (a cleared scene's: its first attempt's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_success: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_success_ci95: Option<(f32, f32)>,
+}
+
+impl SceneResult {
+    /// The executed grasp's samples that set the scene's `p_success`: the best p, the best rank
+    /// among equals.
+    pub fn best_sampled(&self) -> Option<&Robustness> {
+        self.executed
+            .iter()
+            .filter_map(|e| e.robustness.as_ref())
+            .fold(None, |best: Option<&Robustness>, r| match best {
+                Some(b) if b.p_success >= r.p_success => Some(b),
+                _ => Some(r),
+            })
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -220,10 +243,12 @@ impl SuiteRun<'_> {
                 } else {
                     pipeline::execute(&prepared, self.gripper, &pose, protocol)
                 };
+                let robustness = self.sampled(&prepared, scene, rank, &pose, &outcome);
                 Executed {
                     rank,
                     grasp: *g,
                     outcome,
+                    robustness,
                 }
             })
             .collect();
@@ -251,6 +276,7 @@ impl SuiteRun<'_> {
             let trials = ctx.trials(&executed, tapes, verdict.success);
             ctx.recording(Some(&detection), log, trials)
         });
+        let executed = summarised(executed);
         let result = SceneResult {
             scene: scene.name.clone(),
             index: scene.index,
@@ -268,7 +294,10 @@ impl SuiteRun<'_> {
             round: None,
             mass_kg: (scene.objects.len() == 1).then(|| prepared.world.objects[0].mass_kg),
             friction: (scene.objects.len() == 1).then(|| scene.objects[0].friction),
-        };
+            p_success: None,
+            p_success_ci95: None,
+        }
+        .with_p();
         Ok((
             result,
             vec![prepared.frame.rgb],
@@ -344,6 +373,10 @@ impl SuiteRun<'_> {
                 detect_ms: detection.millis,
                 unsettled: !after.settle.at_rest,
             };
+            // Under uncertainty the first attempt is sampled, each sample from the scene it met.
+            let robustness = (index == 0)
+                .then(|| self.sampled(&prepared, scene, 0, &pose, &outcome))
+                .flatten();
             if let Some(tape) = tape {
                 let mut trial = ctx.trial_from(
                     0,
@@ -355,6 +388,7 @@ impl SuiteRun<'_> {
                     settled,
                 );
                 trial.record.attempt = Some(index);
+                trial.record.robustness = robustness.clone();
                 if index > 0 {
                     // The ground truth is of the first image only.
                     trial.record.rectangle = None;
@@ -381,6 +415,7 @@ impl SuiteRun<'_> {
                         rank: 0,
                         grasp,
                         outcome: outcome.clone(),
+                        robustness: robustness.map(|r| r.summary()),
                     },
                 ));
             }
@@ -426,8 +461,56 @@ impl SuiteRun<'_> {
             round: Some(round),
             mass_kg: None,
             friction: None,
-        };
+            p_success: None,
+            p_success_ci95: None,
+        }
+        .with_p();
         Ok((result, images, recordings))
+    }
+}
+
+impl SuiteRun<'_> {
+    /// An executed grasp's samples under the run's uncertainty (none when it does not sample),
+    /// seeded from the suite's seed, the scene's place and the grasp's rank.
+    fn sampled(
+        &self,
+        prepared: &Prepared,
+        scene: &Scene,
+        rank: usize,
+        pose: &GraspPose,
+        outcome: &Outcome,
+    ) -> Option<Robustness> {
+        let sampling = self.cfg.sampling.as_ref()?;
+        let held = prepared.settle.at_rest && outcome.success && !outcome.reason.is_fault();
+        Some(pipeline::execute::execute_samples(
+            prepared,
+            self.gripper,
+            pose,
+            &self.suite.spec,
+            sampling,
+            grasp_seed(self.suite.spec.seed, scene.index, rank),
+            (held, outcome),
+        ))
+    }
+}
+
+/// The executed grasps as a report keeps them: their samples counted, not listed.
+fn summarised(executed: Vec<Executed>) -> Vec<Executed> {
+    executed
+        .into_iter()
+        .map(|e| Executed {
+            robustness: e.robustness.map(|r| r.summary()),
+            ..e
+        })
+        .collect()
+}
+
+impl SceneResult {
+    /// Sets `p_success` from the executed grasps' samples.
+    fn with_p(mut self) -> SceneResult {
+        let best = self.best_sampled().map(|r| (r.p_success, r.p_success_ci95));
+        (self.p_success, self.p_success_ci95) = (best.map(|b| b.0), best.map(|b| b.1));
+        self
     }
 }
 
@@ -542,6 +625,8 @@ pub struct RunJob {
     pub detector_timeout_s: Option<f32>,
     /// The report the review page compares with (`--baseline`).
     pub baseline: Option<Report>,
+    /// Each executed grasp also tried under uncertainty (`--samples N`).
+    pub sampling: Option<Sampling>,
 }
 
 /// What a finished `run` wrote.
@@ -590,6 +675,7 @@ impl RunJob {
             seed: self.seed,
             clearing: self.clearing,
             detector_timeout_s: self.detector_timeout_s,
+            sampling: self.sampling.clone(),
         };
         let recorder = if self.record {
             let identity = RunIdentity {
@@ -661,6 +747,12 @@ impl RunJob {
             }
             None => None,
         };
+        let threshold = self
+            .sampling
+            .as_ref()
+            .map_or(crate::trial::uncertainty::ROBUST_THRESHOLD, |s| {
+                s.robust_threshold
+            });
         let report = Report {
             graspsim_version: crate::VERSION.into(),
             git_commit: crate::util::git_commit(),
@@ -672,14 +764,15 @@ impl RunJob {
             model_sha256: self.model.as_ref().map(|m| m.sha256.clone()),
             top_k: self.top_k,
             seed: self.seed,
-            rows: report::rows(&scenes),
-            by_property: report::property_rows(&scenes),
+            rows: report::rows_at(&scenes, threshold),
+            by_property: report::property_rows_at(&scenes, threshold),
             scenes,
             interrupted: output.interrupted,
             recording,
             shard: self.suite.shard,
             recordings: Vec::new(),
             max_failures,
+            sampling: self.sampling.clone(),
         };
         let (report_path, contact_sheet_path) = output_paths(&self.out_dir);
         let json = serde_json::to_string_pretty(&report).expect("the report serialises");

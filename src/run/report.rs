@@ -7,6 +7,7 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::SceneResult;
+use crate::trial::uncertainty::{Sampling, ROBUST_THRESHOLD};
 
 /// One row of the table.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -45,6 +46,16 @@ pub struct Row {
     pub faults: usize,
     pub mean_detect_ms: f32,
     pub mean_trial_ms: f32,
+    /// Under uncertainty (`--samples N`): the mean over the scenes of their best executed
+    /// grasp's p (a scene without one counts 0), in percent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_success_mean_pct: Option<f32>,
+    /// Its 95 % interval: the mean ± 1.96 standard errors of the samples' binomial noise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_success_mean_ci95_pct: Option<(f32, f32)>,
+    /// Scenes whose best executed grasp reaches the robust threshold's p, in percent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust_success_pct: Option<f32>,
     /// Cleared scenes (rounds) among `scenes`; the fields below are over their attempts.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub rounds: usize,
@@ -114,9 +125,46 @@ pub struct Report {
     /// Failed attempts in a row that end a clearing round, when scenes were cleared.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_failures: Option<usize>,
+    /// How each executed grasp was sampled under uncertainty (`--samples N`), if it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<Sampling>,
 }
 
-fn row(family: &str, scenes: &[&SceneResult]) -> Row {
+/// The uncertainty figures of a row: none when no scene was sampled.
+fn sampled_figures(scenes: &[&SceneResult], robust_threshold: f32) -> Row {
+    if scenes.iter().all(|s| s.p_success.is_none()) {
+        return Row::default();
+    }
+    let n = scenes.len().max(1) as f32;
+    let p = |s: &SceneResult| s.p_success.unwrap_or(0.0);
+    let mean = scenes.iter().map(|s| p(s)).sum::<f32>() / n;
+    // The estimate's own noise: each scene's p is a binomial share of its samples.
+    let var = scenes
+        .iter()
+        .map(|s| {
+            let k = s.best_sampled().map_or(1, |r| r.samples).max(1) as f32;
+            p(s) * (1.0 - p(s)) / k
+        })
+        .sum::<f32>()
+        / (n * n);
+    let half = 1.959964 * var.sqrt();
+    let robust = scenes
+        .iter()
+        .filter(|s| s.p_success.is_some_and(|p| p >= robust_threshold))
+        .count();
+    Row {
+        p_success_mean_pct: Some(100.0 * mean),
+        p_success_mean_ci95_pct: Some((
+            100.0 * (mean - half).max(0.0),
+            100.0 * (mean + half).min(1.0),
+        )),
+        robust_success_pct: Some(100.0 * robust as f32 / n),
+        ..Row::default()
+    }
+}
+
+fn row(family: &str, scenes: &[&SceneResult], robust_threshold: f32) -> Row {
+    let sampled = sampled_figures(scenes, robust_threshold);
     let n = scenes.len();
     let count = |f: &dyn Fn(&SceneResult) -> bool| scenes.iter().filter(|s| f(s)).count();
     let pct = |k: usize| {
@@ -161,6 +209,9 @@ fn row(family: &str, scenes: &[&SceneResult]) -> Row {
         faulted_grasps: scenes.iter().map(|s| s.faulted_grasps.len()).sum(),
         mean_detect_ms: mean(&|s| s.detect_ms),
         mean_trial_ms: mean(&|s| s.trial_ms),
+        p_success_mean_pct: sampled.p_success_mean_pct,
+        p_success_mean_ci95_pct: sampled.p_success_mean_ci95_pct,
+        robust_success_pct: sampled.robust_success_pct,
         ..clearing_figures(scenes)
     }
 }
@@ -203,14 +254,27 @@ fn clearing_figures(scenes: &[&SceneResult]) -> Row {
     }
 }
 
-/// Rows per family (alphabetical) and `all` last.
+/// Rows per family (alphabetical) and `all` last; sampled scenes count as robust at the default
+/// threshold ([`rows_at`] takes another).
 pub fn rows(scenes: &[SceneResult]) -> Vec<Row> {
+    rows_at(scenes, ROBUST_THRESHOLD)
+}
+
+/// [`rows`] with sampled scenes robust when their p reaches `robust_threshold`.
+pub fn rows_at(scenes: &[SceneResult], robust_threshold: f32) -> Vec<Row> {
     let mut by: BTreeMap<&str, Vec<&SceneResult>> = BTreeMap::new();
     for s in scenes {
         by.entry(s.family.as_str()).or_default().push(s);
     }
-    let mut out: Vec<Row> = by.iter().map(|(f, v)| row(f, v)).collect();
-    out.push(row("all", &scenes.iter().collect::<Vec<_>>()));
+    let mut out: Vec<Row> = by
+        .iter()
+        .map(|(f, v)| row(f, v, robust_threshold))
+        .collect();
+    out.push(row(
+        "all",
+        &scenes.iter().collect::<Vec<_>>(),
+        robust_threshold,
+    ));
     out
 }
 
@@ -230,6 +294,11 @@ const FRICTION_BINS: &[(f32, &str)] = &[
 
 /// Rows of the one-object scenes by mass bin, then by friction bin (bins with no scene left out).
 pub fn property_rows(scenes: &[SceneResult]) -> Vec<Row> {
+    property_rows_at(scenes, ROBUST_THRESHOLD)
+}
+
+/// [`property_rows`] at another robust threshold.
+pub fn property_rows_at(scenes: &[SceneResult], robust_threshold: f32) -> Vec<Row> {
     let binned = |value: fn(&SceneResult) -> Option<f32>, bins: &[(f32, &str)]| {
         bins.iter()
             .enumerate()
@@ -243,7 +312,7 @@ pub fn property_rows(scenes: &[SceneResult]) -> Vec<Row> {
                     .iter()
                     .filter(|s| value(s).is_some_and(|v| v >= lo && v < *hi))
                     .collect();
-                (!inside.is_empty()).then(|| row(name, &inside))
+                (!inside.is_empty()).then(|| row(name, &inside, robust_threshold))
             })
             .collect::<Vec<_>>()
     };
@@ -349,6 +418,9 @@ impl Report {
             );
             s += "(success% and rect-acc% in the table above are of each round's first attempt)\n";
         }
+        if let Some(sampling) = &self.sampling {
+            s += &self.sampled_table(sampling);
+        }
         if self.top_k > 1 {
             s += "rect-acc% counts a scene when any of its executed rectangles passes, as success% counts any that held\n";
         }
@@ -401,8 +473,50 @@ impl Report {
         s
     }
 
+    /// Nominal success beside mean p and robust success, per family and overall.
+    fn sampled_table(&self, sampling: &Sampling) -> String {
+        let mut s = format!(
+            "under uncertainty `{}` ({} samples per executed grasp, the first nominal; robust: p ≥ {:.2}):\n\
+             {:<14} {:>6} {:>9} {:>8} {:>15} {:>8}\n",
+            sampling.name(),
+            sampling.samples,
+            sampling.robust_threshold,
+            "family",
+            "scenes",
+            "nominal%",
+            "mean p%",
+            "95 % interval",
+            "robust%"
+        );
+        for r in &self.rows {
+            let ci = r
+                .p_success_mean_ci95_pct
+                .map_or("-".into(), |(lo, hi)| format!("{lo:.1}–{hi:.1}"));
+            s += &format!(
+                "{:<14} {:>6} {:>9.1} {:>8.1} {:>15} {:>8.1}\n",
+                r.family,
+                r.scenes,
+                r.physical_success_pct,
+                r.p_success_mean_pct.unwrap_or(f32::NAN),
+                ci,
+                r.robust_success_pct.unwrap_or(f32::NAN)
+            );
+        }
+        if self.top_k > 1 {
+            s += "(a scene's p is its best executed grasp's)\n";
+        }
+        s
+    }
+
     pub fn overall(&self) -> &Row {
         self.rows.last().expect("the all row")
+    }
+
+    /// The p a robust grasp reaches in this report.
+    pub fn robust_threshold(&self) -> f32 {
+        self.sampling
+            .as_ref()
+            .map_or(ROBUST_THRESHOLD, |s| s.robust_threshold)
     }
 }
 
@@ -572,6 +686,9 @@ pub fn merge(mut shards: Vec<Report>) -> Result<Report, MergeError> {
             _ if r.top_k != first.top_k || r.seed != first.seed => {
                 Some("ran with another --top-k or --seed".into())
             }
+            _ if r.sampling != first.sampling => {
+                Some("sampled under another uncertainty (or --samples)".into())
+            }
             _ => None,
         };
         if let Some(w) = what {
@@ -602,10 +719,11 @@ pub fn merge(mut shards: Vec<Report>) -> Result<Report, MergeError> {
     }
     let mut scenes: Vec<SceneResult> = shards.iter().flat_map(|r| r.scenes.clone()).collect();
     scenes.sort_by_key(|s| s.index);
+    let threshold = first.robust_threshold();
     Ok(Report {
         command_line: format!("graspsim merge ({count} shards)"),
-        rows: rows(&scenes),
-        by_property: property_rows(&scenes),
+        rows: rows_at(&scenes, threshold),
+        by_property: property_rows_at(&scenes, threshold),
         scenes,
         interrupted: shards.iter().any(|r| r.interrupted),
         recording: None,

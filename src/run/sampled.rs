@@ -3,7 +3,6 @@
 
 use std::collections::BTreeMap;
 
-use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{given_pose, GivenGrasp, RunError};
@@ -11,7 +10,7 @@ use crate::grasp::GraspPose;
 use crate::gripper::Gripper;
 use crate::pipeline;
 use crate::scene::{MeshCache, Scene, Suite};
-use crate::trial::uncertainty::{wilson_95, Draw, Uncertainty};
+use crate::trial::uncertainty::{grasp_seed, Draw, Sampling};
 use crate::trial::Reason;
 
 /// One sample of a grasp.
@@ -28,7 +27,7 @@ pub struct Sample {
 pub struct Sampled {
     pub scene: String,
     pub grasp: GraspPose,
-    pub uncertainty: Uncertainty,
+    pub sampling: Sampling,
     pub samples: usize,
     pub held: usize,
     pub p_success: f32,
@@ -42,23 +41,15 @@ pub struct Sampled {
     pub trials: Vec<Sample>,
 }
 
-/// The seed of a scene's grasp draws: from the suite's seed and the scene's place in it, so a
-/// grasp's samples never depend on the order or the threads they run on.
-fn grasp_seed(suite: &Suite, scene: &Scene) -> u64 {
-    (suite.spec.seed ^ 0x0005_EED0_F5A3_F1E5_u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (scene.index as u64).wrapping_mul(0xD1B5_4A32_D192_ED03)
-}
-
-/// Tries `given` `samples` times under `uncertainty` (in parallel on the current rayon pool;
-/// the result does not depend on it).
+/// Tries `given` `sampling.samples` times (in parallel on the current rayon pool; the result
+/// does not depend on it), its draws seeded as `run` seeds a scene's best grasp (rank 0).
 pub fn try_samples(
     suite: &Suite,
     scene: &Scene,
     gripper: &Gripper,
     cache: &MeshCache,
     given: GivenGrasp,
-    uncertainty: &Uncertainty,
-    samples: usize,
+    sampling: &Sampling,
 ) -> Result<Sampled, RunError> {
     let prepared =
         pipeline::prepare(suite, scene, cache, None).map_err(|source| RunError::Prepare {
@@ -67,37 +58,41 @@ pub fn try_samples(
         })?;
     let (_, pose) = given_pose(&prepared, given)?;
     let fault = prepared.not_at_rest();
-    let seed = grasp_seed(suite, scene);
-    let protocol = &suite.spec.trial;
-    let trials: Vec<Sample> = (0..samples)
-        .into_par_iter()
-        .map(|k| {
-            let draw = uncertainty.draw(seed, k as u64);
-            let mut world = prepared.world.clone();
-            draw.apply(&mut world);
-            let o = crate::trial::run(&mut world, gripper, &draw.grasp(&pose), protocol);
-            Sample {
-                sample: k,
-                draw,
-                success: fault.is_none() && o.success,
-                reason: o.reason,
-            }
-        })
+    let nominal = pipeline::execute(&prepared, gripper, &pose, &suite.spec.trial);
+    let nominal_success = fault.is_none() && nominal.success && !nominal.reason.is_fault();
+    let seed = grasp_seed(suite.spec.seed, scene.index, 0);
+    let r = pipeline::execute::execute_samples(
+        &prepared,
+        gripper,
+        &pose,
+        &suite.spec,
+        sampling,
+        seed,
+        (nominal_success, &nominal),
+    );
+    let first = Sample {
+        sample: 0,
+        draw: Draw::NOMINAL,
+        success: nominal_success,
+        reason: nominal.reason,
+    };
+    let trials = std::iter::once(first)
+        .chain(r.trials.iter().map(|t| Sample {
+            sample: t.sample,
+            draw: t.draw.clone(),
+            success: t.success,
+            reason: t.outcome.reason,
+        }))
         .collect();
-    let held = trials.iter().filter(|t| t.success).count();
-    let mut failures = BTreeMap::new();
-    for t in trials.iter().filter(|t| !t.success) {
-        *failures.entry(super::report::snake(&t.reason)).or_insert(0) += 1;
-    }
     Ok(Sampled {
         scene: scene.name.clone(),
         grasp: pose,
-        uncertainty: *uncertainty,
-        samples,
-        held,
-        p_success: held as f32 / samples.max(1) as f32,
-        p_success_ci95: wilson_95(held, samples),
-        failures,
+        sampling: sampling.clone(),
+        samples: r.samples,
+        held: r.held,
+        p_success: r.p_success,
+        p_success_ci95: r.p_success_ci95,
+        failures: r.failures,
         fault,
         trials,
     })

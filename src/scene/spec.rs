@@ -31,6 +31,10 @@ pub struct SuiteSpec {
     pub render: RenderSpec,
     #[serde(default)]
     pub trial: TrialSpec,
+    /// How each executed grasp is sampled under a real robot's uncertainty (`run --samples`
+    /// overrides it); none when absent.
+    #[serde(default)]
+    pub uncertainty: Option<crate::trial::uncertainty::UncertaintySpec>,
     #[serde(default)]
     pub scenes: Vec<SceneSpec>,
 }
@@ -518,6 +522,10 @@ pub struct TrialSpec {
     /// Optional shake during the hold: the palm swings sideways (world x) this far at `shake_hz`.
     pub shake_amplitude_m: f32,
     pub shake_hz: f32,
+    /// The robot's height error in one sampled trial: the fingertips land this much above (or
+    /// below) where the height rule puts them. Never read from a suite (a sample's draw sets it).
+    #[serde(skip)]
+    pub height_error_m: f32,
 }
 
 impl Default for TrialSpec {
@@ -537,6 +545,7 @@ impl Default for TrialSpec {
             success_lift_m: 0.10,
             shake_amplitude_m: 0.0,
             shake_hz: 2.0,
+            height_error_m: 0.0,
         }
     }
 }

@@ -430,6 +430,10 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
             ))
         }
     };
+    if let Some(u) = &s.uncertainty {
+        u.resolve()
+            .map_err(|e| ("uncertainty".to_string(), e))?;
+    }
     let c = &s.camera;
     c.check()?;
     pos(c.m_per_px, "camera.m_per_px")?;

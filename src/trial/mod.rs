@@ -205,7 +205,7 @@ pub fn run_observed(
             .min(top * spec.fingertip_height_fraction)
             .max(under_palm - 0.8 * gripper.reach_m())
             .max(spec.table_clearance_m)
-    });
+    }) + spec.height_error_m;
     let grasp_z = tip_z + tip_below_tcp;
     outcome.grasp_height_m = grasp_z;
     let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
