@@ -103,7 +103,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let gripper = a.gripper.load(Some(&suite), &cache)?;
             if let Some(sa) = a.sampling.sampling(&suite)? {
                 let run = graspsim::run::sampled::try_samples;
-                let s = (a.jobs.pool()?).install(|| run(&suite, scene, &gripper, &cache, given, &sa))?;
+                let s = (a.jobs.pool()?)
+                    .install(|| run(&suite, scene, &gripper, &cache, given, &sa))?;
                 outln!("{}", serde_json::to_string_pretty(&s)?);
                 return Ok(ExitCode::SUCCESS);
             }
@@ -376,7 +377,10 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
             out_dir.display()
         );
     }
-    let (gripper, sampling) = (a.gripper.load(Some(&suite), cache)?, a.sampling.sampling(&suite)?);
+    let (gripper, sampling) = (
+        a.gripper.load(Some(&suite), cache)?,
+        a.sampling.sampling(&suite)?,
+    );
     let job = graspsim::run::RunJob {
         model: a.detector.model()?,
         detector: a.detector.detector.clone(),

@@ -118,6 +118,7 @@ fn a_run_repeats_over_thread_counts_and_its_report_adds_up() {
         shard: None,
         recordings: Vec::new(),
         max_failures: None,
+        sampling: None,
     };
     let mut better = one.clone();
     better[1].success = true;
@@ -616,4 +617,31 @@ fn a_suite_without_ground_truth_runs_on_physics_alone() {
         list.status.success() && listed.matches("no ground truth").count() == 2,
         "{listed}"
     );
+}
+
+#[test]
+fn a_shard_of_a_suite_with_meshes_is_judged_against_its_cached_ground_truth() {
+    // The ground truth depends on every file the suite loads; a shard loads only some of them,
+    // and was once refused as stale ("labelled with objects/cross.obj, which is no longer
+    // loaded").
+    let dir = tempfile::tempdir().unwrap();
+    let suite = common::repo("scenes/unseen.toml");
+    let o = common::graspsim(
+        &[
+            "run",
+            suite.to_str().unwrap(),
+            "--shard",
+            "7/8",
+            "--detector",
+            "antipodal",
+            "--no-record",
+            "--out",
+            "out",
+        ],
+        dir.path(),
+    );
+    let text = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{text}");
+    let r = report::read(&dir.path().join("out/shard-007-of-008/report.json")).unwrap();
+    assert!(r.overall().unjudged == 0 && r.overall().scenes > 0, "{r:?}");
 }

@@ -10,7 +10,7 @@ use graspsim::grasp::GraspPose;
 use graspsim::run::sampled::{try_samples, Sampled};
 use graspsim::run::{try_grasp, GivenGrasp};
 use graspsim::scene::{MeshCache, Suite};
-use graspsim::trial::uncertainty::{preset, Draw};
+use graspsim::trial::uncertainty::{preset, Draw, Sampling, ROBUST_THRESHOLD};
 
 /// A standing 5 cm cylinder and a 5 cm cube.
 fn suite(dir: &Path) -> Suite {
@@ -36,7 +36,7 @@ fn world(opening_m: f32) -> GivenGrasp {
 }
 
 fn sampled(s: &Suite, scene: &str, opening_m: f32, uncertainty: &str, n: usize) -> Sampled {
-    let u = preset(uncertainty).unwrap();
+    let sampling = Sampling::new(preset(uncertainty).unwrap(), n, ROBUST_THRESHOLD);
     let scene = s.scene(scene).unwrap();
     try_samples(
         s,
@@ -44,8 +44,7 @@ fn sampled(s: &Suite, scene: &str, opening_m: f32, uncertainty: &str, n: usize) 
         &gripper(),
         &MeshCache::default(),
         world(opening_m),
-        &u,
-        n,
+        &sampling,
     )
     .unwrap()
 }
@@ -87,7 +86,7 @@ fn samples_do_not_depend_on_the_threads_and_the_first_is_the_nominal_trial() {
     let outcomes = |x: &Sampled| {
         x.trials
             .iter()
-            .map(|t| (t.sample, t.draw, t.success, t.reason))
+            .map(|t| (t.sample, t.draw.clone(), t.success, t.reason))
             .collect::<Vec<_>>()
     };
     assert_eq!(outcomes(&one), outcomes(&two));
@@ -109,4 +108,191 @@ fn samples_do_not_depend_on_the_threads_and_the_first_is_the_nominal_trial() {
     let single = sampled(&s, "cylinder", 0.052, "typical", 1);
     assert_eq!(single.trials.len(), 1);
     assert_eq!(single.trials[0].reason, nominal.outcome.reason);
+}
+
+/// `run` of `scenes/unseen.toml` (one shard of eight, to stay quick) with the given extra flags;
+/// the report.
+fn unseen_run(dir: &Path, out: &str, extra: &[&str]) -> (serde_json::Value, String) {
+    let (suite, model) = (
+        common::repo("scenes/unseen.toml"),
+        common::repo("models/graspingnet.safetensors"),
+    );
+    let args = [
+        &[
+            "run",
+            suite.to_str().unwrap(),
+            "--shard",
+            "1/8",
+            "--no-record",
+        ][..],
+        &["--model", model.to_str().unwrap()],
+        &["--out", out, "--jobs", "2"],
+        extra,
+    ]
+    .concat();
+    let o = common::graspsim(&args, dir);
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        o.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let path = dir.join(out).join("shard-001-of-008/report.json");
+    let text = std::fs::read_to_string(path).unwrap();
+    (serde_json::from_str(&text).unwrap(), stdout)
+}
+
+/// A report's scenes without what differs between any two runs (wall times).
+fn scenes_without_timings(r: &serde_json::Value) -> Vec<serde_json::Value> {
+    let mut scenes = r["scenes"].as_array().unwrap().clone();
+    for s in &mut scenes {
+        let s = s.as_object_mut().unwrap();
+        s.remove("detect_ms");
+        s.remove("trial_ms");
+        for e in s["executed"].as_array_mut().unwrap() {
+            let e = e.as_object_mut().unwrap();
+            e["outcome"].as_object_mut().unwrap().remove("wall_ms");
+            e.remove("robustness");
+        }
+        s.remove("p_success");
+        s.remove("p_success_ci95");
+    }
+    scenes
+}
+
+#[test]
+fn run_with_samples_reports_nominal_mean_p_and_robust_success_and_its_nominal_is_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, _) = unseen_run(dir.path(), "plain", &[]);
+    let (one, _) = unseen_run(dir.path(), "one", &["--samples", "1"]);
+    let (sampled, table) = unseen_run(
+        dir.path(),
+        "sampled",
+        &["--samples", "16", "--uncertainty", "typical"],
+    );
+    // `--samples 1` is the run without samples; the nominal trials of 16 are too, scene by scene.
+    assert_eq!(scenes_without_timings(&plain), scenes_without_timings(&one));
+    assert!(one.get("sampling").is_none() && one["scenes"][0].get("p_success").is_none());
+    assert_eq!(
+        scenes_without_timings(&plain),
+        scenes_without_timings(&sampled)
+    );
+    let scenes = sampled["scenes"].as_array().unwrap();
+    assert!(scenes.len() >= 3, "{}", scenes.len());
+    for s in scenes {
+        let p = s["p_success"].as_f64().unwrap();
+        let ci = s["p_success_ci95"].as_array().unwrap();
+        let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+        assert!(lo <= p && p <= hi && (0.0..=1.0).contains(&p), "{s}");
+        let r = &s["executed"][0]["robustness"];
+        assert_eq!(r["samples"], 16);
+        let failed: u64 = r["failures"]
+            .as_object()
+            .map_or(0, |f| f.values().map(|v| v.as_u64().unwrap()).sum());
+        assert_eq!(failed + r["held"].as_u64().unwrap(), 16, "{r}");
+        // A nominal failure is one of the failed samples.
+        if !s["success"].as_bool().unwrap() {
+            assert!(p < 1.0, "{s}");
+        }
+    }
+    let mean = scenes
+        .iter()
+        .map(|s| s["p_success"].as_f64().unwrap())
+        .sum::<f64>()
+        / scenes.len() as f64;
+    let robust = scenes
+        .iter()
+        .filter(|s| s["p_success"].as_f64().unwrap() >= 0.9)
+        .count() as f64
+        / scenes.len() as f64;
+    for row in sampled["rows"].as_array().unwrap() {
+        assert!(row["p_success_mean_pct"].is_number(), "{row}");
+        assert!(row["robust_success_pct"].is_number(), "{row}");
+    }
+    let all = sampled["rows"].as_array().unwrap().last().unwrap();
+    assert!((all["p_success_mean_pct"].as_f64().unwrap() - 100.0 * mean).abs() < 1e-3);
+    assert!((all["robust_success_pct"].as_f64().unwrap() - 100.0 * robust).abs() < 1e-3);
+    assert_eq!(
+        all["physical_success_pct"],
+        plain["rows"].as_array().unwrap().last().unwrap()["physical_success_pct"]
+    );
+    // The regression check compares mean p with its interval: a point lower is noise, a
+    // third lower is a regression.
+    let base: graspsim::run::Report = serde_json::from_value(sampled.clone()).unwrap();
+    let lowered = |by: f32| {
+        let mut r = base.clone();
+        for s in &mut r.scenes {
+            s.p_success = s.p_success.map(|p| (p - by).max(0.0));
+        }
+        r.rows = graspsim::run::report::rows_at(&r.scenes, 0.9);
+        r
+    };
+    let noise = graspsim::run::report::compare(&base, &lowered(0.01), 0.5);
+    let (d, half) = noise.p_mean_drop.unwrap();
+    assert!(d > 0.5 && d < half && !noise.regressed, "{noise:?}");
+    let real = graspsim::run::report::compare(&base, &lowered(0.35), 0.5);
+    assert!(real.regressed, "{real:?}");
+    assert!(real.summary().contains("mean p"), "{}", real.summary());
+    assert!(
+        table.contains("under uncertainty `typical` (16 samples")
+            && table.contains("mean p%")
+            && table.contains("robust%"),
+        "{table}"
+    );
+}
+
+#[test]
+fn a_suite_names_its_uncertainty_and_bad_figures_are_refused_by_name() {
+    use graspsim::trial::uncertainty::{Sampling, ROBUST_THRESHOLD};
+    let dir = tempfile::tempdir().unwrap();
+    let write = |extra: &str| {
+        let p = dir.path().join("s.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "name = \"s\"\n{extra}\n[[scenes]]\nname = \"c\"\n[[scenes.objects]]\nshape = \"box\"\nsize_m = [0.05, 0.05, 0.05]\n"
+            ),
+        )
+        .unwrap();
+        Suite::load(&p)
+    };
+    let s = write("[uncertainty]\npreset = \"typical\"\nsamples = 8\ngrasp_yaw_deg = 5.0").unwrap();
+    let chosen = Sampling::choose(s.spec.uncertainty.as_ref(), None, None, None)
+        .unwrap()
+        .unwrap();
+    assert_eq!(chosen.samples, 8);
+    assert_eq!(chosen.uncertainty.grasp_yaw_deg, 5.0);
+    assert_eq!(
+        chosen.uncertainty.grasp_xy_mm,
+        preset("typical").unwrap().grasp_xy_mm
+    );
+    assert_eq!(chosen.name(), "custom");
+    assert_eq!(chosen.robust_threshold, ROBUST_THRESHOLD);
+    // The command line overrides it; one sample is no sampling.
+    let cli = Sampling::choose(
+        s.spec.uncertainty.as_ref(),
+        Some(4),
+        Some("harsh"),
+        Some(0.8),
+    )
+    .unwrap()
+    .unwrap();
+    assert_eq!(
+        (cli.samples, cli.name(), cli.robust_threshold),
+        (4, "harsh", 0.8)
+    );
+    assert!(
+        Sampling::choose(s.spec.uncertainty.as_ref(), Some(1), None, None)
+            .unwrap()
+            .is_none()
+    );
+    for (bad, field) in [
+        ("[uncertainty]\ngrasp_xy_mm = -1.0", "grasp_xy_mm"),
+        ("[uncertainty]\npreset = \"wild\"", "calibrated"),
+        ("[uncertainty]\nrobust_threshold = 2.0", "robust_threshold"),
+        ("[uncertainty]\nsigma = 2.0", "sigma"),
+    ] {
+        let e = write(bad).err().unwrap().to_string();
+        assert!(e.contains(field), "{bad}: {e}");
+    }
 }

@@ -657,6 +657,10 @@ pub struct Regression {
     pub drop_points: f32,
     /// Scenes that held in the baseline and fail now.
     pub newly_failing: Vec<String>,
+    /// When both runs sampled under uncertainty: the drop in mean p (points) and the half-width
+    /// of its 95 % interval; the verdict is then on mean p, and a drop inside the interval is
+    /// the samples' noise, not a regression.
+    pub p_mean_drop: Option<(f32, f32)>,
     pub regressed: bool,
 }
 
@@ -740,6 +744,18 @@ impl Regression {
             "against the baseline: physical success {:+.1} points\n",
             -self.drop_points
         );
+        if let Some((d, half)) = self.p_mean_drop {
+            s += &format!(
+                "against the baseline: mean p {:+.1} ± {half:.1} points (95 %; the verdict is on \
+                 mean p{})\n",
+                -d,
+                if d > 0.0 && d <= half {
+                    ", and this drop is within the samples' noise"
+                } else {
+                    ""
+                }
+            );
+        }
         for n in &self.newly_failing {
             s += &format!("  newly failing: {n}\n");
         }
@@ -779,9 +795,23 @@ pub fn compare(baseline: &Report, now: &Report, max_drop_points: f32) -> Regress
         .map(|s| s.scene.clone())
         .collect();
     let drop = baseline.overall().physical_success_pct - now.overall().physical_success_pct;
+    let sampled = |r: &Report| {
+        let all = r.overall();
+        all.p_success_mean_pct
+            .zip(all.p_success_mean_ci95_pct)
+            .map(|(m, (lo, hi))| (m, (hi - lo) / 2.0))
+    };
+    let p_mean_drop = sampled(baseline)
+        .zip(sampled(now))
+        .map(|((b, hb), (n, hn))| (b - n, (hb * hb + hn * hn).sqrt()));
+    let regressed = match p_mean_drop {
+        Some((d, half)) => d > max_drop_points && d > half,
+        None => drop > max_drop_points,
+    };
     Regression {
         drop_points: drop,
         newly_failing,
-        regressed: drop > max_drop_points,
+        p_mean_drop,
+        regressed,
     }
 }

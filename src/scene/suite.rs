@@ -35,6 +35,9 @@ pub struct Suite {
     pub hash: String,
     /// Set when `scenes` is one shard of the suite's scenes.
     pub shard: Option<Shard>,
+    /// A shard's: the whole suite's input files (its cached ground truth depends on all of
+    /// them, not only on the files its own scenes load).
+    pub unsharded_files: Option<Vec<PathBuf>>,
 }
 
 /// One of `count` parts of a suite: the scenes at positions `index`, `index + count`, … (dealt
@@ -162,6 +165,9 @@ impl Suite {
     /// meshes those name. What a cached result of the suite depends on.
     pub fn input_files(&self) -> Vec<PathBuf> {
         use crate::scene::object::Shape;
+        if let Some(f) = &self.unsharded_files {
+            return f.clone();
+        }
         let mut files = std::collections::BTreeSet::new();
         for o in self.scenes.iter().flat_map(|s| &s.objects) {
             match &o.shape {
@@ -369,6 +375,7 @@ impl Suite {
             spec,
             scenes,
             shard: None,
+            unsharded_files: None,
         })
     }
 
@@ -383,6 +390,7 @@ impl Suite {
             .map(|(_, sc)| sc.clone())
             .collect();
         s.shard = Some(shard);
+        s.unsharded_files = Some(self.input_files());
         s
     }
 
@@ -431,8 +439,7 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         }
     };
     if let Some(u) = &s.uncertainty {
-        u.resolve()
-            .map_err(|e| ("uncertainty".to_string(), e))?;
+        u.resolve().map_err(|e| ("uncertainty".to_string(), e))?;
     }
     let c = &s.camera;
     c.check()?;

@@ -237,6 +237,7 @@ impl Batch {
             }],
             hash: String::new(),
             shard: None,
+            unsharded_files: None,
         })
     }
 }

@@ -449,11 +449,7 @@ pub struct SampleTrial {
 
 impl Robustness {
     /// From the nominal trial (whether it held, and its outcome) and the samples after it.
-    pub fn new(
-        nominal: (bool, &Outcome),
-        seed: u64,
-        trials: Vec<SampleTrial>,
-    ) -> Robustness {
+    pub fn new(nominal: (bool, &Outcome), seed: u64, trials: Vec<SampleTrial>) -> Robustness {
         let samples = trials.len() + 1;
         let held = nominal.0 as usize + trials.iter().filter(|t| t.success).count();
         let mut failures = BTreeMap::new();
