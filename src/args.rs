@@ -191,7 +191,7 @@ pub struct TryArgs {
 #[derive(Args)]
 pub struct SamplingArgs {
     /// Try each executed grasp N times, each in a fresh copy of the settled scene with its own
-    /// draw of the uncertainty (sample 1 is the nominal trial): p_success with its 95 % interval
+    /// draw of the uncertainty (sample 0 is the nominal trial): p_success with its 95 % interval
     /// (default: the suite's [uncertainty] samples, else 1, the nominal trial alone).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100000))]
     pub samples: Option<u32>,
@@ -255,6 +255,10 @@ pub struct LabelArgs {
     /// scene: label shards without it, then run the same command unsharded with it.
     #[arg(long)]
     pub update_ground_truth: bool,
+    /// Robust labels: a candidate that held is a positive only when its p over N samples
+    /// reaches the robust threshold (see --samples, --uncertainty, --robust-threshold).
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
     #[command(flatten)]
     pub shard: ShardArg,
     #[command(flatten)]

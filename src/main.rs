@@ -255,7 +255,8 @@ fn label_command(a: args::LabelArgs, cache: &MeshCache) -> Result<ExitCode> {
         .update_ground_truth
         .then(|| label::truth::path(&suite))
         .transpose()?;
-    let settings = label::LabelSettings::new(a.candidates, a.seed.unwrap_or(suite.spec.seed));
+    let mut settings = label::LabelSettings::new(a.candidates, a.seed.unwrap_or(suite.spec.seed));
+    settings.sampling = a.sampling.sampling(&suite)?;
     let bar = TerminalBar::new("candidates");
     let labelled = a
         .jobs

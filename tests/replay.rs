@@ -37,6 +37,11 @@ fn ok(out: &Output) -> String {
 /// A labelled one-scene suite with its own copies of the gripper and the model, and a recorded
 /// pso-cnn run of it (top 2) in `out/run.mcap`.
 fn recorded() -> (tempfile::TempDir, PathBuf) {
+    recorded_with(&[])
+}
+
+/// [`recorded`] with more flags for `run`.
+fn recorded_with(extra: &[&str]) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::create_dir_all(d.join("grip")).unwrap();
@@ -60,19 +65,17 @@ fn recorded() -> (tempfile::TempDir, PathBuf) {
     )
     .unwrap();
     common::label_ground_truth(&suite, &g, d, 12);
-    ok(&graspsim(
-        &[
-            "run",
-            "s.toml",
-            "--top-k",
-            "2",
-            "--out",
-            "out",
-            "--model",
-            "models/graspingnet.safetensors",
-        ],
-        d,
-    ));
+    let run = [
+        "run",
+        "s.toml",
+        "--top-k",
+        "2",
+        "--out",
+        "out",
+        "--model",
+        "models/graspingnet.safetensors",
+    ];
+    ok(&graspsim(&[&run[..], extra].concat(), d));
     let path = d.join("out/run.mcap");
     (dir, path)
 }
@@ -243,4 +246,54 @@ fn a_recording_cut_at_any_byte_lists_its_complete_trials() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && err.contains("incomplete"), "{err}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("cube"));
+}
+
+#[test]
+fn a_sampled_run_records_every_sample_and_verify_re_runs_them() {
+    let (dir, path) = recorded_with(&["--samples", "4", "--uncertainty", "typical"]);
+    let d = dir.path();
+    let file = path.to_str().unwrap();
+    let text = ok(&graspsim(&["replay", file, "--list"], d));
+    assert!(
+        text.contains("p (samples)") && text.contains("(4)"),
+        "{text}"
+    );
+    let rows: serde_json::Value =
+        serde_json::from_str(&ok(&graspsim(&["replay", file, "--list", "--json"], d))).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/report.json")).unwrap()).unwrap();
+    for (row, e) in rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(report["scenes"][0]["executed"].as_array().unwrap())
+    {
+        assert_eq!(row["p_success"], e["robustness"]["p_success"], "{row} {e}");
+        assert_eq!(row["samples"], 4);
+    }
+    // Two grasps, three samples each after the nominal one.
+    let text = ok(&graspsim(&["replay", file, "--verify"], d));
+    assert!(
+        text.contains("2 trial(s) and 6 sample(s) under uncertainty re-run: all reproduce"),
+        "{text}"
+    );
+    // A sample whose recorded lift was edited no longer reproduces, and says which.
+    let rec = Recording::open(&path).unwrap();
+    let edited = d.join("edited.mcap");
+    let mut first = true;
+    rewrite(&rec, &edited, |topic, data| {
+        if topic == "/trial" && first {
+            first = false;
+            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+            v["robustness"]["trials"][1]["outcome"]["lift_m"] = serde_json::json!(0.5);
+            *data = serde_json::to_vec(&v).unwrap();
+        }
+    });
+    let out = graspsim(&["replay", edited.to_str().unwrap(), "--verify"], d);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(5), "{text}");
+    assert!(
+        text.contains("trial 1 (cube): sample 2: lift_m: recorded 0.5"),
+        "{text}"
+    );
 }

@@ -24,6 +24,7 @@ use crate::scene::spec::ObjectSpec;
 use crate::scene::suite::Scene;
 use crate::scene::world::{ObjectPose, SettleReport};
 use crate::scene::{MeshCache, SceneError, Suite};
+use crate::trial::uncertainty::{grasp_seed, Sampling};
 use crate::trial::{Outcome, Reason};
 use crate::util::mix_seed;
 pub use sample::{Candidate, CandidateKind};
@@ -68,6 +69,10 @@ pub struct LabelSettings {
     pub margin_m: [f32; 2],
     /// Seed of the candidate draw; the scene index is mixed in.
     pub seed: u64,
+    /// Robust labels (`label --samples N`): a candidate that held is a positive only when its p
+    /// under this uncertainty reaches the threshold, and a negative otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<Sampling>,
 }
 
 impl LabelSettings {
@@ -78,6 +83,7 @@ impl LabelSettings {
             jaw_m: vec![0.015, 0.02, 0.025],
             margin_m: [0.006, 0.02],
             seed,
+            sampling: None,
         }
     }
 }
@@ -88,6 +94,17 @@ pub struct CandidateRecord {
     pub grasp: Grasp,
     pub kind: CandidateKind,
     pub outcome: Outcome,
+    /// Under robust labelling, a candidate that held: its p over the samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_success: Option<f32>,
+}
+
+impl CandidateRecord {
+    /// A positive label: it held, and under robust labelling its p reached the threshold.
+    pub fn positive(&self, settings: &LabelSettings) -> bool {
+        let threshold = settings.sampling.as_ref().map(|s| s.robust_threshold);
+        self.outcome.success && threshold.is_none_or(|t| self.p_success.unwrap_or(0.0) >= t)
+    }
 }
 
 /// `pcdNNNN.scene.json`: the scene, how it settled, and every candidate's outcome.
@@ -141,21 +158,45 @@ pub fn label_scene(
     let candidates = sample::sample(&blobs, &params, &mut rng);
     let records: Vec<CandidateRecord> = candidates
         .par_iter()
-        .map(|c| {
+        .enumerate()
+        .map(|(i, c)| {
             let pose = prepared.frame.grasp_pose(&c.grasp);
             let mut outcome = pipeline::execute(prepared, gripper, &pose, &suite.spec.trial);
+            // Only a candidate that held can be a robust positive, so only those are sampled.
+            let p_success =
+                settings
+                    .sampling
+                    .as_ref()
+                    .filter(|_| outcome.success)
+                    .map(|sampling| {
+                        let seed = grasp_seed(settings.seed, scene.index, i);
+                        let r = pipeline::execute::execute_samples(
+                            prepared,
+                            gripper,
+                            &pose,
+                            &suite.spec,
+                            sampling,
+                            seed,
+                            (
+                                prepared.settle.at_rest && !outcome.reason.is_fault(),
+                                &outcome,
+                            ),
+                        );
+                        r.p_success
+                    });
             outcome.final_poses.clear();
             progress.inc(1);
             CandidateRecord {
                 grasp: c.grasp,
                 kind: c.kind,
                 outcome,
+                p_success,
             }
         })
         .collect();
     let successes: Vec<Grasp> = records
         .iter()
-        .filter(|r| r.outcome.success)
+        .filter(|r| r.positive(settings))
         .map(|r| r.grasp)
         .collect();
     let positives = sample::thin(&successes, px(0.004), 10.0, px(0.006));
@@ -199,6 +240,10 @@ pub struct Skipped {
     pub reason: String,
 }
 
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
 /// Statistics of a labelled folder.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LabelStats {
@@ -219,6 +264,10 @@ pub struct LabelStats {
     pub positives_per_scene_min: usize,
     pub positives_per_scene_max: usize,
     pub scenes_without_positives: Vec<String>,
+    /// Under robust labelling: candidates that held but whose p fell short of the threshold
+    /// (labelled negative).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub robust_rejected: usize,
     /// Mean wall time per scene (settle, render, every trial).
     pub seconds_per_scene: f32,
     /// Candidates executed per second of wall time in this run (NaN when all were resumed).
@@ -279,6 +328,11 @@ impl LabelStats {
                 .filter(|r| r.positives.is_empty())
                 .map(|r| r.scene.clone())
                 .collect(),
+            robust_rejected: records
+                .iter()
+                .flat_map(|r| r.candidates.iter().map(move |c| (r, c)))
+                .filter(|(r, c)| c.outcome.success && !c.positive(&r.settings))
+                .count(),
             seconds_per_scene: records.iter().map(|r| r.wall_s).sum::<f32>()
                 / records.len().max(1) as f32,
             trials_per_second: if run_trials == 0 {
@@ -330,6 +384,12 @@ impl LabelStats {
                 self.scenes_without_positives.join(", ")
             }
         );
+        if self.robust_rejected > 0 {
+            s += &format!(
+                "held but not robust (labelled negative): {}\n",
+                self.robust_rejected
+            );
+        }
         s += &format!("time per scene {:.2} s", self.seconds_per_scene);
         if self.trials_per_second.is_finite() {
             s += &format!(
@@ -413,7 +473,7 @@ pub fn label_suite(
         }
         .or_else(|| {
             (old.settings != manifest.settings)
-                .then(|| "other settings (candidates, jaws, margins or seed)".into())
+                .then(|| "other settings (candidates, jaws, margins, seed or samples)".into())
         });
         if let Some(why) = why {
             return Err(LabelError::Mismatch {
@@ -506,7 +566,7 @@ fn write_scene(out: &Path, prepared: &Prepared, record: &SceneRecord) -> Result<
     let negatives: Vec<Grasp> = record
         .candidates
         .iter()
-        .filter(|c| !c.outcome.success)
+        .filter(|c| !c.positive(&record.settings))
         .map(|c| c.grasp)
         .collect();
     let json = serde_json::to_string(record).expect("scene record serialises");

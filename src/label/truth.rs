@@ -214,7 +214,11 @@ impl GroundTruth {
                         } else {
                             r.positives.clone()
                         },
-                        negatives: r.candidates.iter().filter(|c| !c.outcome.success).count(),
+                        negatives: r
+                            .candidates
+                            .iter()
+                            .filter(|c| !c.positive(&r.settings))
+                            .count(),
                         settled_poses: r.settled_poses.clone(),
                         excluded,
                     }

@@ -136,5 +136,5 @@ pub fn execute_samples(
             }
         })
         .collect();
-    Robustness::new(nominal, seed, trials)
+    Robustness::new(nominal, sampling.uncertainty, seed, trials)
 }

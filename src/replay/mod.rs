@@ -55,6 +55,11 @@ pub struct TrialRow {
     pub wall_ms: f32,
     /// Where the trial ends on the recording's log-time axis.
     pub log_time_s: f64,
+    /// Under uncertainty: the grasp's p over its samples, and how many there were.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p_success: Option<f32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub samples: Option<usize>,
 }
 
 /// The trials of a recording with where they end in log time.
@@ -82,6 +87,8 @@ pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
             sim_time_s: r.outcome.sim_time_s,
             wall_ms: r.outcome.wall_ms,
             log_time_s: t as f64 * 1e-9,
+            p_success: r.robustness.as_ref().map(|x| x.p_success),
+            samples: r.robustness.as_ref().map(|x| x.samples),
         })
         .collect())
 }
@@ -98,8 +105,9 @@ fn fit(s: &str, width: usize) -> String {
 }
 
 pub fn list_table(rows: &[TrialRow]) -> String {
+    let sampled = rows.iter().any(|r| r.p_success.is_some());
     let mut s = format!(
-        "{:>5}  {:<24} {:<16} {:>4}  {:<8} {:<18} {:<18} {:>7} {:>8} {:>9}\n",
+        "{:>5}  {:<24} {:<16} {:>4}  {:<8} {:<18} {:<18} {:>7} {:>8} {:>9}{}\n",
         "trial",
         "scene",
         "detector",
@@ -109,7 +117,8 @@ pub fn list_table(rows: &[TrialRow]) -> String {
         format!("{:>5} {:>6} {:<5}", "IoU", "angle", "rect"),
         "sim s",
         "wall ms",
-        "log s"
+        "log s",
+        if sampled { "  p (samples)" } else { "" }
     );
     for r in rows {
         let judged = match (r.iou, r.angle_err_deg, r.rectangle_pass) {
@@ -120,8 +129,13 @@ pub fn list_table(rows: &[TrialRow]) -> String {
             _ if r.no_ground_truth => "no ground truth".into(),
             _ => format!("{:>5} {:>6} {:<5}", "-", "-", "-"),
         };
+        let p = match (r.p_success, r.samples) {
+            (Some(p), Some(n)) => format!("  {p:.2} ({n})"),
+            _ if sampled => "  -".into(),
+            _ => String::new(),
+        };
         s += &format!(
-            "{:>5}  {:<24} {:<16} {:>4}  {:<8} {:<18} {:<18} {:>7.2} {:>8.1} {:>9.2}\n",
+            "{:>5}  {:<24} {:<16} {:>4}  {:<8} {:<18} {:<18} {:>7.2} {:>8.1} {:>9.2}{p}\n",
             r.trial,
             fit(
                 &match r.attempt {
@@ -510,6 +524,8 @@ pub struct Mismatch {
 #[derive(Debug, Clone, Serialize)]
 pub struct Verification {
     pub trials: usize,
+    /// Samples under uncertainty re-run besides the trials (their nominal ones).
+    pub samples: usize,
     pub mismatches: Vec<Mismatch>,
     /// Why results may differ for reasons other than a changed simulator: another graspsim
     /// version, model or gripper than the recording's.
@@ -527,8 +543,13 @@ impl Verification {
             s += &format!("trial {} ({}): {}\n", m.trial, m.scene, m.what);
         }
         s += &format!(
-            "{} trial(s) re-run: {}\n",
+            "{} trial(s){} re-run: {}\n",
             self.trials,
+            if self.samples > 0 {
+                format!(" and {} sample(s) under uncertainty", self.samples)
+            } else {
+                String::new()
+            },
             if self.mismatches.is_empty() {
                 "all reproduce bit for bit".to_string()
             } else {
@@ -769,6 +790,13 @@ pub fn verify(
                             ),
                         ));
                     }
+                    if t.attempt == Some(0) {
+                        out.extend(
+                            sample_differences(&prepared, &gripper, &suite, t)
+                                .into_iter()
+                                .map(|d| mism(i, d)),
+                        );
+                    }
                     let now =
                         crate::trial::run(&mut world, &gripper, &t.grasp_world, &suite.spec.trial);
                     for d in outcome_differences(&t.outcome, &now) {
@@ -796,6 +824,9 @@ pub fn verify(
                 for d in outcome_differences(&t.outcome, &now) {
                     out.push(mism(i, d));
                 }
+                for d in sample_differences(&prepared, &gripper, &suite, t) {
+                    out.push(mism(i, d));
+                }
                 progress.inc(1);
             }
             out
@@ -803,9 +834,53 @@ pub fn verify(
         .collect();
     Ok(Verification {
         trials: trials.len(),
+        samples: trials
+            .iter()
+            .filter_map(|t| t.robustness.as_ref())
+            .map(|r| r.trials.len())
+            .sum(),
         mismatches: mismatches.into_iter().flatten().collect(),
         notes,
     })
+}
+
+/// A recorded grasp's samples re-run, each from the settled scene with its recorded draw (which
+/// must also be the draw its seed gives): what differs, in words (samples numbered from 0, the
+/// nominal trial).
+fn sample_differences(
+    prepared: &crate::pipeline::Prepared,
+    gripper: &Gripper,
+    suite: &Suite,
+    t: &TrialRecord,
+) -> Vec<String> {
+    let Some(r) = &t.robustness else {
+        return Vec::new();
+    };
+    let objects = prepared.world.objects.len();
+    r.trials
+        .par_iter()
+        .flat_map_iter(|s| {
+            let mut world = prepared.world.clone();
+            let (_, now) = crate::pipeline::execute::execute_drawn(
+                &mut world,
+                gripper,
+                &t.grasp_world,
+                &suite.spec,
+                &s.draw,
+            );
+            let mut out: Vec<String> = outcome_differences(&s.outcome, &now)
+                .into_iter()
+                .map(|d| format!("sample {}: {d}", s.sample))
+                .collect();
+            if r.uncertainty.draw(r.seed, s.sample as u64, objects) != s.draw {
+                out.push(format!(
+                    "sample {}: its recorded draw is not the one its seed gives",
+                    s.sample
+                ));
+            }
+            out
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -429,7 +429,8 @@ pub struct Robustness {
     /// Failed samples by reason.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub failures: BTreeMap<String, usize>,
-    /// The seed the draws came from ([`grasp_seed`]).
+    /// What the draws came from, and their seed ([`grasp_seed`]).
+    pub uncertainty: Uncertainty,
     pub seed: u64,
     /// Samples 1 onwards, each with its draw and outcome (what a recording holds and `replay
     /// --verify` re-runs; a report leaves them out).
@@ -449,7 +450,12 @@ pub struct SampleTrial {
 
 impl Robustness {
     /// From the nominal trial (whether it held, and its outcome) and the samples after it.
-    pub fn new(nominal: (bool, &Outcome), seed: u64, trials: Vec<SampleTrial>) -> Robustness {
+    pub fn new(
+        nominal: (bool, &Outcome),
+        uncertainty: Uncertainty,
+        seed: u64,
+        trials: Vec<SampleTrial>,
+    ) -> Robustness {
         let samples = trials.len() + 1;
         let held = nominal.0 as usize + trials.iter().filter(|t| t.success).count();
         let mut failures = BTreeMap::new();
@@ -463,6 +469,7 @@ impl Robustness {
             p_success: held as f32 / samples as f32,
             p_success_ci95: wilson_95(held, samples),
             failures,
+            uncertainty,
             seed,
             trials,
         }
