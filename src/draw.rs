@@ -16,6 +16,21 @@ pub const GREY: Rgb<u8> = Rgb([150, 150, 150]);
 pub const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
 pub const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 
+/// A probability as a colour: red at 0, yellow at one half, green at 1.
+pub fn by_probability(p: f32) -> Rgb<u8> {
+    let p = p.clamp(0.0, 1.0);
+    let mix = |a: Rgb<u8>, b: Rgb<u8>, t: f32| {
+        Rgb(std::array::from_fn(|k| {
+            (a.0[k] as f32 + (b.0[k] as f32 - a.0[k] as f32) * t).round() as u8
+        }))
+    };
+    if p < 0.5 {
+        mix(RED, YELLOW, 2.0 * p)
+    } else {
+        mix(YELLOW, GREEN, 2.0 * p - 1.0)
+    }
+}
+
 /// A line `width` pixels thick.
 pub fn thick_line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], color: Rgb<u8>, width: u32) {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);

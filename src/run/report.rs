@@ -543,10 +543,11 @@ pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
         );
         let mut t = image::imageops::resize(img, tw, th, image::imageops::FilterType::Triangle);
         if let Some(e) = s.executed.first() {
-            let c = if e.outcome.success {
-                draw::GREEN
-            } else {
-                draw::RED
+            // Under uncertainty the colour is the grasp's p (red 0, yellow ½, green 1).
+            let c = match &e.robustness {
+                Some(r) => draw::by_probability(r.p_success),
+                None if e.outcome.success => draw::GREEN,
+                None => draw::RED,
             };
             draw::grasp(&mut t, &e.grasp, f, c, c, 2);
         }
@@ -557,11 +558,12 @@ pub fn contact_sheet(scenes: &[SceneResult], images: &[RgbImage]) -> RgbImage {
             (cy + label_h + (tile - th) / 2) as i64,
         );
         let mark = if s.success { "ok" } else { "FAIL" };
+        let p = s.p_success.map_or(String::new(), |p| format!(" p {p:.2}"));
         draw::text(
             &mut sheet,
             cx as i32 + 2,
             cy as i32 + 3,
-            &format!("{} {mark}", s.scene),
+            &format!("{} {mark}{p}", s.scene),
             draw::BLACK,
             1,
         );
@@ -742,13 +744,13 @@ impl Regression {
     pub fn summary(&self) -> String {
         let mut s = format!(
             "against the baseline: physical success {:+.1} points\n",
-            -self.drop_points
+            0.0 - self.drop_points + 0.0
         );
         if let Some((d, half)) = self.p_mean_drop {
             s += &format!(
                 "against the baseline: mean p {:+.1} ± {half:.1} points (95 %; the verdict is on \
                  mean p{})\n",
-                -d,
+                0.0 - d + 0.0,
                 if d > 0.0 && d <= half {
                     ", and this drop is within the samples' noise"
                 } else {

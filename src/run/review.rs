@@ -197,6 +197,16 @@ fn summary_section(h: &mut String, report: &Report) {
     if clearing {
         h.push_str("<th>cleared</th><th>grasp success</th>");
     }
+    let sampled = report.sampling.as_ref();
+    if let Some(sa) = sampled {
+        let _ = write!(
+            h,
+            "<th title=\"{} samples per grasp under `{}`\">mean p</th><th>robust (p ≥ {:.2})</th>",
+            sa.samples,
+            attr(sa.name()),
+            sa.robust_threshold
+        );
+    }
     h.push_str("<th>detect ms</th><th>trial ms</th></tr></thead><tbody>\n");
     for r in &rows {
         let _ = write!(
@@ -219,6 +229,14 @@ fn summary_section(h: &mut String, report: &Report) {
                 "<td>{}</td><td>{}</td>",
                 pct(r.cleared_pct),
                 pct(r.grasp_success_pct)
+            );
+        }
+        if sampled.is_some() {
+            let _ = write!(
+                h,
+                "<td>{}</td><td>{}</td>",
+                pct(r.p_success_mean_pct),
+                pct(r.robust_success_pct)
             );
         }
         let _ = writeln!(
@@ -311,6 +329,21 @@ fn baseline_section(
         text(&baseline.suite),
         text(baseline.git_commit.as_deref().unwrap_or("unknown"))
     );
+    let r = super::report::compare(baseline, report, 0.0);
+    if let Some((drop, half)) = r.p_mean_drop {
+        let _ = writeln!(
+            h,
+            "<p>mean p <b class=\"p-change\" data-change=\"{:.1}\">{:+.1} ± {half:.1} points</b> \
+             (95 %{})</p>",
+            0.0 - drop + 0.0,
+            0.0 - drop + 0.0,
+            if drop.abs() <= half {
+                ": within the samples' noise"
+            } else {
+                ""
+            }
+        );
+    }
     let by_name: BTreeMap<&str, &SceneResult> = baseline
         .scenes
         .iter()
@@ -444,7 +477,7 @@ fn scenes_section(
          <label>sort <select id=\"f-sort\"><option value=\"index\">suite order</option>\
          <option value=\"outcome\">failures first</option><option value=\"scene\">name</option>\
          <option value=\"force\">grip force</option><option value=\"iou\">IoU</option>\
-         <option value=\"trial\">trial time</option></select></label>\
+         <option value=\"trial\">trial time</option><option value=\"p\">p success, lowest first</option></select></label>\
          <label><input type=\"checkbox\" id=\"f-gt\" checked> ground truth</label>\
          <span id=\"shown\">{n} of {n} shown</span></form>\n<div id=\"cards\">\n",
         n = report.scenes.len()
@@ -476,7 +509,7 @@ fn card(
         h,
         "<article class=\"card {outcome}\" id=\"scene-{}\" data-scene=\"{}\" data-index=\"{}\" \
          data-family=\"{}\" data-outcome=\"{outcome}\" data-reason=\"{}\" data-agreement=\"{}\" \
-         data-force=\"{force:.3}\" data-iou=\"{iou:.3}\" data-trial=\"{:.1}\"{}>\n\
+         data-force=\"{force:.3}\" data-iou=\"{iou:.3}\" data-trial=\"{:.1}\" data-p=\"{:.4}\"{}>\n\
          <h3>{} <span class=\"badge {outcome}\">{outcome}</span></h3>\n",
         s.index,
         attr(&s.scene),
@@ -485,6 +518,7 @@ fn card(
         attr(&reason),
         agreement(s),
         s.trial_ms,
+        s.p_success.unwrap_or(-1.0),
         match baseline {
             Some(b) => format!(" data-baseline=\"{}\"", outcome_name(b)),
             None => String::new(),
@@ -512,6 +546,27 @@ fn card(
             o.peak_squeeze_force_n,
             o.lift_m * 1000.0,
             o.slip_mm
+        );
+    }
+    if let Some(r) = s.best_sampled() {
+        let failures: Vec<String> = r
+            .failures
+            .iter()
+            .map(|(k, n)| format!("{} {n}", text(k)))
+            .collect();
+        let _ = write!(
+            h,
+            "<dt>p success</dt><dd class=\"p\">{:.2} (95 %: {:.2}–{:.2}; {} of {} samples held{})</dd>",
+            r.p_success,
+            r.p_success_ci95.0,
+            r.p_success_ci95.1,
+            r.held,
+            r.samples,
+            if failures.is_empty() {
+                String::new()
+            } else {
+                format!("; failed: {}", failures.join(", "))
+            }
         );
     }
     if let Some(r) = s.rectangle {
@@ -646,6 +701,7 @@ const SCRIPT: &str = r#"
       force: (a, b) => num(b, 'force') - num(a, 'force'),
       iou: (a, b) => num(b, 'iou') - num(a, 'iou'),
       trial: (a, b) => num(b, 'trial') - num(a, 'trial'),
+      p: (a, b) => (num(a, 'p') - num(b, 'p')) || num(a, 'index') - num(b, 'index'),
     }[key];
     const box = $('cards');
     cards.slice().sort(by).forEach((c) => box.appendChild(c));
