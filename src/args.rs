@@ -208,8 +208,13 @@ pub struct SamplingArgs {
 impl SamplingArgs {
     /// What to sample for `suite`: these flags over its [uncertainty].
     pub fn sampling(&self, suite: &Suite) -> Result<Option<Sampling>> {
+        self.choose(Some(suite))
+    }
+
+    /// [`Self::sampling`] where there may be no suite.
+    pub fn choose(&self, suite: Option<&Suite>) -> Result<Option<Sampling>> {
         Sampling::choose(
-            suite.spec.uncertainty.as_ref(),
+            suite.and_then(|s| s.spec.uncertainty.as_ref()),
             self.samples.map(|n| n as usize),
             self.uncertainty.as_deref(),
             self.robust_threshold,
@@ -237,6 +242,9 @@ pub struct TrialsArgs {
     /// Also write each object's collision geometry as DIR/ID.json for another simulator.
     #[arg(long)]
     pub geometry: Option<PathBuf>,
+    /// For lines without their own `samples` and `uncertainty`.
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
 }
 
 #[derive(Args)]

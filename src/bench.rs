@@ -362,6 +362,43 @@ pub fn bench(
     };
     row("run", "scenes/s (pso-cnn, top-1)", "1/s", &run_rate, None);
 
+    // Success as a probability: 16 samples per grasp share the settled scene and the detection,
+    // so they cost 15 more trials, not 15 more scenes.
+    let sampled_cfg = RunConfig {
+        sampling: Some(crate::trial::uncertainty::Sampling::new(
+            crate::trial::uncertainty::preset("typical").expect("a preset"),
+            16,
+            crate::trial::uncertainty::ROBUST_THRESHOLD,
+        )),
+        ..cfg.clone()
+    };
+    let sampled_ratio = |_: usize| {
+        let time = |cfg: &RunConfig| {
+            let t = Instant::now();
+            let m = Some(model.clone());
+            run::run_suite(
+                &sub,
+                gripper,
+                m,
+                cfg,
+                &inputs.cache,
+                &crate::util::Silent,
+                None,
+            )
+            .expect("the default suite runs");
+            t.elapsed().as_secs_f64()
+        };
+        time(&sampled_cfg) / time(&cfg)
+    };
+    let twelve_times: &dyn Fn(f64, f64) -> bool = &|_, two| two <= 12.0;
+    row(
+        "run",
+        "16 samples (typical) ÷ nominal time",
+        "x",
+        &sampled_ratio,
+        Some(("≤ 12× on 2 cores", twelve_times)),
+    );
+
     // Clearing piles: every attempt's render, detection, trial and re-settle.
     let mut piles = inputs.pile.clone();
     piles.scenes.truncate(if quick { 2 } else { 6 });
@@ -413,6 +450,7 @@ impl BenchReport {
             let fmt = |v: f64| match r.unit.as_str() {
                 "ms" => format!("{v:.2} ms"),
                 "1/s" => format!("{v:.1}/s"),
+                "x" => format!("{v:.1}×"),
                 _ => format!("{v:.0}"),
             };
             let goal = match (&r.goal, r.meets_goal) {

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 
 use args::{Cli, Command, DetectArgs, RunArgs};
-use graspsim::run::{report, Report};
+use graspsim::run::{report, sampled, Report};
 use graspsim::scene::suite::{describe, Shard};
 use graspsim::scene::{MeshCache, Suite};
 use graspsim::util::TerminalBar;
@@ -102,9 +102,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let scene = suite.scene(&a.scene)?;
             let gripper = a.gripper.load(Some(&suite), &cache)?;
             if let Some(sa) = a.sampling.sampling(&suite)? {
-                let run = graspsim::run::sampled::try_samples;
-                let s = (a.jobs.pool()?)
-                    .install(|| run(&suite, scene, &gripper, &cache, given, &sa))?;
+                let run = || sampled::try_samples(&suite, scene, &gripper, &cache, given, &sa);
+                let s = a.jobs.pool()?.install(run)?;
                 outln!("{}", serde_json::to_string_pretty(&s)?);
                 return Ok(ExitCode::SUCCESS);
             }
@@ -118,8 +117,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         }
         Command::Trials(a) => {
             use graspsim::trial::batch;
-            let b = batch::Batch::load(&a.input)?;
+            let mut b = batch::Batch::load(&a.input)?;
             let suite = a.suite.as_deref().map(Suite::load).transpose()?;
+            b.sampling = a.sampling.choose(suite.as_ref())?;
             let settings = suite.as_ref().map(|s| s.spec.clone()).unwrap_or_default();
             let gripper = a.gripper.load(suite.as_ref(), &cache)?;
             let (bar, geometry) = (TerminalBar::new("objects"), a.geometry.as_deref());
@@ -378,10 +378,7 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
             out_dir.display()
         );
     }
-    let (gripper, sampling) = (
-        a.gripper.load(Some(&suite), cache)?,
-        a.sampling.sampling(&suite)?,
-    );
+    let gripper = a.gripper.load(Some(&suite), cache)?;
     let job = graspsim::run::RunJob {
         model: a.detector.model()?,
         detector: a.detector.detector.clone(),
@@ -397,10 +394,10 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
                 max_failures: a.max_failures,
             },
         },
+        sampling: a.sampling.sampling(&suite)?,
         suite,
         gripper,
         baseline: baseline.clone(),
-        sampling,
     };
     util::stop_on_ctrl_c();
     let bar = TerminalBar::new("scenes");

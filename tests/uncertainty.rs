@@ -296,3 +296,51 @@ fn a_suite_names_its_uncertainty_and_bad_figures_are_refused_by_name() {
         assert!(e.contains(field), "{bad}: {e}");
     }
 }
+
+#[test]
+fn a_batch_line_asks_for_samples_and_its_grasps_get_p_success() {
+    use graspsim::trial::batch::{run_batch, Batch};
+    let text = r#"{"id": "cube", "object": {"shape": "box", "size_m": [0.05, 0.05, 0.05], "mass_kg": 0.1}, "samples": 6, "uncertainty": "calibrated", "grasps": [{"x_m": 0.0, "y_m": 0.0, "yaw_deg": 0.0, "opening_m": 0.07}]}
+{"id": "plain", "object": {"shape": "box", "size_m": [0.05, 0.05, 0.05]}, "grasps": [{"x_m": 0.0, "y_m": 0.0, "yaw_deg": 0.0, "opening_m": 0.07}]}"#;
+    let batch = Batch::parse(text, Path::new("t.jsonl")).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let run = |b: &Batch| {
+        run_batch(
+            b,
+            &Default::default(),
+            &gripper(),
+            &MeshCache::default(),
+            &pool,
+            None,
+            &|| {},
+        )
+        .unwrap()
+    };
+    let results = run(&batch);
+    let r = results[0].robustness.as_ref().unwrap();
+    assert_eq!(r.samples, 6);
+    assert!(r.p_success >= 5.0 / 6.0, "{r:?}");
+    assert!(
+        results[1].robustness.is_none(),
+        "the line without samples: the nominal trial"
+    );
+    // The command line's sampling reaches lines that do not set their own.
+    let mut all = Batch::parse(text, Path::new("t.jsonl")).unwrap();
+    all.sampling = Some(Sampling::new(
+        preset("typical").unwrap(),
+        3,
+        ROBUST_THRESHOLD,
+    ));
+    let results = run(&all);
+    assert_eq!(results[0].robustness.as_ref().unwrap().samples, 6);
+    assert_eq!(results[1].robustness.as_ref().unwrap().samples, 3);
+    let bad = text.replace("calibrated", "wild");
+    let e = Batch::parse(&bad, Path::new("t.jsonl"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("t.jsonl:1") && e.contains("wild"), "{e}");
+}

@@ -171,7 +171,8 @@ pub fn label_scene(
                     .map(|sampling| {
                         let seed = grasp_seed(settings.seed, scene.index, i);
                         let r = pipeline::execute::execute_samples(
-                            prepared,
+                            &prepared.world,
+                            prepared.settle.at_rest,
                             gripper,
                             &pose,
                             &suite.spec,

@@ -109,10 +109,13 @@ pub fn execute_drawn(
 }
 
 /// Samples 1 to N−1 of one executed grasp (sample 0 is its nominal trial, already run: whether it
-/// held, and its outcome), each on a fresh copy of the prepared world, in
-/// parallel on the current rayon pool; the result does not depend on the pool.
+/// held, and its outcome), each on a fresh copy of `world` (the settled scene, which was at rest
+/// or not as `scene_at_rest` says), in parallel on the current rayon pool; the result does not
+/// depend on the pool.
+#[allow(clippy::too_many_arguments)]
 pub fn execute_samples(
-    prepared: &Prepared,
+    world: &World,
+    scene_at_rest: bool,
     gripper: &Gripper,
     pose: &GraspPose,
     suite: &crate::scene::spec::SuiteSpec,
@@ -120,13 +123,12 @@ pub fn execute_samples(
     seed: u64,
     nominal: (bool, &Outcome),
 ) -> Robustness {
-    let scene_at_rest = prepared.settle.at_rest;
-    let objects = prepared.world.objects.len();
+    let objects = world.objects.len();
     let trials: Vec<SampleTrial> = (1..sampling.samples)
         .into_par_iter()
         .map(|k| {
             let draw = sampling.uncertainty.draw(seed, k as u64, objects);
-            let mut world = prepared.world.clone();
+            let mut world = world.clone();
             let (at_rest, outcome) = execute_drawn(&mut world, gripper, pose, suite, &draw);
             SampleTrial {
                 sample: k,

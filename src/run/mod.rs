@@ -483,7 +483,8 @@ impl SuiteRun<'_> {
         let sampling = self.cfg.sampling.as_ref()?;
         let held = prepared.settle.at_rest && outcome.success && !outcome.reason.is_fault();
         Some(pipeline::execute::execute_samples(
-            prepared,
+            &prepared.world,
+            prepared.settle.at_rest,
             self.gripper,
             pose,
             &self.suite.spec,

@@ -62,7 +62,8 @@ pub fn try_samples(
     let nominal_success = fault.is_none() && nominal.success && !nominal.reason.is_fault();
     let seed = grasp_seed(suite.spec.seed, scene.index, 0);
     let r = pipeline::execute::execute_samples(
-        &prepared,
+        &prepared.world,
+        prepared.settle.at_rest,
         gripper,
         &pose,
         &suite.spec,

@@ -8,6 +8,7 @@ use std::time::Instant;
 use rapier3d::math::Pose;
 use serde::{Deserialize, Serialize};
 
+use super::uncertainty::{grasp_seed, preset, Robustness, Sampling, ROBUST_THRESHOLD};
 use super::{GraspPose, Outcome};
 use crate::gripper::Gripper;
 use crate::scene::family;
@@ -95,6 +96,14 @@ pub struct BatchLine {
     pub com_offset_m: Option<[f32; 3]>,
     #[serde(default)]
     pub grasps: Vec<BatchGrasp>,
+    /// Each grasp also tried this many times under uncertainty (sample 0 the nominal trial;
+    /// default: the command line's `--samples`, else 1).
+    #[serde(default)]
+    pub samples: Option<usize>,
+    /// The uncertainty preset the samples draw from (default: the command line's, else
+    /// `typical`).
+    #[serde(default)]
+    pub uncertainty: Option<String>,
 }
 
 /// How settling went for a line.
@@ -119,12 +128,17 @@ pub struct BatchResult {
     pub success: bool,
     pub outcome: Outcome,
     pub settle: SettleResult,
+    /// Under uncertainty: its samples counted (p_success, its interval, failures by reason).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<Robustness>,
 }
 
 /// A parsed batch file: its lines, and the folder their paths resolve against.
 pub struct Batch {
     pub path: PathBuf,
     pub lines: Vec<BatchLine>,
+    /// What a line that does not say samples under (the command line's `--samples`).
+    pub sampling: Option<Sampling>,
 }
 
 impl Batch {
@@ -180,12 +194,33 @@ impl Batch {
                     ));
                 }
             }
+            if let Some(u) = &b.uncertainty {
+                preset(u).map_err(|e| err(i + 1, e))?;
+            }
+            if b.samples == Some(0) {
+                return Err(err(i + 1, "`samples` must be at least 1".into()));
+            }
             lines.push(b);
         }
         Ok(Batch {
             path: path.into(),
             lines,
+            sampling: None,
         })
+    }
+
+    /// What line `line` samples under: its own `samples` and `uncertainty` over the batch's.
+    pub fn sampling_for(&self, line: usize) -> Option<Sampling> {
+        let b = &self.lines[line];
+        let base = self.sampling.clone();
+        let samples = b.samples.or(base.as_ref().map(|s| s.samples)).unwrap_or(1);
+        let uncertainty = match (&b.uncertainty, &base) {
+            (Some(name), _) => preset(name).ok()?,
+            (None, Some(s)) => s.uncertainty,
+            (None, None) => preset("typical").ok()?,
+        };
+        let threshold = base.map_or(ROBUST_THRESHOLD, |s| s.robust_threshold);
+        (samples > 1).then(|| Sampling::new(uncertainty, samples, threshold))
     }
 
     /// A one-object suite for `line` with `settings`' table, physics and protocol.
@@ -315,6 +350,7 @@ pub fn run_line(
     let (settled, settle) = settle_line(batch, line, settings, cache)?;
     let b = &batch.lines[line];
     let tip_below_tcp = gripper.fingertip_below_tcp_m();
+    let sampling = batch.sampling_for(line);
     Ok(b.grasps
         .iter()
         .enumerate()
@@ -326,6 +362,20 @@ pub fn run_line(
             let mut outcome = super::run(&mut w, gripper, &g.pose(), &settings.trial);
             outcome.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
             outcome.final_poses.clear();
+            let robustness = sampling.as_ref().map(|sa| {
+                let held = settle.report.at_rest && outcome.success && !outcome.reason.is_fault();
+                crate::pipeline::execute::execute_samples(
+                    &settled,
+                    settle.report.at_rest,
+                    gripper,
+                    &g.pose(),
+                    settings,
+                    sa,
+                    grasp_seed(settings.seed, line, k),
+                    (held, &outcome),
+                )
+                .summary()
+            });
             let mut grasp = g.clone();
             grasp.fingertip_z_m = Some(outcome.grasp_height_m - tip_below_tcp);
             BatchResult {
@@ -336,6 +386,7 @@ pub fn run_line(
                 success: outcome.success,
                 outcome,
                 settle: settle.clone(),
+                robustness,
             }
         })
         .collect())
