@@ -344,3 +344,64 @@ fn a_batch_line_asks_for_samples_and_its_grasps_get_p_success() {
         .to_string();
     assert!(e.contains("t.jsonl:1") && e.contains("wild"), "{e}");
 }
+
+#[test]
+fn robust_labels_keep_only_the_candidates_whose_p_clears_the_threshold() {
+    use graspsim::label::{label_suite, LabelSettings};
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path());
+    let label = |sampling: Option<Sampling>, out: &str| {
+        let mut settings = LabelSettings::new(24, 5);
+        settings.sampling = sampling;
+        on_threads(2, || {
+            label_suite(
+                &s,
+                &gripper(),
+                &MeshCache::default(),
+                &dir.path().join(out),
+                &settings,
+                &graspsim::util::Silent,
+            )
+            .unwrap()
+        })
+    };
+    let plain = label(None, "plain");
+    let sampling = Sampling::new(preset("harsh").unwrap(), 6, 0.8);
+    let robust = label(Some(sampling), "robust");
+    assert!(robust.stats.robust_rejected > 0, "{:?}", robust.stats);
+    assert_eq!(
+        plain.stats.successes, robust.stats.successes,
+        "the same nominal trials"
+    );
+    for (p, r) in plain.records.iter().zip(&robust.records) {
+        for (a, b) in p.candidates.iter().zip(&r.candidates) {
+            assert_eq!(a.outcome.reason, b.outcome.reason);
+            // Only a candidate that held is sampled; a positive is one whose p reached 0.8.
+            assert_eq!(b.p_success.is_some(), b.outcome.success);
+            assert_eq!(
+                b.positive(&r.settings),
+                b.outcome.success && b.p_success.unwrap() >= 0.8
+            );
+        }
+        assert!(r.positives.len() <= p.positives.len());
+        for g in &r.positives {
+            let c = r.candidates.iter().find(|c| c.grasp == *g).unwrap();
+            assert!(c.p_success.unwrap() >= 0.8, "{c:?}");
+        }
+    }
+    // A folder labelled without samples is not resumed with them.
+    let mut settings = LabelSettings::new(24, 5);
+    settings.sampling = Some(Sampling::new(preset("harsh").unwrap(), 6, 0.8));
+    let e = label_suite(
+        &s,
+        &gripper(),
+        &MeshCache::default(),
+        &dir.path().join("plain"),
+        &settings,
+        &graspsim::util::Silent,
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(e.contains("samples"), "{e}");
+}
