@@ -395,6 +395,7 @@ fn recording() -> &'static Vec<u8> {
             settled_poses: world.object_poses(),
             detect_seed: 1,
             attempt: None,
+            robustness: None,
         };
         let tape = TrialTape {
             record,

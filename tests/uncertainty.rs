@@ -286,9 +286,12 @@ fn a_suite_names_its_uncertainty_and_bad_figures_are_refused_by_name() {
             .unwrap()
             .is_none()
     );
+    // A preset's name is checked where the presets are, when a command samples.
+    let wild = write("[uncertainty]\npreset = \"wild\"").unwrap();
+    let e = Sampling::choose(wild.spec.uncertainty.as_ref(), Some(4), None, None).unwrap_err();
+    assert!(e.contains("wild") && e.contains("calibrated"), "{e}");
     for (bad, field) in [
         ("[uncertainty]\ngrasp_xy_mm = -1.0", "grasp_xy_mm"),
-        ("[uncertainty]\npreset = \"wild\"", "calibrated"),
         ("[uncertainty]\nrobust_threshold = 2.0", "robust_threshold"),
         ("[uncertainty]\nsigma = 2.0", "sigma"),
     ] {

@@ -170,7 +170,7 @@ pub fn label_scene(
                     .filter(|_| outcome.success)
                     .map(|sampling| {
                         let seed = grasp_seed(settings.seed, scene.index, i);
-                        let r = pipeline::execute::execute_samples(
+                        let r = crate::trial::uncertainty::run_samples(
                             &prepared.world,
                             prepared.settle.at_rest,
                             gripper,

@@ -1,7 +1,6 @@
 //! Stage 4 for one grasp: carried out on a fresh copy of the prepared (settled) world, so that
 //! every grasp of a scene meets the same scene.
 
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::Prepared;
@@ -10,7 +9,7 @@ use crate::gripper::Gripper;
 use crate::record::{BodyGeometry, Snapshot};
 use crate::scene::spec::TrialSpec;
 use crate::scene::World;
-use crate::trial::uncertainty::{Draw, Robustness, SampleTrial, Sampling};
+use crate::trial::uncertainty::Robustness;
 use crate::trial::{self, Outcome};
 
 /// One executed grasp of a scene.
@@ -20,7 +19,8 @@ pub struct Executed {
     pub rank: usize,
     pub grasp: Grasp,
     pub outcome: Outcome,
-    /// Its samples under uncertainty, when the run sampled (`run --samples`).
+    /// Its samples under uncertainty, when the run sampled (`run --samples`:
+    /// [`crate::trial::uncertainty::run_samples`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robustness: Option<Robustness>,
 }
@@ -86,57 +86,4 @@ pub fn execute_taped(
     protocol: &TrialSpec,
 ) -> (Outcome, Tape) {
     execute_taped_in(&mut prepared.world.clone(), gripper, pose, protocol)
-}
-
-/// One sample of a grasp under uncertainty: `world` (a copy of the settled scene) gets the
-/// draw's moves, friction and mass, then the robot carries out the drawn grasp with the drawn
-/// force and speed. Returns whether the moved scene came to rest again, and the outcome.
-pub fn execute_drawn(
-    world: &mut World,
-    gripper: &Gripper,
-    pose: &GraspPose,
-    suite: &crate::scene::spec::SuiteSpec,
-    draw: &Draw,
-) -> (bool, Outcome) {
-    let at_rest = draw.apply(world, &suite.physics);
-    let outcome = trial::run(
-        world,
-        &draw.gripper(gripper),
-        &draw.grasp(pose),
-        &draw.protocol(&suite.trial),
-    );
-    (at_rest, outcome)
-}
-
-/// Samples 1 to N−1 of one executed grasp (sample 0 is its nominal trial, already run: whether it
-/// held, and its outcome), each on a fresh copy of `world` (the settled scene, which was at rest
-/// or not as `scene_at_rest` says), in parallel on the current rayon pool; the result does not
-/// depend on the pool.
-#[allow(clippy::too_many_arguments)]
-pub fn execute_samples(
-    world: &World,
-    scene_at_rest: bool,
-    gripper: &Gripper,
-    pose: &GraspPose,
-    suite: &crate::scene::spec::SuiteSpec,
-    sampling: &Sampling,
-    seed: u64,
-    nominal: (bool, &Outcome),
-) -> Robustness {
-    let objects = world.objects.len();
-    let trials: Vec<SampleTrial> = (1..sampling.samples)
-        .into_par_iter()
-        .map(|k| {
-            let draw = sampling.uncertainty.draw(seed, k as u64, objects);
-            let mut world = world.clone();
-            let (at_rest, outcome) = execute_drawn(&mut world, gripper, pose, suite, &draw);
-            SampleTrial {
-                sample: k,
-                success: scene_at_rest && at_rest && outcome.success && !outcome.reason.is_fault(),
-                draw,
-                outcome,
-            }
-        })
-        .collect();
-    Robustness::new(nominal, sampling.uncertainty, seed, trials)
 }

@@ -79,6 +79,7 @@ mod tests {
             rank,
             grasp: Grasp::new(x, 50.0, 0.0, 20.0, 40.0),
             outcome,
+            robustness: None,
         }
     }
 

@@ -861,7 +861,7 @@ fn sample_differences(
         .par_iter()
         .flat_map_iter(|s| {
             let mut world = prepared.world.clone();
-            let (_, now) = crate::pipeline::execute::execute_drawn(
+            let (_, now) = crate::trial::uncertainty::run_drawn(
                 &mut world,
                 gripper,
                 &t.grasp_world,
@@ -918,6 +918,8 @@ mod tests {
             sim_time_s: 3.2,
             wall_ms: 12.0,
             log_time_s: 1.5,
+            p_success: None,
+            samples: None,
         }
     }
 

@@ -482,7 +482,7 @@ impl SuiteRun<'_> {
     ) -> Option<Robustness> {
         let sampling = self.cfg.sampling.as_ref()?;
         let held = prepared.settle.at_rest && outcome.success && !outcome.reason.is_fault();
-        Some(pipeline::execute::execute_samples(
+        Some(crate::trial::uncertainty::run_samples(
             &prepared.world,
             prepared.settle.at_rest,
             self.gripper,

@@ -34,7 +34,7 @@ pub struct SuiteSpec {
     /// How each executed grasp is sampled under a real robot's uncertainty (`run --samples`
     /// overrides it); none when absent.
     #[serde(default)]
-    pub uncertainty: Option<crate::trial::uncertainty::UncertaintySpec>,
+    pub uncertainty: Option<UncertaintySpec>,
     #[serde(default)]
     pub scenes: Vec<SceneSpec>,
 }
@@ -673,4 +673,63 @@ pub struct ObjectSpec {
     /// bottle's liquid low, a hammer's head), metres.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub com_offset_m: Option<[f32; 3]>,
+}
+
+/// A suite's `[uncertainty]`: a preset and any of its figures overridden, how many samples a
+/// grasp gets and the p a robust grasp reaches (`trial::uncertainty` resolves it; a preset's
+/// name is checked there, when a command samples). The command line's `--uncertainty` and
+/// `--samples` override it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// `none`, `calibrated`, `typical` or `harsh` (default `none`: only the figures given).
+    #[serde(default)]
+    pub preset: Option<String>,
+    #[serde(default)]
+    pub samples: Option<usize>,
+    #[serde(default)]
+    pub robust_threshold: Option<f32>,
+    pub grasp_xy_mm: Option<f32>,
+    pub grasp_z_mm: Option<f32>,
+    pub grasp_yaw_deg: Option<f32>,
+    pub object_xy_mm: Option<f32>,
+    pub object_yaw_deg: Option<f32>,
+    pub friction_rel: Option<f32>,
+    pub mass_rel: Option<f32>,
+    pub force_rel: Option<f32>,
+    pub speed_rel: Option<f32>,
+}
+
+impl UncertaintySpec {
+    /// Its figures checked (the preset's name is checked where presets are known).
+    pub fn check(&self) -> Result<(), (String, String)> {
+        for (v, name) in [
+            (self.grasp_xy_mm, "grasp_xy_mm"),
+            (self.grasp_z_mm, "grasp_z_mm"),
+            (self.grasp_yaw_deg, "grasp_yaw_deg"),
+            (self.object_xy_mm, "object_xy_mm"),
+            (self.object_yaw_deg, "object_yaw_deg"),
+            (self.friction_rel, "friction_rel"),
+            (self.mass_rel, "mass_rel"),
+            (self.force_rel, "force_rel"),
+            (self.speed_rel, "speed_rel"),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err((
+                    format!("uncertainty.{name}"),
+                    format!("must be a standard deviation (finite, not negative), got {v}"),
+                ));
+            }
+        }
+        if let Some(t) = self.robust_threshold.filter(|t| !(0.0..=1.0).contains(t)) {
+            return Err((
+                "uncertainty.robust_threshold".into(),
+                format!("must lie in 0..=1, got {t}"),
+            ));
+        }
+        if self.samples == Some(0) {
+            return Err(("uncertainty.samples".into(), "must be at least 1".into()));
+        }
+        Ok(())
+    }
 }

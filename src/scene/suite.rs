@@ -439,7 +439,7 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         }
     };
     if let Some(u) = &s.uncertainty {
-        u.resolve().map_err(|e| ("uncertainty".to_string(), e))?;
+        u.check()?;
     }
     let c = &s.camera;
     c.check()?;

@@ -364,7 +364,7 @@ pub fn run_line(
             outcome.final_poses.clear();
             let robustness = sampling.as_ref().map(|sa| {
                 let held = settle.report.at_rest && outcome.success && !outcome.reason.is_fault();
-                crate::pipeline::execute::execute_samples(
+                crate::trial::uncertainty::run_samples(
                     &settled,
                     settle.report.at_rest,
                     gripper,

@@ -6,12 +6,13 @@ use std::collections::BTreeMap;
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::Outcome;
 use crate::grasp::GraspPose;
 use crate::gripper::Gripper;
-use crate::scene::spec::{PhysicsSpec, TrialSpec};
+use crate::scene::spec::{PhysicsSpec, SuiteSpec, TrialSpec, UncertaintySpec};
 use crate::scene::world::World;
 use crate::scene::ObjectPose;
 use rapier3d::math::{Pose, Rotation, Vector};
@@ -133,47 +134,24 @@ pub fn preset(name: &str) -> Result<Uncertainty, String> {
         })
 }
 
-/// A suite's `[uncertainty]`: a preset and any of its figures overridden, how many samples a
-/// grasp gets and the p a robust grasp reaches. The command line's `--uncertainty` and
-/// `--samples` override it.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct UncertaintySpec {
-    /// `none`, `calibrated`, `typical` or `harsh` (default `none`: only the figures given).
-    #[serde(default)]
-    pub preset: Option<String>,
-    #[serde(default)]
-    pub samples: Option<usize>,
-    #[serde(default)]
-    pub robust_threshold: Option<f32>,
-    pub grasp_xy_mm: Option<f32>,
-    pub grasp_z_mm: Option<f32>,
-    pub grasp_yaw_deg: Option<f32>,
-    pub object_xy_mm: Option<f32>,
-    pub object_yaw_deg: Option<f32>,
-    pub friction_rel: Option<f32>,
-    pub mass_rel: Option<f32>,
-    pub force_rel: Option<f32>,
-    pub speed_rel: Option<f32>,
-}
-
-impl UncertaintySpec {
-    /// The uncertainty it describes, checked.
-    pub fn resolve(&self) -> Result<Uncertainty, String> {
-        let mut u = match &self.preset {
+impl Uncertainty {
+    /// The uncertainty a suite's `[uncertainty]` describes, checked.
+    pub fn from_spec(spec: &UncertaintySpec) -> Result<Uncertainty, String> {
+        let s = spec;
+        let mut u = match &s.preset {
             Some(p) => preset(p)?,
             None => Uncertainty::NONE,
         };
         for (field, over, name) in [
-            (&mut u.grasp_xy_mm, self.grasp_xy_mm, "grasp_xy_mm"),
-            (&mut u.grasp_z_mm, self.grasp_z_mm, "grasp_z_mm"),
-            (&mut u.grasp_yaw_deg, self.grasp_yaw_deg, "grasp_yaw_deg"),
-            (&mut u.object_xy_mm, self.object_xy_mm, "object_xy_mm"),
-            (&mut u.object_yaw_deg, self.object_yaw_deg, "object_yaw_deg"),
-            (&mut u.friction_rel, self.friction_rel, "friction_rel"),
-            (&mut u.mass_rel, self.mass_rel, "mass_rel"),
-            (&mut u.force_rel, self.force_rel, "force_rel"),
-            (&mut u.speed_rel, self.speed_rel, "speed_rel"),
+            (&mut u.grasp_xy_mm, s.grasp_xy_mm, "grasp_xy_mm"),
+            (&mut u.grasp_z_mm, s.grasp_z_mm, "grasp_z_mm"),
+            (&mut u.grasp_yaw_deg, s.grasp_yaw_deg, "grasp_yaw_deg"),
+            (&mut u.object_xy_mm, s.object_xy_mm, "object_xy_mm"),
+            (&mut u.object_yaw_deg, s.object_yaw_deg, "object_yaw_deg"),
+            (&mut u.friction_rel, s.friction_rel, "friction_rel"),
+            (&mut u.mass_rel, s.mass_rel, "mass_rel"),
+            (&mut u.force_rel, s.force_rel, "force_rel"),
+            (&mut u.speed_rel, s.speed_rel, "speed_rel"),
         ] {
             if let Some(v) = over {
                 if !(v.is_finite() && v >= 0.0) {
@@ -184,14 +162,14 @@ impl UncertaintySpec {
                 *field = v;
             }
         }
-        if let Some(t) = self.robust_threshold {
+        if let Some(t) = s.robust_threshold {
             if !(0.0..=1.0).contains(&t) {
                 return Err(format!(
                     "uncertainty.robust_threshold must lie in 0..=1, got {t}"
                 ));
             }
         }
-        if self.samples == Some(0) {
+        if s.samples == Some(0) {
             return Err("uncertainty.samples must be at least 1".into());
         }
         Ok(u)
@@ -240,7 +218,7 @@ impl Sampling {
         let samples = samples.or(suite.and_then(|s| s.samples)).unwrap_or(1);
         let uncertainty = match (preset_name, suite) {
             (Some(name), _) => preset(name)?,
-            (None, Some(spec)) => spec.resolve()?,
+            (None, Some(spec)) => Uncertainty::from_spec(spec)?,
             (None, None) => preset("typical")?,
         };
         let threshold = robust_threshold
@@ -490,6 +468,59 @@ fn reason_name(o: &Outcome) -> String {
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default()
+}
+
+/// One sample of a grasp under uncertainty: `world` (a copy of the settled scene) gets the
+/// draw's moves, friction and mass, then the robot carries out the drawn grasp with the drawn
+/// force and speed. Returns whether the moved scene came to rest again, and the outcome.
+pub fn run_drawn(
+    world: &mut World,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    suite: &SuiteSpec,
+    draw: &Draw,
+) -> (bool, Outcome) {
+    let at_rest = draw.apply(world, &suite.physics);
+    let outcome = super::run(
+        world,
+        &draw.gripper(gripper),
+        &draw.grasp(pose),
+        &draw.protocol(&suite.trial),
+    );
+    (at_rest, outcome)
+}
+
+/// Samples 1 to N−1 of one executed grasp (sample 0 is its nominal trial, already run: whether it
+/// held, and its outcome), each on a fresh copy of `world` (the settled scene, which was at rest
+/// or not as `scene_at_rest` says), in parallel on the current rayon pool; the result does not
+/// depend on the pool.
+#[allow(clippy::too_many_arguments)]
+pub fn run_samples(
+    world: &World,
+    scene_at_rest: bool,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    suite: &SuiteSpec,
+    sampling: &Sampling,
+    seed: u64,
+    nominal: (bool, &Outcome),
+) -> Robustness {
+    let objects = world.objects.len();
+    let trials: Vec<SampleTrial> = (1..sampling.samples)
+        .into_par_iter()
+        .map(|k| {
+            let draw = sampling.uncertainty.draw(seed, k as u64, objects);
+            let mut world = world.clone();
+            let (at_rest, outcome) = run_drawn(&mut world, gripper, pose, suite, &draw);
+            SampleTrial {
+                sample: k,
+                success: scene_at_rest && at_rest && outcome.success && !outcome.reason.is_fault(),
+                draw,
+                outcome,
+            }
+        })
+        .collect();
+    Robustness::new(nominal, sampling.uncertainty, seed, trials)
 }
 
 /// The Wilson score interval for `k` successes in `n` trials at 95 %: (low, high).
