@@ -50,7 +50,8 @@ pub struct Row {
     /// grasp's p (a scene without one counts 0), in percent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p_success_mean_pct: Option<f32>,
-    /// Its 95 % interval: the mean ± 1.96 standard errors of the samples' binomial noise.
+    /// Its 95 % interval: the mean ± 1.96 standard errors of the samples' binomial noise (each
+    /// scene's read off its Wilson interval).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p_success_mean_ci95_pct: Option<(f32, f32)>,
     /// Scenes whose best executed grasp reaches the robust threshold's p, in percent.
@@ -138,13 +139,12 @@ fn sampled_figures(scenes: &[&SceneResult], robust_threshold: f32) -> Row {
     let n = scenes.len().max(1) as f32;
     let p = |s: &SceneResult| s.p_success.unwrap_or(0.0);
     let mean = scenes.iter().map(|s| p(s)).sum::<f32>() / n;
-    // The estimate's own noise: each scene's p is a binomial share of its samples.
+    // The estimate's own noise: each scene's p is a binomial share of its samples, its standard
+    // error read off its Wilson interval (which, unlike p(1 − p)/n, is not zero at 0 or 1 of n).
     let var = scenes
         .iter()
-        .map(|s| {
-            let k = s.best_sampled().map_or(1, |r| r.samples).max(1) as f32;
-            p(s) * (1.0 - p(s)) / k
-        })
+        .filter_map(|s| s.p_success_ci95)
+        .map(|(lo, hi)| ((hi - lo) / (2.0 * 1.959964)).powi(2))
         .sum::<f32>()
         / (n * n);
     let half = 1.959964 * var.sqrt();
