@@ -2,7 +2,7 @@
 # Re-measures the figures of the README and docs/ after a physics or model change (run from the repository root,
 # on an otherwise idle machine, after `cargo build --release`; needs .ci/venv with pybullet and
 # mujoco): runs, six detector seeds, clutter, cameras, detect/eval, the external examples, bench
-# twice, and the cross-check on both object sets, with graspsim's moments in PyBullet and across
+# twice, the bake-off under uncertainty (tools/bakeoff.sh), and the cross-check on both object sets, with graspsim's moments in PyBullet and across
 # drawn properties. detect/eval reads logs/label/default and logs/label/unseen, which the relabel
 # (`graspsim label scenes/S.toml --out logs/label/S --update-ground-truth`) writes. Outputs under
 # logs/rm/ (git-ignored); about 25 minutes here.
@@ -45,6 +45,9 @@ echo "== externals $(date +%T)"
 $G run scenes/default.toml --detector "external:.ci/venv/bin/python examples/detectors/depth_antipodal.py" --no-record --out $R/ext-py > $R/ext-py.txt 2>&1
 cargo build --release --example depth_antipodal -q 2>/dev/null
 $G run scenes/default.toml --detector "external:target/release/examples/depth_antipodal" --no-record --out $R/ext-rs > $R/ext-rs.txt 2>&1
+echo "== under uncertainty $(date +%T)"
+G=$G B=$R/bake tools/bakeoff.sh > $R/bake.txt 2>&1
+python3 tools/bakeoff.py $R/bake > $R/bake-tables.md
 echo "== bench $(date +%T)"
 $G bench > $R/bench1.txt 2>&1
 $G bench > $R/bench2.txt 2>&1
