@@ -136,6 +136,15 @@ fn agreement(s: &SceneResult) -> &'static str {
     }
 }
 
+/// `v` as printed to a tenth, without a "-0.0" for what rounds to nothing.
+fn tenths(v: f32) -> f32 {
+    if v.abs() < 0.05 {
+        0.0
+    } else {
+        v
+    }
+}
+
 fn pct(v: Option<f32>) -> String {
     match v {
         Some(v) if v.is_finite() => format!("{v:.1} %"),
@@ -544,8 +553,8 @@ fn card(
             o.closing_width_m * 1000.0,
             o.peak_grip_force_n,
             o.peak_squeeze_force_n,
-            o.lift_m * 1000.0,
-            o.slip_mm
+            tenths(o.lift_m * 1000.0),
+            tenths(o.slip_mm)
         );
     }
     if let Some(r) = s.best_sampled() {
