@@ -462,8 +462,12 @@ impl Robustness {
     }
 }
 
-/// A failed sample's reason as the report names it.
+/// A failed sample's reason as the report names it: a trial that held in a scene that was not
+/// at rest (before it, or again after its objects moved) failed for that.
 fn reason_name(o: &Outcome) -> String {
+    if o.success && !o.reason.is_fault() {
+        return "not_at_rest".into();
+    }
     serde_json::to_value(o.reason)
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
@@ -580,5 +584,33 @@ mod tests {
                 && u.grasp_xy_mm > preset("calibrated").unwrap().grasp_xy_mm
         );
         assert!(preset("wild").unwrap_err().contains("calibrated"));
+    }
+
+    #[test]
+    fn samples_add_up_and_a_held_trial_in_a_moving_scene_fails_as_not_at_rest() {
+        use crate::trial::Reason;
+        let sample = |k: usize, reason: Reason, success: bool| SampleTrial {
+            sample: k,
+            draw: Draw::NOMINAL,
+            success,
+            outcome: Outcome::ended(reason),
+        };
+        let r = Robustness::new(
+            (false, &Outcome::ended(Reason::Held)),
+            Uncertainty::NONE,
+            1,
+            vec![
+                sample(1, Reason::Held, true),
+                sample(2, Reason::Slipped, false),
+                sample(3, Reason::Held, true),
+            ],
+        );
+        assert_eq!((r.samples, r.held), (4, 2));
+        assert_eq!(r.p_success, 0.5);
+        assert_eq!(r.p_success_ci95, wilson_95(2, 4));
+        let failures: Vec<(&str, usize)> =
+            r.failures.iter().map(|(k, v)| (k.as_str(), *v)).collect();
+        assert_eq!(failures, vec![("not_at_rest", 1), ("slipped", 1)]);
+        assert!(r.summary().trials.is_empty() && r.trials.len() == 3);
     }
 }
