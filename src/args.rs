@@ -193,7 +193,7 @@ pub struct SamplingArgs {
     /// Try each executed grasp N times, each in a fresh copy of the settled scene with its own
     /// draw of the uncertainty (sample 0 is the nominal trial): p_success with its 95 % interval
     /// (default: the suite's [uncertainty] samples, else 1, the nominal trial alone).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100000))]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100000))]
     pub samples: Option<u32>,
     /// The uncertainty the samples draw from: none, calibrated (~1 mm / 1°), typical (~3 mm /
     /// 3°, friction and mass ±20 %) or harsh (~6 mm / 6°, ±35 %, objects nudged) (default: the
