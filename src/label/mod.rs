@@ -170,18 +170,14 @@ pub fn label_scene(
                     .filter(|_| outcome.success)
                     .map(|sampling| {
                         let seed = grasp_seed(settings.seed, scene.index, i);
-                        let r = crate::trial::uncertainty::run_samples(
-                            &prepared.world,
-                            prepared.settle.at_rest,
+                        let r = pipeline::execute::execute_samples(
+                            prepared,
                             gripper,
                             &pose,
                             &suite.spec,
                             sampling,
                             seed,
-                            (
-                                prepared.settle.at_rest && !outcome.reason.is_fault(),
-                                &outcome,
-                            ),
+                            &outcome,
                         );
                         r.p_success
                     });

@@ -9,7 +9,7 @@ use crate::gripper::Gripper;
 use crate::record::{BodyGeometry, Snapshot};
 use crate::scene::spec::TrialSpec;
 use crate::scene::World;
-use crate::trial::uncertainty::Robustness;
+use crate::trial::uncertainty::{Robustness, Sampling};
 use crate::trial::{self, Outcome};
 
 /// One executed grasp of a scene.
@@ -86,4 +86,31 @@ pub fn execute_taped(
     protocol: &TrialSpec,
 ) -> (Outcome, Tape) {
     execute_taped_in(&mut prepared.world.clone(), gripper, pose, protocol)
+}
+
+/// Samples 1 to N − 1 of a grasp carried out on `prepared`, whose nominal trial (sample 0) ended
+/// in `outcome`: what `run`, `try` and `label` take; a sample holds only in a scene that had come
+/// to rest.
+pub fn execute_samples(
+    prepared: &Prepared,
+    gripper: &Gripper,
+    pose: &GraspPose,
+    suite: &crate::scene::spec::SuiteSpec,
+    sampling: &Sampling,
+    seed: u64,
+    outcome: &Outcome,
+) -> Robustness {
+    let at_rest = prepared.settle.at_rest;
+    let held = at_rest && outcome.success && !outcome.reason.is_fault();
+    let world = &prepared.world;
+    trial::uncertainty::run_samples(
+        world,
+        at_rest,
+        gripper,
+        pose,
+        suite,
+        sampling,
+        seed,
+        (held, outcome),
+    )
 }

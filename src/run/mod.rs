@@ -481,16 +481,14 @@ impl SuiteRun<'_> {
         outcome: &Outcome,
     ) -> Option<Robustness> {
         let sampling = self.cfg.sampling.as_ref()?;
-        let held = prepared.settle.at_rest && outcome.success && !outcome.reason.is_fault();
-        Some(crate::trial::uncertainty::run_samples(
-            &prepared.world,
-            prepared.settle.at_rest,
+        Some(pipeline::execute::execute_samples(
+            prepared,
             self.gripper,
             pose,
             &self.suite.spec,
             sampling,
             grasp_seed(self.suite.spec.seed, scene.index, rank),
-            (held, outcome),
+            outcome,
         ))
     }
 }

@@ -61,15 +61,14 @@ pub fn try_samples(
     let nominal = pipeline::execute(&prepared, gripper, &pose, &suite.spec.trial);
     let nominal_success = fault.is_none() && nominal.success && !nominal.reason.is_fault();
     let seed = grasp_seed(suite.spec.seed, scene.index, 0);
-    let r = crate::trial::uncertainty::run_samples(
-        &prepared.world,
-        prepared.settle.at_rest,
+    let r = pipeline::execute::execute_samples(
+        &prepared,
         gripper,
         &pose,
         &suite.spec,
         sampling,
         seed,
-        (nominal_success, &nominal),
+        &nominal,
     );
     let first = Sample {
         sample: 0,
