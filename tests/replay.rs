@@ -125,6 +125,20 @@ fn rewrite(rec: &Recording, to: &Path, mut edit: impl FnMut(&str, &mut Vec<u8>))
     w.finish().unwrap();
 }
 
+/// Copies a recording with its first `/trial` message edited as JSON.
+fn edit_first_trial(rec: &Recording, to: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut edit = Some(edit);
+    rewrite(rec, to, |topic, data| {
+        if topic == "/trial" {
+            if let Some(edit) = edit.take() {
+                let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
+                edit(&mut v);
+                *data = serde_json::to_vec(&v).unwrap();
+            }
+        }
+    });
+}
+
 #[test]
 fn replay_lists_exports_and_verifies_a_recording() {
     let (dir, path) = recorded();
@@ -174,14 +188,8 @@ fn replay_lists_exports_and_verifies_a_recording() {
 
     // A /trial whose recorded lift was edited no longer reproduces, and says where.
     let edited = d.join("edited.mcap");
-    let mut first = true;
-    rewrite(&rec, &edited, |topic, data| {
-        if topic == "/trial" && first {
-            first = false;
-            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
-            v["outcome"]["lift_m"] = serde_json::json!(0.5);
-            *data = serde_json::to_vec(&v).unwrap();
-        }
+    edit_first_trial(&rec, &edited, |v| {
+        v["outcome"]["lift_m"] = serde_json::json!(0.5)
     });
     let out = graspsim(&["replay", edited.to_str().unwrap(), "--verify"], d);
     let text = String::from_utf8_lossy(&out.stdout);
@@ -280,14 +288,8 @@ fn a_sampled_run_records_every_sample_and_verify_re_runs_them() {
     // A sample whose recorded lift was edited no longer reproduces, and says which.
     let rec = Recording::open(&path).unwrap();
     let edited = d.join("edited.mcap");
-    let mut first = true;
-    rewrite(&rec, &edited, |topic, data| {
-        if topic == "/trial" && first {
-            first = false;
-            let mut v: serde_json::Value = serde_json::from_slice(data).unwrap();
-            v["robustness"]["trials"][1]["outcome"]["lift_m"] = serde_json::json!(0.5);
-            *data = serde_json::to_vec(&v).unwrap();
-        }
+    edit_first_trial(&rec, &edited, |v| {
+        v["robustness"]["trials"][1]["outcome"]["lift_m"] = serde_json::json!(0.5)
     });
     let out = graspsim(&["replay", edited.to_str().unwrap(), "--verify"], d);
     let text = String::from_utf8_lossy(&out.stdout);
