@@ -398,6 +398,7 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
         suite,
         gripper,
         baseline: baseline.clone(),
+        custom_detector: None,
     };
     util::stop_on_ctrl_c();
     let bar = TerminalBar::new("scenes");

@@ -30,6 +30,9 @@ pub enum DetectError {
     Model(#[from] crate::model::ModelError),
     #[error("external detector `{command}`: {message}")]
     External { command: String, message: String },
+    /// A [`CustomDetector`] failed (a Python callable raised, or returned something unusable).
+    #[error("detector `{name}`: {message}")]
+    Custom { name: String, message: String },
 }
 
 /// One image to detect on.
@@ -114,6 +117,24 @@ pub trait Detector: Send {
 
 /// Makes a detector (one per worker).
 pub type MakeDetector<'a> = &'a (dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Sync);
+
+/// A detector that is not one of the built-ins nor a process: one a library user implements
+/// (the Python package's callables). `make` is called once per worker, as [`by_name`] is.
+#[derive(Clone)]
+pub struct CustomDetector {
+    /// What reports and recordings call it.
+    pub name: String,
+    #[allow(clippy::type_complexity)]
+    pub make: Arc<dyn Fn() -> Result<Box<dyn Detector>, DetectError> + Send + Sync>,
+}
+
+impl std::fmt::Debug for CustomDetector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CustomDetector")
+            .field("name", &self.name)
+            .finish_non_exhaustive()
+    }
+}
 
 /// One detector per worker thread of the current rayon pool, each made when its worker first
 /// needs one, so an external detector is one process per worker however the work is split

@@ -455,6 +455,24 @@ pub fn scene_pictures(
     rec: &Recording,
     size: u32,
 ) -> Result<std::collections::BTreeMap<String, ScenePictures>, ReplayError> {
+    pictures(rec, Some(size))
+}
+
+/// Every scene's camera image by name (the image its detector saw), without the key moments.
+pub fn scene_images(
+    rec: &Recording,
+) -> Result<std::collections::BTreeMap<String, RgbImage>, ReplayError> {
+    Ok(pictures(rec, None)?
+        .into_iter()
+        .filter_map(|(name, p)| p.image.map(|i| (name, i)))
+        .collect())
+}
+
+/// [`scene_pictures`], the strips drawn `strip` pixels high where asked for.
+fn pictures(
+    rec: &Recording,
+    strip: Option<u32>,
+) -> Result<std::collections::BTreeMap<String, ScenePictures>, ReplayError> {
     let mut out = std::collections::BTreeMap::new();
     let trials = trials_with_times(rec)?;
     for (i, (_, t)) in trials.iter().enumerate() {
@@ -466,7 +484,7 @@ pub fn scene_pictures(
             Some(m) => Some(decode_rgb(rec, m)?),
             None => None,
         };
-        let strip = Some(key_moment_strip(&sp, size));
+        let strip = strip.map(|size| key_moment_strip(&sp, size));
         out.insert(t.scene.clone(), ScenePictures { image, strip });
     }
     Ok(out)

@@ -41,6 +41,8 @@ pub struct RunConfig {
     pub detector_timeout_s: Option<f32>,
     /// Each executed grasp also tried under uncertainty (`--samples N`); none: once.
     pub sampling: Option<Sampling>,
+    /// A detector given as code, used instead of the one `detector` names.
+    pub custom_detector: Option<detect::CustomDetector>,
 }
 
 /// Which scenes `run` clears ([`crate::pipeline::clear`]) instead of grasping once.
@@ -542,11 +544,17 @@ pub fn run_suite(
         cache,
         cfg,
         truth: truth.as_ref(),
-        detector_name: detect::by_name(&cfg.detector, model.clone(), &settings)?.name(),
+        detector_name: match &cfg.custom_detector {
+            Some(c) => c.name.clone(),
+            None => detect::by_name(&cfg.detector, model.clone(), &settings)?.name(),
+        },
         record: record.is_some(),
     };
     progress.set_length(suite.scenes.len() as u64);
-    let make = || detect::by_name(&cfg.detector, model.clone(), &settings);
+    let make = || match &cfg.custom_detector {
+        Some(c) => (c.make)(),
+        None => detect::by_name(&cfg.detector, model.clone(), &settings),
+    };
     let workers = PerWorker::new(&make);
     // The first failing scene stops those not yet started, so a broken detector is reported
     // once and a hung one costs one timeout.
@@ -626,6 +634,8 @@ pub struct RunJob {
     pub baseline: Option<Report>,
     /// Each executed grasp also tried under uncertainty (`--samples N`).
     pub sampling: Option<Sampling>,
+    /// A detector given as code (`detector` is then its name in the outputs).
+    pub custom_detector: Option<detect::CustomDetector>,
 }
 
 /// What a finished `run` wrote.
@@ -675,6 +685,7 @@ impl RunJob {
             clearing: self.clearing,
             detector_timeout_s: self.detector_timeout_s,
             sampling: self.sampling.clone(),
+            custom_detector: self.custom_detector.clone(),
         };
         let recorder = if self.record {
             let identity = RunIdentity {
@@ -929,18 +940,39 @@ pub fn try_grasp(
     given: GivenGrasp,
     record: Option<(&Path, &str)>,
 ) -> Result<Tried, RunError> {
-    let prepared =
-        pipeline::prepare(suite, scene, cache, None).map_err(|source| RunError::Prepare {
-            scene: scene.name.clone(),
-            source,
-        })?;
-    let (rectangle, pose) = given_pose(&prepared, given)?;
+    let prepared = prepare_for_try(suite, scene, cache)?;
+    try_prepared(suite, scene, &prepared, gripper, given, record)
+}
+
+/// The scene `try` starts from: prepared as `run` prepares it.
+pub fn prepare_for_try(
+    suite: &Suite,
+    scene: &Scene,
+    cache: &MeshCache,
+) -> Result<Prepared, RunError> {
+    pipeline::prepare(suite, scene, cache, None).map_err(|source| RunError::Prepare {
+        scene: scene.name.clone(),
+        source,
+    })
+}
+
+/// As [`try_grasp`] on a scene already prepared (each call on a fresh copy of it), for callers
+/// that try many grasps on one settled scene.
+pub fn try_prepared(
+    suite: &Suite,
+    scene: &Scene,
+    prepared: &Prepared,
+    gripper: &Gripper,
+    given: GivenGrasp,
+    record: Option<(&Path, &str)>,
+) -> Result<Tried, RunError> {
+    let (rectangle, pose) = given_pose(prepared, given)?;
     let protocol = &suite.spec.trial;
     let fault = prepared.not_at_rest();
     let (outcome, recording) = match record {
-        None => (pipeline::execute(&prepared, gripper, &pose, protocol), None),
+        None => (pipeline::execute(prepared, gripper, &pose, protocol), None),
         Some((path, command_line)) => {
-            let (outcome, tape) = pipeline::execute_taped(&prepared, gripper, &pose, protocol);
+            let (outcome, tape) = pipeline::execute_taped(prepared, gripper, &pose, protocol);
             // The ground truth is shown where there is a current one; a suite without one (or
             // with a stale one) still records.
             let truth = GroundTruth::load(suite, gripper)
@@ -949,7 +981,7 @@ pub fn try_grasp(
             let ctx = SceneContext {
                 suite,
                 scene,
-                prepared: &prepared,
+                prepared,
                 detector: "given",
                 detect_seed: 0,
                 truth: truth.as_deref(),
@@ -977,7 +1009,7 @@ pub fn try_grasp(
     Ok(Tried {
         scene: scene.name.clone(),
         grasp: pose,
-        settle: prepared.settle,
+        settle: prepared.settle.clone(),
         outcome,
         fault,
         recording,

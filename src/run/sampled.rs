@@ -38,6 +38,8 @@ pub struct Sampled {
     /// Why no sample can be trusted (the scene never came to rest), as `run` would judge it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fault: Option<String>,
+    /// Sample 0's figures (closing width, forces, lift).
+    pub nominal: crate::trial::Outcome,
     pub trials: Vec<Sample>,
 }
 
@@ -51,18 +53,26 @@ pub fn try_samples(
     given: GivenGrasp,
     sampling: &Sampling,
 ) -> Result<Sampled, RunError> {
-    let prepared =
-        pipeline::prepare(suite, scene, cache, None).map_err(|source| RunError::Prepare {
-            scene: scene.name.clone(),
-            source,
-        })?;
-    let (_, pose) = given_pose(&prepared, given)?;
+    let prepared = super::prepare_for_try(suite, scene, cache)?;
+    try_samples_prepared(suite, scene, &prepared, gripper, given, sampling)
+}
+
+/// As [`try_samples`] on a scene already prepared.
+pub fn try_samples_prepared(
+    suite: &Suite,
+    scene: &Scene,
+    prepared: &pipeline::Prepared,
+    gripper: &Gripper,
+    given: GivenGrasp,
+    sampling: &Sampling,
+) -> Result<Sampled, RunError> {
+    let (_, pose) = given_pose(prepared, given)?;
     let fault = prepared.not_at_rest();
-    let nominal = pipeline::execute(&prepared, gripper, &pose, &suite.spec.trial);
+    let nominal = pipeline::execute(prepared, gripper, &pose, &suite.spec.trial);
     let nominal_success = fault.is_none() && nominal.success && !nominal.reason.is_fault();
     let seed = grasp_seed(suite.spec.seed, scene.index, 0);
     let r = pipeline::execute::execute_samples(
-        &prepared,
+        prepared,
         gripper,
         &pose,
         &suite.spec,
@@ -94,6 +104,7 @@ pub fn try_samples(
         p_success_ci95: r.p_success_ci95,
         failures: r.failures,
         fault,
+        nominal,
         trials,
     })
 }
