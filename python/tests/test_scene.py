@@ -1,0 +1,117 @@
+"""Suites, settled scenes, frames as numpy, rectangles, detection and single trials."""
+import math
+
+import numpy as np
+import pytest
+
+import graspsim
+from conftest import without_timings
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return graspsim.Suite("scenes/default.toml").settle("boxes-000")
+
+
+def test_a_suite_lists_its_scenes_and_settles_them_by_name_or_index():
+    suite = graspsim.Suite("scenes/default.toml")
+    assert len(suite) == 64 == len(suite.scene_names)
+    assert suite.name == "default" and suite.scene_names[0] == "boxes-000"
+    assert suite.settle(0).name == "boxes-000"
+    assert suite.settle(-1).name == suite.scene_names[-1]
+    assert suite.settle("cylinders-000").index == suite.scene_names.index("cylinders-000")
+    with pytest.raises(IndexError):
+        suite.settle(64)
+    with pytest.raises(graspsim.Error, match="no-such-scene"):
+        suite.settle("no-such-scene")
+
+
+def test_bad_suite_files_raise_graspsim_errors_naming_the_file(tmp_path):
+    with pytest.raises(graspsim.Error, match="missing.toml"):
+        graspsim.Suite("missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[[scenes]]\nname = "x"\n[[scenes.objects]]\nshape = "box"\nsize_m = [0.05, -1, 0.05]\n')
+    with pytest.raises(graspsim.Error, match="bad.toml") as e:
+        graspsim.Suite(str(bad))
+    assert isinstance(e.value, ValueError)
+    with pytest.raises(graspsim.Error):
+        graspsim.Suite(42)
+
+
+def test_a_frame_is_numpy_of_the_right_types_shapes_and_mapping(scene):
+    frame = scene.render()
+    assert frame.rgb.dtype == np.uint8 and frame.rgb.shape == (224, 224, 3)
+    assert frame.depth.dtype == np.float32 and frame.depth.shape == (224, 224)
+    # One copy per array: the same array every time it is asked for.
+    assert frame.rgb is frame.rgb and frame.depth is frame.depth
+    cam = frame.camera
+    assert cam["projection"] == "orthographic" and cam["K"] is None
+    # Looking straight down at an object on the table: the table reads the camera's height, the
+    # object stands nearer.
+    assert frame.depth[0, 0] == pytest.approx(cam["height_m"], abs=1e-4)
+    assert frame.depth.min() < cam["height_m"] - 0.01
+    assert frame.rgb.std() > 1.0
+    centre = frame.rectangle_to_world(graspsim.Rectangle(111.5, 111.5, 30.0, 20.0, 40.0))
+    assert centre["x_m"] == pytest.approx(0.0, abs=1e-6) and centre["y_m"] == pytest.approx(0.0, abs=1e-6)
+    assert centre["yaw_deg"] == pytest.approx(30.0) and centre["opening_m"] == pytest.approx(0.04)
+    # A rectangle 10 px right of the centre is 10 mm along world +x.
+    right = frame.rectangle_to_world((121.5, 111.5, 0.0, 20.0, 40.0))
+    assert right["x_m"] == pytest.approx(0.010, abs=1e-6)
+
+
+def test_rectangles_are_checked():
+    r = graspsim.Rectangle(10, 20, 30, 5, 40, score=0.5)
+    assert r.to_tuple() == (10, 20, 30, 5, 40, 0.5) and r == graspsim.Rectangle(10, 20, 30, 5, 40, 0.5)
+    for bad in [(10, 20, 30, 5, 0), (10, 20, 30, -1, 40), (math.nan, 20, 30, 5, 40)]:
+        with pytest.raises(graspsim.Error):
+            graspsim.Rectangle(*bad)
+
+
+def test_detectors_return_ranked_rectangles_reproducibly(scene):
+    frame = scene.render()
+    rects = graspsim.detect(frame, detector="antipodal", top_k=3)
+    assert 1 <= len(rects) <= 3 and all(isinstance(r, graspsim.Rectangle) for r in rects)
+    a = graspsim.detect(frame, top_k=2, seed=5)
+    b = graspsim.detect(frame, top_k=2, seed=5)
+    assert a == b and a[0].score >= a[-1].score
+    assert all(r.w <= frame.max_opening_px + 1e-3 for r in a)
+    with pytest.raises(graspsim.Error, match="unknown detector"):
+        graspsim.detect(frame, detector="nonsense")
+    with pytest.raises(graspsim.Error, match="top_k"):
+        graspsim.detect(frame, top_k=0)
+    with pytest.raises(graspsim.Error, match="nowhere.safetensors"):
+        graspsim.detect(frame, model="nowhere.safetensors")
+
+
+def test_a_grasp_is_tried_on_a_fresh_copy_each_time(scene):
+    frame = scene.render()
+    best = graspsim.detect(frame, detector="antipodal")[0]
+    first = scene.try_grasp(best)
+    assert first.success and first.reason == "held" and bool(first)
+    assert 0.0 < first.closing_width_m < 0.085 and first.lift_m > 0.1 and first.peak_grip_force_n > 0
+    again = scene.try_grasp(best)
+    assert again.to_dict()["outcome"]["final_poses"] == first.to_dict()["outcome"]["final_poses"]
+    # The same grasp given in world coordinates is the same trial.
+    world = scene.try_grasp(frame.rectangle_to_world(best))
+    assert (world.success, world.closing_width_m) == (first.success, first.closing_width_m)
+    # A grasp far off the object closes on nothing.
+    missed = scene.try_grasp({"x_m": 0.09, "y_m": -0.09, "yaw_deg": 0.0, "opening_m": 0.05})
+    assert not missed.success and missed.reason == "empty"
+    for bad in [(1, 2), "up", {"x_m": 0.0}]:
+        with pytest.raises(graspsim.Error):
+            scene.try_grasp(bad)
+
+
+def test_samples_under_uncertainty_give_a_probability(scene):
+    best = graspsim.detect(scene.render(), detector="antipodal")[0]
+    o = scene.try_grasp(best, samples=8, uncertainty="typical")
+    assert o.samples == 8 and 0 <= o.held <= 8 and o.p_success == pytest.approx(o.held / 8)
+    lo, hi = o.p_success_ci95
+    assert lo <= o.p_success <= hi
+    assert sum(o.failures.values()) == 8 - o.held
+    assert o.to_dict()["trials"][0]["sample"] == 0
+    again = scene.try_grasp(best, samples=8, uncertainty="typical")
+    assert without_timings(again.to_dict()) == without_timings(o.to_dict())
+    with pytest.raises(graspsim.Error, match="wobbly"):
+        scene.try_grasp(best, samples=4, uncertainty="wobbly")
+    assert scene.try_grasp(best).p_success is None
