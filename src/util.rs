@@ -124,6 +124,12 @@ pub fn interrupt() {
     INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
 }
 
+/// Forgets an earlier [`interrupt`], for a process that goes on after an interrupted job (the
+/// Python package's: the interpreter outlives a run stopped by Ctrl-C).
+pub fn clear_interrupt() {
+    INTERRUPTED.store(false, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// SplitMix64: derives independent seeds from (suite seed, scene, generator).
 pub fn mix_seed(a: u64, b: u64) -> u64 {
     let mut z = a ^ b

@@ -51,18 +51,27 @@ fn the_python_package_passes_its_tests() {
     let built = std::fs::metadata(&extension)
         .and_then(|m| m.modified())
         .unwrap();
-    let sources = newest_source(&common::repo("src")).max(newest_source(&common::repo("python/src")));
+    let sources =
+        newest_source(&common::repo("src")).max(newest_source(&common::repo("python/src")));
     assert!(
         built >= sources,
         "{extension} is older than the Rust sources: reinstall it ({python} -m pip install ./python)"
     );
     let out = Command::new(&python)
-        .args(["-m", "pytest", "python/tests", "-q", "-p", "no:cacheprovider"])
+        .args([
+            "-m",
+            "pytest",
+            "python/tests",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+        ])
         .current_dir(common::repo("."))
         .env("GRASPSIM_BIN", env!("CARGO_BIN_EXE_graspsim"))
         .output()
         .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     println!("{text}");
     assert!(out.status.success(), "pytest failed:\n{text}");
 }

@@ -25,23 +25,6 @@ def run_shard(suite, shard, detector, out, cwd):
     return graspsim.run(suite, detector=detector, shard=shard, out=out, jobs=1)
 
 
-TIMINGS = ("detect_ms", "trial_ms", "wall_ms", "mean_detect_ms", "mean_trial_ms")
-
-
-def without_timings(report):
-    """The report less what differs between equal runs: timings, command lines, where it wrote."""
-
-    def strip(v):
-        if isinstance(v, dict):
-            return {k: strip(x) for k, x in v.items() if k not in TIMINGS}
-        if isinstance(v, list):
-            return [strip(x) for x in v]
-        return v
-
-    drop = ("command_line", "recording", "recordings", "shard")
-    return strip({k: v for k, v in report.items() if k not in drop})
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("suite", nargs="?", default="scenes/default.toml")
@@ -66,7 +49,7 @@ def main():
     print(f"wrote {out}/merged/report.json and report.html")
     if args.check:
         whole = graspsim.run(suite, detector=args.detector, out=os.path.join(out, "whole"))
-        same = without_timings(whole) == without_timings(merged)
+        same = graspsim.without_timings(whole) == graspsim.without_timings(merged)
         print("merged report equals the unsharded run's:", same)
         if not same:
             sys.exit(1)

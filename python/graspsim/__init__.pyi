@@ -1,6 +1,7 @@
 """Type stubs for graspsim: validate robotic grasps in simulation (see the README's Python
 section for a walk through)."""
 
+import pathlib
 from os import PathLike
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
@@ -109,7 +110,7 @@ class Suite:
     @property
     def name(self) -> str: ...
     @property
-    def path(self) -> str: ...
+    def path(self) -> "pathlib.Path": ...
     @property
     def scene_names(self) -> List[str]: ...
     @property
@@ -176,3 +177,6 @@ def trials(
     robust_threshold: Optional[float] = None,
 ) -> List[Dict[str, Any]]:
     """`graspsim trials` from Python: one dict per grasp, in input order."""
+
+def without_timings(report: Any, ignore: Sequence[str] = ("detector",)) -> Any:
+    """A report less its timings, command line, output paths and shard: equal runs compare equal."""

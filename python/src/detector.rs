@@ -77,11 +77,10 @@ pub fn detect(
     }
     let loaded = model_for(detector, model.as_deref())?;
     let settings = graspsim::detect::DetectorSettings::new(frame.max_opening_px);
-    let mut d = graspsim::detect::by_name(detector, loaded.map(|m| m.model), &settings).map_err(error)?;
+    let mut d =
+        graspsim::detect::by_name(detector, loaded.map(|m| m.model), &settings).map_err(error)?;
     let input = DetectInput::from_frame(frame.frame(), "frame".into());
-    let found = py
-        .detach(|| d.detect(&input, top_k, seed))
-        .map_err(error)?;
+    let found = py.detach(|| d.detect(&input, top_k, seed)).map_err(error)?;
     Ok(found.grasps.iter().map(Rectangle::from_grasp).collect())
 }
 

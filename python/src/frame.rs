@@ -57,6 +57,7 @@ impl Rectangle {
     }
 
     /// `(x, y, angle_deg, h, w, score)`.
+    #[allow(clippy::wrong_self_convention)] // pyo3 methods take &self
     fn to_tuple(&self) -> (f32, f32, f32, f32, f32, Option<f32>) {
         (self.x, self.y, self.angle_deg, self.h, self.w, self.score)
     }
@@ -175,7 +176,7 @@ impl Frame {
     /// mask (detectors never see it: it is all 0 here).
     pub fn of_input(input: &graspsim::detect::DetectInput, max_opening_px: f32) -> Frame {
         let (w, h) = input.rgb.dimensions();
-        let camera = input.camera.unwrap_or_else(|| Camera {
+        let camera = input.camera.unwrap_or(Camera {
             width_px: w,
             height_px: h,
             m_per_px: 1.0,
@@ -248,7 +249,10 @@ impl Frame {
             return Ok(a.clone_ref(py));
         }
         let f = self.frame();
-        let shape = PyTuple::new(py, [f.camera.height_px as usize, f.camera.width_px as usize])?;
+        let shape = PyTuple::new(
+            py,
+            [f.camera.height_px as usize, f.camera.width_px as usize],
+        )?;
         let bytes: &[u8] = bytemuck::cast_slice(&f.depth_m);
         let a = numpy_array(py, bytes, "float32", &shape)?.unbind();
         Ok(self.depth.get_or_init(|| a).clone_ref(py))

@@ -39,7 +39,7 @@ fn call_line(suite: &graspsim::scene::Suite, detector: &str, top_k: usize, seed:
 
 /// Runs a suite as `graspsim run` does and returns its report (the keys of `report.json`, which
 /// it also writes, with the contact sheet, the review page and, if `record`, `run.mcap`, into
-/// `out`, default logs/run; a shard's into `out/shard-I-of-N`). `detector` is a built-in's name
+/// `out`, default logs/run; a shard's into `out/shard-00I-of-00N`). `detector` is a built-in's name
 /// (pso-cnn, grid-cnn, antipodal, random, external:<command>) or a callable taking a `Frame` and
 /// returning Rectangles or `(x, y, angle_deg, h, w[, score])` tuples, best first. The physics
 /// runs on `jobs` threads (default: one per core) with the GIL released; a callable is called
@@ -91,12 +91,19 @@ pub fn run<'py>(
     };
     let gripper = load_gripper(&suite, gripper.as_deref())?;
     let (name, custom, loaded) = match detector {
-        None => ("pso-cnn".to_string(), None, model_for("pso-cnn", model.as_deref())?),
+        None => (
+            "pso-cnn".to_string(),
+            None,
+            model_for("pso-cnn", model.as_deref())?,
+        ),
         Some(d) if d.is_callable() => {
             let camera = graspsim::render::Camera::from(&suite.spec.camera);
             let name = callable_name(d);
-            let custom =
-                Callable::detector(d.clone().unbind(), name.clone(), camera.m_to_px(gripper.max_opening_m));
+            let custom = Callable::detector(
+                d.clone().unbind(),
+                name.clone(),
+                camera.m_to_px(gripper.max_opening_m),
+            );
             (name, Some(custom), None)
         }
         Some(d) => {
@@ -131,10 +138,59 @@ pub fn run<'py>(
         custom_detector: custom,
     };
     let pool = pool(jobs)?;
-    let finished = py
-        .detach(|| pool.install(|| job.run(cache(), &graspsim::util::Silent)))
-        .map_err(error)?;
+    let (finished, stopped_by) = until_done_or_ctrl_c(py, || {
+        pool.install(|| job.run(cache(), &graspsim::util::Silent))
+    });
+    let finished = finished.map_err(error)?;
+    if let Some(interrupt) = stopped_by {
+        eprintln!(
+            "interrupted: {} of {} scene(s) finished; {} holds them",
+            finished.report.scenes.len(),
+            job.suite.scenes.len(),
+            finished.report_path.display()
+        );
+        return Err(interrupt);
+    }
     to_python(py, &finished.report)
+}
+
+/// Runs `work` without the GIL while this thread watches for Ctrl-C: the first one asks the
+/// run to stop after the scenes in hand (it then reports and records those, as the CLI's
+/// first Ctrl-C does), and comes back as the `KeyboardInterrupt` to raise.
+fn until_done_or_ctrl_c<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce() -> T + Send,
+) -> (T, Option<PyErr>) {
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let (tx, rx) = std::sync::mpsc::channel();
+            let worker = s.spawn(move || {
+                let r = work();
+                let _ = tx.send(());
+                r
+            });
+            let mut stopped_by = None;
+            while rx
+                .recv_timeout(std::time::Duration::from_millis(100))
+                .is_err()
+            {
+                if worker.is_finished() {
+                    break;
+                }
+                if stopped_by.is_none() {
+                    stopped_by = Python::attach(|py| py.check_signals().err());
+                    if stopped_by.is_some() {
+                        graspsim::util::interrupt();
+                    }
+                }
+            }
+            let r = worker
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p));
+            graspsim::util::clear_interrupt();
+            (r, stopped_by)
+        })
+    })
 }
 
 /// One report from the reports of every shard of a run (dicts from `run` or paths of their
@@ -173,6 +229,7 @@ pub fn merge<'py>(
 /// in input order whatever `jobs`.
 #[pyfunction]
 #[pyo3(signature = (batch, suite=None, gripper=None, jobs=None, samples=None, uncertainty=None, robust_threshold=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn trials<'py>(
     py: Python<'py>,
     batch: &Bound<'py, PyAny>,
@@ -193,9 +250,9 @@ pub fn trials<'py>(
         }
         Batch::parse(&text, Path::new("<the list given>")).map_err(error)?
     } else {
-        let path: PathBuf = batch.extract().map_err(|_| {
-            refuse("batch is the path of a JSON-lines file or a list of dicts")
-        })?;
+        let path: PathBuf = batch
+            .extract()
+            .map_err(|_| refuse("batch is the path of a JSON-lines file or a list of dicts"))?;
         Batch::load(&path).map_err(error)?
     };
     let suite = suite.map(Suite::from_python).transpose()?;

@@ -23,10 +23,7 @@ pub struct Suite {
 }
 
 /// A gripper config read from `path`, else the suite's (else the bundled parallel jaw).
-pub fn load_gripper(
-    suite: &graspsim::scene::Suite,
-    path: Option<&Path>,
-) -> PyResult<Arc<Gripper>> {
+pub fn load_gripper(suite: &graspsim::scene::Suite, path: Option<&Path>) -> PyResult<Arc<Gripper>> {
     let path = path.map_or_else(|| suite.gripper_path(), Path::to_path_buf);
     Gripper::load(&path, &[], cache())
         .map(Arc::new)
@@ -64,7 +61,11 @@ impl Suite {
                 frame::short_repr(value)
             ))
         })?;
-        value.py().detach(|| graspsim::scene::Suite::load(&path)).map(Arc::new).map_err(error)
+        value
+            .py()
+            .detach(|| graspsim::scene::Suite::load(&path))
+            .map(Arc::new)
+            .map_err(error)
     }
 
     fn scene_of(&self, which: &Bound<'_, PyAny>) -> PyResult<&graspsim::scene::Scene> {
@@ -282,10 +283,10 @@ impl Scene {
 
 /// The grasp `try_grasp` was given: an image rectangle or a world grasp.
 fn given_grasp(value: &Bound<'_, PyAny>) -> PyResult<GivenGrasp> {
-    if value.extract::<Rectangle>().is_ok() || value.len().is_ok_and(|n| n == 5 || n == 6) {
-        if !value.is_instance_of::<PyDict>() {
-            return Rectangle::from_python(value, "try_grasp").map(GivenGrasp::Rectangle);
-        }
+    let rectangle = value.extract::<Rectangle>().is_ok()
+        || (value.len().is_ok_and(|n| n == 5 || n == 6) && !value.is_instance_of::<PyDict>());
+    if rectangle {
+        return Rectangle::from_python(value, "try_grasp").map(GivenGrasp::Rectangle);
     }
     frame::world_grasp(value).map(GivenGrasp::World)
 }
@@ -388,7 +389,8 @@ impl Outcome {
     /// Everything `graspsim try` prints for this trial (with samples: every sample's draw and
     /// outcome), as a dict.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        py.import("json")?.call_method1("loads", (self.json.as_str(),))
+        py.import("json")?
+            .call_method1("loads", (self.json.as_str(),))
     }
 
     fn __bool__(&self) -> bool {

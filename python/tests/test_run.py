@@ -52,7 +52,7 @@ def test_results_do_not_depend_on_jobs(small_suite, tmp_path):
         two = graspsim.run(small_suite, detector=detector, jobs=2, out=tmp_path / "2", record=False)
         assert without_timings(one) == without_timings(two)
     # Without ground truth the rectangles are unjudged and physics alone decides.
-    assert one["rows"][-1]["unjudged"] == 2 and one["rows"][-1]["rectangle_accuracy_pct"] is None
+    assert one["rows"][-1]["unjudged"] == 3 and one["rows"][-1]["rectangle_accuracy_pct"] is None
 
 
 def test_a_detector_that_raises_or_answers_garbage_stops_the_run_naming_the_scene(small_suite, tmp_path):
@@ -72,7 +72,7 @@ def test_a_detector_that_raises_or_answers_garbage_stops_the_run_naming_the_scen
         assert expected in str(e.value)
     # A detector that finds nothing is a failed scene, not an error, as on the command line.
     empty = graspsim.run(small_suite, detector=lambda frame: [], out=tmp_path / "empty", record=False)
-    assert [s["success"] for s in empty["scenes"]] == [False, False]
+    assert [s["success"] for s in empty["scenes"]] == [False, False, False]
     with pytest.raises(graspsim.Error):
         graspsim.run(small_suite, detector=42, out=tmp_path / "x")
     with pytest.raises(graspsim.Error, match="top_k"):
@@ -88,7 +88,7 @@ def test_a_callable_sees_numpy_frames_and_its_rectangles_are_ranked_as_given(sma
         return [graspsim.Rectangle(*found[1])] + [found[0]]
 
     report = graspsim.run(small_suite, detector=detector, top_k=2, out=tmp_path / "r", jobs=1, record=False)
-    assert seen == [(np.uint8, (224, 224, 3), np.float32, "orthographic")] * 2
+    assert seen == [(np.uint8, (224, 224, 3), np.float32, "orthographic")] * 3
     for s in report["scenes"]:
         assert s["grasps"][0]["score"] == pytest.approx(0.6) and s["grasps"][1]["score"] == 1.0
 
@@ -97,15 +97,15 @@ def test_a_recording_gives_its_trials_with_images(small_suite, tmp_path):
     report = graspsim.run(small_suite, detector="antipodal", top_k=2, out=tmp_path)
     rec = graspsim.Recording(report["recording"])
     assert rec.complete and len(rec) == sum(len(s["executed"]) for s in report["scenes"])
-    assert rec.scenes == ["cube", "wide"]
+    assert rec.scenes == ["cube", "mixed", "families"]
     assert rec.metadata["graspsim"]["detector"] == "antipodal"
     trials = list(rec)
-    assert [t["rank"] for t in trials] == [0, 1, 0, 1]
+    assert [t["rank"] for t in trials] == [0, 1] * 3
     assert trials[0]["outcome"]["reason"] == report["scenes"][0]["executed"][0]["outcome"]["reason"]
     assert trials[0]["image"].dtype == np.uint8 and trials[0]["image"].shape == (224, 224, 3)
-    assert rec[-1]["scene"] == "wide"
+    assert rec[-1]["scene"] == "families"
     with pytest.raises(IndexError):
-        rec[4]
+        rec[6]
     with pytest.raises(graspsim.Error, match="nothing.mcap"):
         graspsim.Recording(tmp_path / "nothing.mcap")
 
@@ -147,3 +147,33 @@ def test_a_batch_of_trials_from_a_list_or_a_file(tmp_path):
     assert [r["success"] for r in again] == [True, False, False]
     with pytest.raises(graspsim.Error, match="the list given>:1:"):
         graspsim.trials([{"id": "nothing"}])
+
+
+INTERRUPTED_RUN = """
+import os, signal, sys, threading, time
+import graspsim
+
+def slow(frame):
+    time.sleep(0.05)
+    return [(112.0, 112.0, 0.0, 20.0, 60.0)]
+
+threading.Timer(0.8, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+try:
+    graspsim.run("scenes/default.toml", detector=slow, jobs=1, out=sys.argv[1])
+except KeyboardInterrupt:
+    print("KeyboardInterrupt")
+# The next run in the same interpreter is not stopped by the old Ctrl-C.
+print(len(graspsim.run("scenes/default.toml", detector="antipodal", shard="0/8", out=sys.argv[1] + "-next", record=False)["scenes"]))
+"""
+
+
+def test_ctrl_c_stops_a_run_after_the_scenes_in_hand_leaving_its_report_and_recording(tmp_path):
+    done = subprocess.run([sys.executable, "-c", INTERRUPTED_RUN, str(tmp_path / "r")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["KeyboardInterrupt", "8"]
+    assert "interrupted:" in done.stderr
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert report["interrupted"] and 0 < len(report["scenes"]) < 64
+    rec = graspsim.Recording(tmp_path / "r" / "run.mcap")
+    assert rec.complete and rec.scenes == [s["scene"] for s in report["scenes"]]

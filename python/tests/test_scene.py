@@ -115,3 +115,19 @@ def test_samples_under_uncertainty_give_a_probability(scene):
     with pytest.raises(graspsim.Error, match="wobbly"):
         scene.try_grasp(best, samples=4, uncertainty="wobbly")
     assert scene.try_grasp(best).p_success is None
+
+
+def test_a_pinhole_frame_has_its_intrinsics_and_maps_through_its_depth():
+    scene = graspsim.Suite("scenes/cornell-like.toml").settle(0)
+    frame = scene.render()
+    cam = frame.camera
+    assert cam["projection"] == "pinhole" and cam["K"].shape == (3, 3) and cam["K"][2, 2] == 1.0
+    fx, cx, cy = cam["K"][0, 0], cam["K"][0, 2], cam["K"][1, 2]
+    assert frame.rgb.shape == (cam["height_px"], cam["width_px"], 3)
+    # The ray through the principal point meets the table under the camera.
+    u, v = cx, cy
+    below = frame.rectangle_to_world((u, v, 0.0, 20.0, 40.0))
+    if not cam.get("tilt_deg"):
+        assert below["x_m"] == pytest.approx(cam["center_m"][0], abs=2e-3)
+        assert below["y_m"] == pytest.approx(cam["center_m"][1], abs=2e-3)
+    assert fx > 0 and below["opening_m"] > 0
