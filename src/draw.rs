@@ -13,6 +13,7 @@ pub const RED: Rgb<u8> = Rgb([220, 40, 40]);
 pub const BLUE: Rgb<u8> = Rgb([40, 90, 230]);
 pub const YELLOW: Rgb<u8> = Rgb([240, 200, 20]);
 pub const GREY: Rgb<u8> = Rgb([150, 150, 150]);
+pub const ORANGE: Rgb<u8> = Rgb([245, 140, 20]);
 pub const BLACK: Rgb<u8> = Rgb([0, 0, 0]);
 pub const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 

@@ -280,8 +280,9 @@ fn fuzz_object_urdfs() {
 #[test]
 fn fuzz_gripper_configs() {
     // The bundled hand and the Panda-style one (mesh collision through package://, q = 0 closed,
-    // +z approach) and the Robotiq-style one (force and speed from the URDF).
-    for hand in ["parallel_jaw", "panda_hand", "robotiq_2f85"] {
+    // +z approach), the Robotiq-style one (force and speed from the URDF) and the pivoting-jaw
+    // one (revolute jaws, one mimicking the other: mutated mimics, limits and efforts).
+    for hand in ["parallel_jaw", "panda_hand", "robotiq_2f85", "pivot_jaw"] {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
         let read = |ext: &str| -> &'static str {

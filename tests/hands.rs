@@ -106,6 +106,65 @@ fn the_bundled_panda_style_and_robotiq_style_hands_hold_a_5_cm_cube_and_not_a_12
 }
 
 #[test]
+fn a_pivoting_jaw_hand_closes_on_an_arc_holds_a_cylinder_across_its_axis_and_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let g = hand(&repo("robots/pivot_jaw.toml"));
+    assert_eq!(
+        g.fingers[0].motion,
+        graspsim::gripper::FingerMotion::Revolute
+    );
+    // Read from the file: the stroke, the exact mimic, and the pads' arc (they rise as they close).
+    assert!(
+        (g.max_opening_m - 0.0742).abs() < 0.001,
+        "{}",
+        g.max_opening_m
+    );
+    assert_eq!(g.fingers[1].mimic, Some((1.0, 0.0)));
+    let q = g.closure_q(0.4);
+    assert!((q[0] - 0.3).abs() < 1e-6 && q[1] == q[0], "{q:?}");
+    let (rise, turn) = g.pad_rise_and_turn();
+    assert!(rise > 0.015 && (turn - 0.5).abs() < 1e-6, "{rise} {turn}");
+    // The motor limit is the hinge's effort (N·m): about 30 N at the pad, 8.5 cm from it.
+    assert_eq!(g.max_force_n, 2.5);
+    let text = r#"name = "cylinders"
+seed = 3
+[[scenes]]
+name = "lying"
+[[scenes.objects]]
+shape = "cylinder"
+radius_m = 0.02
+height_m = 0.10
+roll_deg = 90
+mass_kg = 0.1
+[[scenes]]
+name = "cube-12cm"
+[[scenes.objects]]
+shape = "box"
+size_m = [0.12, 0.12, 0.12]
+mass_kg = 0.3
+"#;
+    std::fs::write(d.join("cylinders.toml"), text).unwrap();
+    let s = Suite::load(&d.join("cylinders.toml")).unwrap();
+    let path = d.join("lying.mcap");
+    let lying = grasp(&s, &g, "lying", 0.07, Some(&path));
+    let o = &lying.outcome;
+    assert!(o.success && o.lift_m > 0.15, "{o:?}");
+    assert!(
+        o.peak_grip_force_n > 15.0 && o.peak_grip_force_n < 1.5 * 2.5 / 0.085,
+        "{o:?}"
+    );
+    assert!(!grasp(&s, &g, "cube-12cm", 0.074, None).outcome.success);
+    let rec = Recording::open(&path).unwrap();
+    let inputs = graspsim::replay::VerifyInputs {
+        package_path: vec![repo("robots")],
+    };
+    let v = graspsim::replay::verify(&rec, &inputs, &graspsim::util::Silent).unwrap();
+    assert_eq!(v.trials, 1);
+    assert!(v.mismatches.is_empty(), "{:?}", v.mismatches);
+}
+
+#[test]
 fn conventions_are_read_from_the_files() {
     let panda = hand(&repo("robots/panda_hand.toml"));
     // q = 0 is closed: the open limit is the upper one.
@@ -196,14 +255,20 @@ fn hand_files_that_disagree_with_their_config_are_clear_errors() {
             "is not a joint",
         ),
         (
-            "a revolute finger",
+            "one finger revolute, the other prismatic",
             urdf.replacen(
                 r#"name="panda_finger_joint1" type="prismatic""#,
                 r#"name="panda_finger_joint1" type="revolute""#,
                 1,
             ),
             base.to_string(),
-            "must be prismatic",
+            "both must slide or both turn",
+        ),
+        (
+            "a continuous finger joint",
+            urdf.replace(r#"type="prismatic""#, r#"type="continuous""#),
+            base.to_string(),
+            "must be prismatic or revolute",
         ),
         (
             "zero stroke",
@@ -242,6 +307,55 @@ fn hand_files_that_disagree_with_their_config_are_clear_errors() {
             "non-zero vector",
         ),
     ];
+    // The pivoting-jaw hand's files, broken.
+    let pivot = std::fs::read_to_string(repo("robots/pivot_jaw.urdf")).unwrap();
+    let pivot_cfg = std::fs::read_to_string(repo("robots/pivot_jaw.toml"))
+        .unwrap()
+        .replace("pivot_jaw.urdf", "h.urdf");
+    let mut cases = cases;
+    cases.extend([
+        (
+            "a mimic of a missing joint",
+            pivot.replace(
+                r#"<mimic joint="left_jaw_joint""#,
+                r#"<mimic joint="elbow""#,
+            ),
+            pivot_cfg.clone(),
+            "mimics \"elbow\", which is not a joint",
+        ),
+        (
+            "a mimic with multiplier 0",
+            pivot.replace(r#"multiplier="1""#, r#"multiplier="0""#),
+            pivot_cfg.clone(),
+            "non-zero multiplier",
+        ),
+        (
+            "revolute limits that never open",
+            pivot.replace(r#"lower="0.1" upper="0.6""#, r#"lower="0.6" upper="0.6""#),
+            pivot_cfg.clone(),
+            "zero stroke",
+        ),
+        (
+            "effort 0 on a revolute finger",
+            pivot.replace(r#"effort="2.5""#, r#"effort="0""#),
+            pivot_cfg.clone(),
+            "effort 0",
+        ),
+        (
+            "cyclic mimics",
+            pivot.replace(
+                r#"<limit lower="0.1" upper="0.6" effort="2.5" velocity="1.0"/>
+  </joint>
+  <joint name="right_jaw_joint""#,
+                r#"<limit lower="0.1" upper="0.6" effort="2.5" velocity="1.0"/>
+    <mimic joint="right_jaw_joint"/>
+  </joint>
+  <joint name="right_jaw_joint""#,
+            ),
+            pivot_cfg.clone(),
+            "go round in a circle (left_jaw_joint → right_jaw_joint → left_jaw_joint)",
+        ),
+    ]);
     for (what, u, t, needle) in cases {
         std::fs::write(d.join("h.urdf"), &u).unwrap();
         std::fs::write(d.join("h.toml"), &t).unwrap();

@@ -187,7 +187,10 @@ fn bad_gripper_configs_name_the_problem() {
     let e = load(&ARM_CONFIG.replace("finger_joint_b", "finger_joint_c"));
     assert!(e.contains("finger joint \"finger_joint_c\""), "{e}");
     let e = load(&ARM_CONFIG.replace("\"finger_joint_b\"", "\"shoulder\""));
-    assert!(e.contains("must be prismatic"), "{e}");
+    assert!(
+        e.contains("\"shoulder\"") && e.contains("not below palm link"),
+        "{e}"
+    );
     let e = load(&ARM_CONFIG.replace(", \"finger_joint_b\"", ""));
     assert!(e.contains("no joint mimics it"), "{e}");
     // A variant of the arm's URDF, loaded through a config that names it.

@@ -158,6 +158,7 @@ def run(
     clear: bool = False,
     max_failures: int = 2,
     detector_timeout_s: float = 30.0,
+    progress: bool = True,
 ) -> Dict[str, Any]:
     """`graspsim run` from Python: the report (report.json's keys); outputs in `out`
     (default logs/run). `detector` defaults to pso-cnn."""

@@ -43,13 +43,14 @@ fn call_line(suite: &graspsim::scene::Suite, detector: &str, top_k: usize, seed:
 /// (pso-cnn, grid-cnn, antipodal, random, external:<command>) or a callable taking a `Frame` and
 /// returning Rectangles or `(x, y, angle_deg, h, w[, score])` tuples, best first. The physics
 /// runs on `jobs` threads (default: one per core) with the GIL released; a callable is called
-/// with it held. Results do not depend on `jobs`. A detector that fails (a callable that raises
+/// with it held. Results do not depend on `jobs`. `progress` draws the CLI's bar on stderr when
+/// it is a terminal. A detector that fails (a callable that raises
 /// or returns garbage) stops the run with a `graspsim.Error` naming the scene, as the CLI does.
 #[pyfunction]
 #[pyo3(signature = (
     suite, detector=None, top_k=1, jobs=None, out=None, record=true, seed=0, baseline=None,
     model=None, gripper=None, samples=None, uncertainty=None, robust_threshold=None, shard=None,
-    clear=false, max_failures=2, detector_timeout_s=30.0
+    clear=false, max_failures=2, detector_timeout_s=30.0, progress=true
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn run<'py>(
@@ -71,6 +72,7 @@ pub fn run<'py>(
     clear: bool,
     max_failures: usize,
     detector_timeout_s: f32,
+    progress: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     if top_k == 0 || max_failures == 0 {
         return Err(refuse("top_k and max_failures must be at least 1"));
@@ -138,9 +140,14 @@ pub fn run<'py>(
         custom_detector: custom,
     };
     let pool = pool(jobs)?;
-    let (finished, stopped_by) = until_done_or_ctrl_c(py, || {
-        pool.install(|| job.run(cache(), &graspsim::util::Silent))
-    });
+    let bar = progress.then(|| graspsim::util::TerminalBar::new("scenes"));
+    let shown: &dyn graspsim::util::Progress = match &bar {
+        Some(b) => b,
+        None => &graspsim::util::Silent,
+    };
+    let (finished, stopped_by) =
+        until_done_or_ctrl_c(py, || pool.install(|| job.run(cache(), shown)));
+    drop(bar);
     let finished = finished.map_err(error)?;
     if let Some(interrupt) = stopped_by {
         eprintln!(

@@ -99,10 +99,18 @@ fn default_damping() -> f32 {
     50.0
 }
 
-/// One finger: a body on a prismatic joint.
+/// How a finger's joint moves it: along its axis (a parallel jaw) or about it (a pivoting jaw).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FingerMotion {
+    Prismatic,
+    Revolute,
+}
+
+/// One finger: a body on a prismatic or revolute joint.
 #[derive(Debug, Clone)]
 pub struct FingerSpec {
     pub joint: String,
+    pub motion: FingerMotion,
     /// Joint frame in the palm frame; the joint's axis is its local +x.
     pub frame: Pose,
     /// The joint's travel: [lower, upper] from the URDF limits.
@@ -112,6 +120,21 @@ pub struct FingerSpec {
     pub closed_q: f32,
     pub shapes: Vec<(Pose, SharedShape)>,
     pub mass_kg: f32,
+    /// `q = multiplier × q₀ + offset` of finger 0's joint, where this finger's joint `<mimic>`s
+    /// it (revolute hands follow it exactly; parallel jaws by fraction of travel, as before).
+    pub mimic: Option<(f32, f32)>,
+}
+
+impl FingerSpec {
+    /// The finger body's pose in the palm frame at joint value `q` (metres or radians).
+    pub fn body_pose(&self, q: f32) -> Pose {
+        match self.motion {
+            FingerMotion::Prismatic => self.frame * Pose::from_translation(Vector::X * q),
+            FingerMotion::Revolute => {
+                self.frame * Pose::from_rotation(Rotation::from_rotation_x(q))
+            }
+        }
+    }
 }
 
 /// A gripper ready to be put in worlds.
@@ -227,6 +250,37 @@ impl Gripper {
         // Finger joints: named, or one named and its mimic partner found.
         let joint_by_name: HashMap<&str, &urdf_rs::Joint> =
             robot.joints.iter().map(|j| (j.name.as_str(), j)).collect();
+        // Every `<mimic>` names a joint of the file, and no chain of them comes back to itself.
+        for j in &robot.joints {
+            let mut seen = vec![j.name.as_str()];
+            let mut cur = j;
+            while let Some(m) = &cur.mimic {
+                let Some(next) = joint_by_name.get(m.joint.as_str()) else {
+                    return Err(config_err(
+                        config_path,
+                        format!(
+                            "{}: joint {:?} mimics {:?}, which is not a joint of it",
+                            urdf_path.display(),
+                            cur.name,
+                            m.joint
+                        ),
+                    ));
+                };
+                if seen.contains(&next.name.as_str()) {
+                    seen.push(next.name.as_str());
+                    return Err(config_err(
+                        config_path,
+                        format!(
+                            "{}: the mimics go round in a circle ({}): one joint must drive them",
+                            urdf_path.display(),
+                            seen.join(" → ")
+                        ),
+                    ));
+                }
+                seen.push(next.name.as_str());
+                cur = next;
+            }
+        }
         let mut finger_names: Vec<String> = config.finger_joints.clone();
         for n in &finger_names {
             if !joint_by_name.contains_key(n.as_str()) {
@@ -340,15 +394,18 @@ impl Gripper {
         let mut fingers = Vec::new();
         for name in &finger_names {
             let j = joint_by_name[name.as_str()];
-            if j.joint_type != urdf_rs::JointType::Prismatic {
-                return Err(config_err(
-                    config_path,
-                    format!(
-                        "finger joint {name:?} must be prismatic, it is {:?}",
-                        j.joint_type
-                    ),
-                ));
-            }
+            let motion = match &j.joint_type {
+                urdf_rs::JointType::Prismatic => FingerMotion::Prismatic,
+                urdf_rs::JointType::Revolute => FingerMotion::Revolute,
+                other => {
+                    return Err(config_err(
+                        config_path,
+                        format!(
+                            "finger joint {name:?} must be prismatic or revolute, it is {other:?}"
+                        ),
+                    ))
+                }
+            };
             let parent_pose = pose_in_palm(&j.parent.link).ok_or_else(|| {
                 config_err(
                     config_path,
@@ -395,8 +452,30 @@ impl Gripper {
                 *p = Pose::from_rotation(rot_back) * *p;
             }
             let mass = links[j.child.link.as_str()].inertial.mass.value as f32;
+            let mimic = match &j.mimic {
+                Some(m) if m.joint == finger_names[0] => {
+                    let (k, c) = (
+                        m.multiplier.unwrap_or(1.0) as f32,
+                        m.offset.unwrap_or(0.0) as f32,
+                    );
+                    if !(k.is_finite() && c.is_finite() && k != 0.0) {
+                        return Err(config_err(
+                            config_path,
+                            format!(
+                                "{}: joint {name:?} mimics {:?} with multiplier {k} and offset                                  {c}: a finite, non-zero multiplier is needed",
+                                urdf_path.display(),
+                                m.joint
+                            ),
+                        ));
+                    }
+                    Some((k, c))
+                }
+                _ => None,
+            };
             fingers.push(FingerSpec {
                 joint: name.clone(),
+                motion,
+                mimic,
                 frame,
                 limits: [lo, hi],
                 open_q: lo,
@@ -425,6 +504,29 @@ impl Gripper {
             .closing_speed_mps
             .unwrap_or_else(|| from_urdf(velocity, DEFAULT_SPEED_MPS));
         let [mut f0, mut f1]: [FingerSpec; 2] = fingers.try_into().expect("two fingers");
+        if f0.motion != f1.motion {
+            return Err(config_err(
+                config_path,
+                format!(
+                    "finger joints {:?} and {:?} move differently ({:?} and {:?}): both must \
+                     slide or both turn",
+                    f0.joint, f1.joint, f0.motion, f1.motion
+                ),
+            ));
+        }
+        if f0.motion == FingerMotion::Revolute && !(effort.is_finite() && effort > 0.0) {
+            if config.max_force_n.is_none() {
+                return Err(config_err(
+                    config_path,
+                    format!(
+                        "finger joint {:?} has effort {effort} in {}: a revolute finger's motor \
+                         limit is its effort (N·m); give one above 0, or max_force_n",
+                        f0.joint,
+                        urdf_path.display()
+                    ),
+                ));
+            }
+        }
         let axes = conventions(&config, config_path, [&mut f0, &mut f1], tcp)?;
         let mut g = Gripper {
             to_canonical: axes.to_canonical,
@@ -500,7 +602,7 @@ impl Gripper {
         let axis = self.closing_axis();
         let mut inner = [0.0f32; 2];
         for (i, f) in self.fingers.iter().enumerate() {
-            let body = f.frame * Pose::from_translation(Vector::X * q[i]);
+            let body = f.body_pose(q[i]);
             // The finger's extent along the closing axis; its inner face is the one nearer the TCP.
             let (mut lo, mut hi) = (f32::MAX, f32::MIN);
             for (p, s) in &f.shapes {
@@ -519,7 +621,11 @@ impl Gripper {
     /// Unit vector in the palm frame from finger 0 towards finger 1's side.
     pub fn closing_axis(&self) -> Vector {
         let d = self.fingers[1].frame.translation - self.fingers[0].frame.translation;
-        let a = self.fingers[0].frame.rotation * Vector::X;
+        let a = match self.fingers[0].motion {
+            FingerMotion::Prismatic => self.fingers[0].frame.rotation * Vector::X,
+            // The canonical frame closes along x (conventions).
+            FingerMotion::Revolute => Vector::X,
+        };
         let a = if a.dot(d) < 0.0 { -a } else { a };
         a.normalize()
     }
@@ -545,10 +651,12 @@ impl Gripper {
         let mut joints = Vec::new();
         for (i, f) in self.fingers.iter().enumerate() {
             let q0 = self.open_q(i);
-            let pose = palm_pose * f.frame * Pose::from_translation(Vector::X * q0);
-            let body = world
-                .physics
-                .insert_body(RigidBodyBuilder::dynamic().pose(pose).lock_rotations());
+            let pose = palm_pose * f.body_pose(q0);
+            let body = match f.motion {
+                FingerMotion::Prismatic => RigidBodyBuilder::dynamic().pose(pose).lock_rotations(),
+                FingerMotion::Revolute => RigidBodyBuilder::dynamic().pose(pose),
+            };
+            let body = world.physics.insert_body(body);
             let n = f.shapes.len() as f32;
             for (p, s) in &f.shapes {
                 world.physics.insert_collider(
@@ -561,19 +669,29 @@ impl Gripper {
                     Some(body),
                 );
             }
-            // The angular axes are held by the body's locked rotations (module doc).
-            let joint = GenericJointBuilder::new(JointAxesMask::LIN_Y | JointAxesMask::LIN_Z)
+            // A slider's angular axes are held by the body's locked rotations (module doc); a
+            // hinge holds all three linear axes and two angular ones.
+            let (locked, axis) = match f.motion {
+                FingerMotion::Prismatic => {
+                    (JointAxesMask::LIN_Y | JointAxesMask::LIN_Z, JointAxis::LinX)
+                }
+                FingerMotion::Revolute => (
+                    JointAxesMask::LIN_AXES | JointAxesMask::ANG_Y | JointAxesMask::ANG_Z,
+                    JointAxis::AngX,
+                ),
+            };
+            let joint = GenericJointBuilder::new(locked)
                 .local_frame1(f.frame)
                 .local_frame2(Pose::IDENTITY)
-                .limits(JointAxis::LinX, f.limits)
-                .motor_model(JointAxis::LinX, MotorModel::ForceBased)
+                .limits(axis, f.limits)
+                .motor_model(axis, MotorModel::ForceBased)
                 .motor_position(
-                    JointAxis::LinX,
+                    axis,
                     q0,
                     self.config.motor_stiffness,
                     self.config.motor_damping,
                 )
-                .motor_max_force(JointAxis::LinX, self.max_force_n)
+                .motor_max_force(axis, self.max_force_n)
                 .contacts_enabled(false)
                 .build();
             joints.push(world.physics.insert_impulse_joint(palm, body, joint));
@@ -592,24 +710,105 @@ impl Gripper {
         std::array::from_fn(|i| {
             let rel = palm.inv_mul(world.physics.bodies[h.fingers[i]].position());
             let f = &self.fingers[i];
-            (rel.translation - f.frame.translation).dot(f.frame.rotation * Vector::X)
+            match f.motion {
+                FingerMotion::Prismatic => {
+                    (rel.translation - f.frame.translation).dot(f.frame.rotation * Vector::X)
+                }
+                FingerMotion::Revolute => {
+                    // The body's y axis in the joint frame, turned about its x.
+                    let y = (f.frame.rotation.inverse() * rel.rotation) * Vector::Y;
+                    y.z.atan2(y.y)
+                }
+            }
         })
     }
 
     /// Sets both fingers' motor targets so that each finger has closed `closure` (0 = open,
     /// 1 = fully closed) of its travel: the mimic coupling, done in the targets.
     pub fn set_closure(&self, world: &mut World, h: &GripperHandles, closure: f32) {
+        let q = self.closure_q(closure);
         for i in 0..2 {
-            let q = self.open_q(i) + (self.closed_q(i) - self.open_q(i)) * closure.clamp(0.0, 1.0);
+            let q = q[i];
+            let axis = match self.fingers[i].motion {
+                FingerMotion::Prismatic => JointAxis::LinX,
+                FingerMotion::Revolute => JointAxis::AngX,
+            };
             if let Some(j) = world.physics.impulse_joints.get_mut(h.joints[i], true) {
                 j.data.set_motor_position(
-                    JointAxis::LinX,
+                    axis,
                     q,
                     self.config.motor_stiffness,
                     self.config.motor_damping,
                 );
             }
         }
+    }
+
+    /// Both joints' values when the hand has closed `closure` (0 open, 1 closed) of finger 0's
+    /// travel: a parallel jaw's partner by the same fraction of its own, a revolute one's by its
+    /// `<mimic>` exactly (multiplier and offset).
+    pub fn closure_q(&self, closure: f32) -> [f32; 2] {
+        let c = closure.clamp(0.0, 1.0);
+        let by_fraction = |i: usize| self.open_q(i) + (self.closed_q(i) - self.open_q(i)) * c;
+        let q0 = by_fraction(0);
+        let f1 = &self.fingers[1];
+        let q1 = match (f1.motion, f1.mimic) {
+            (FingerMotion::Revolute, Some((k, off))) => {
+                (k * q0 + off).clamp(f1.limits[0], f1.limits[1])
+            }
+            _ => by_fraction(1),
+        };
+        [q0, q1]
+    }
+
+    /// Where finger `i`'s pad meets what it closes on, in the palm frame, at `steps` + 1 points of
+    /// the stroke from open to closed: the middle of its innermost face along the closing axis.
+    pub fn pad_path(&self, i: usize, steps: usize) -> Vec<Vector> {
+        let axis = self.closing_axis();
+        let f = &self.fingers[i];
+        (0..=steps.max(1))
+            .map(|k| {
+                let q = self.closure_q(k as f32 / steps.max(1) as f32)[i];
+                let body = f.body_pose(q);
+                let corners: Vec<Vector> = f
+                    .shapes
+                    .iter()
+                    .flat_map(|(p, s)| {
+                        let b = s.compute_local_aabb();
+                        let pose = body * *p;
+                        (0..8).map(move |c| {
+                            pose * Vector::new(
+                                if c & 1 == 0 { b.mins.x } else { b.maxs.x },
+                                if c & 2 == 0 { b.mins.y } else { b.maxs.y },
+                                if c & 4 == 0 { b.mins.z } else { b.maxs.z },
+                            )
+                        })
+                    })
+                    .collect();
+                // Finger 0 lies on the −axis side of the TCP: its inner face is its largest d.
+                let side = if i == 0 { 1.0 } else { -1.0 };
+                let inner = corners
+                    .iter()
+                    .map(|c| side * (*c - self.tcp).dot(axis))
+                    .fold(f32::MIN, f32::max);
+                let face: Vec<&Vector> = corners
+                    .iter()
+                    .filter(|c| side * (**c - self.tcp).dot(axis) >= inner - 1e-3)
+                    .collect();
+                face.iter().copied().copied().sum::<Vector>() / face.len().max(1) as f32
+            })
+            .collect()
+    }
+
+    /// How far finger 0's pad rises (palm frame +z) and how far it turns from open to closed: 0
+    /// and 0 for a parallel jaw, the arc's for a pivoting one.
+    pub fn pad_rise_and_turn(&self) -> (f32, f32) {
+        let path = self.pad_path(0, 1);
+        let turn = match self.fingers[0].motion {
+            FingerMotion::Prismatic => 0.0,
+            FingerMotion::Revolute => (self.closed_q(0) - self.open_q(0)).abs(),
+        };
+        (path[1].z - path[0].z, turn)
     }
 
     /// The full closing travel of one finger.
@@ -637,7 +836,7 @@ impl Gripper {
     pub fn fingertip_below_tcp_m(&self) -> f32 {
         let mut min_z = f32::MAX;
         for (i, f) in self.fingers.iter().enumerate() {
-            let body = f.frame * Pose::from_translation(Vector::X * self.open_q(i));
+            let body = f.body_pose(self.open_q(i));
             for (p, s) in &f.shapes {
                 min_z = min_z.min(s.compute_aabb(&(body * *p)).mins.z);
             }
@@ -655,7 +854,7 @@ struct Axes {
 
 /// The centre of a finger's collision geometry (palm link frame) at joint value `q`.
 fn finger_centre(f: &FingerSpec, q: f32) -> Vector {
-    let body = f.frame * Pose::from_translation(Vector::X * q);
+    let body = f.body_pose(q);
     let mut sum = Vector::ZERO;
     for (p, s) in &f.shapes {
         let aabb = s.compute_aabb(&(body * *p));
@@ -697,9 +896,19 @@ fn conventions(
             ),
         ));
     }
-    let closing = match config.closing_axis {
-        Some(v) => unit(v, "closing_axis", path)?,
-        None => a0,
+    let closing = match (config.closing_axis, fingers[0].motion) {
+        (Some(v), _) => unit(v, "closing_axis", path)?,
+        (None, FingerMotion::Prismatic) => a0,
+        // Pivoting jaws close across their hinges' axis, from one jaw towards the other.
+        (None, FingerMotion::Revolute) => {
+            let mid = |f: &FingerSpec| finger_centre(f, (f.limits[0] + f.limits[1]) / 2.0);
+            let d = mid(fingers[1]) - mid(fingers[0]);
+            unit(
+                (d - a0 * d.dot(a0)).into(),
+                "the line between the jaws",
+                path,
+            )?
+        }
     };
     // Open is the limit at which the finger is farther from the TCP along the closing line.
     let along = |f: &FingerSpec, q: f32| (finger_centre(f, q) - tcp).dot(closing);

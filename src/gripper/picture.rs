@@ -3,8 +3,9 @@
 
 use image::RgbImage;
 use rapier3d::math::{Pose, Vector};
+use rapier3d::prelude::SharedShape;
 
-use super::Gripper;
+use super::{FingerMotion, Gripper};
 use crate::draw;
 
 impl Gripper {
@@ -59,8 +60,18 @@ impl Gripper {
             self.max_opening_m * 1000.0,
             closed * 1000.0
         );
+        let (rise, turn) = self.pad_rise_and_turn();
         s += &format!(
-            "force {:.1} N per finger{}, closing speed {:.3} m/s{}\n",
+            "pads: rise {:.1} mm and turn {:.1}° from open to closed\n",
+            rise * 1000.0,
+            turn.to_degrees()
+        );
+        let (force, speed) = match self.fingers[0].motion {
+            FingerMotion::Prismatic => ("N", "m/s"),
+            FingerMotion::Revolute => ("N·m at the joint", "rad/s"),
+        };
+        s += &format!(
+            "force {:.1} {force} per finger{}, closing speed {:.3} {speed}{}\n",
             self.max_force_n,
             if self.config.max_force_n.is_some() {
                 ""
@@ -92,30 +103,45 @@ impl Gripper {
             ("open", [self.open_q(0), self.open_q(1)]),
             ("closed", [self.closed_q(0), self.closed_q(1)]),
         ];
-        // Every box of both states, to fit one scale to all panels.
-        let boxes = |q: [f32; 2]| {
-            let mut out: Vec<(bool, [Vector; 2])> = self
-                .palm_shapes
-                .iter()
-                .map(|(p, s)| {
-                    let b = s.compute_aabb(p);
-                    (false, [b.mins, b.maxs])
-                })
-                .collect();
+        // Every shape's box in its own frame, as twelve edges where it is at `q` (a pivoting
+        // jaw's boxes turn with it).
+        let edges = |q: [f32; 2]| {
+            let mut out: Vec<(bool, [Vector; 2])> = Vec::new();
+            let mut add = |finger: bool, pose: Pose, s: &SharedShape| {
+                let b = s.compute_local_aabb();
+                let corner = |k: usize| {
+                    pose * Vector::new(
+                        if k & 1 == 0 { b.mins.x } else { b.maxs.x },
+                        if k & 2 == 0 { b.mins.y } else { b.maxs.y },
+                        if k & 4 == 0 { b.mins.z } else { b.maxs.z },
+                    )
+                };
+                for k in 0..8 {
+                    for bit in [1, 2, 4] {
+                        if k & bit == 0 {
+                            out.push((finger, [corner(k), corner(k | bit)]));
+                        }
+                    }
+                }
+            };
+            for (p, s) in &self.palm_shapes {
+                add(false, *p, s);
+            }
             for (i, f) in self.fingers.iter().enumerate() {
-                let body = f.frame * Pose::from_translation(Vector::X * q[i]);
+                let body = f.body_pose(q[i]);
                 for (p, s) in &f.shapes {
-                    let b = s.compute_aabb(&(body * *p));
-                    out.push((true, [b.mins, b.maxs]));
+                    add(true, body * *p, s);
                 }
             }
             out
         };
-        let all: Vec<_> = states.iter().flat_map(|(_, q)| boxes(*q)).collect();
+        let all: Vec<_> = states.iter().flat_map(|(_, q)| edges(*q)).collect();
         let (mut lo, mut hi) = (self.tcp, self.tcp);
-        for (_, b) in &all {
-            lo = lo.min(b[0]);
-            hi = hi.max(b[1]);
+        for (_, e) in &all {
+            for p in e {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
         }
         let centre = (lo + hi) / 2.0;
         let span = ((hi - lo) / 2.0).max_element().max(0.01);
@@ -133,32 +159,17 @@ impl Gripper {
                         oy + PANEL as f32 / 2.0 - up * scale,
                     ]
                 };
-                for (finger, b) in boxes(*q) {
-                    let (lo, hi) = (b[0], b[1]);
-                    let corners = if col == 0 {
-                        [
-                            Vector::new(lo.x, 0.0, lo.z),
-                            Vector::new(hi.x, 0.0, lo.z),
-                            Vector::new(hi.x, 0.0, hi.z),
-                            Vector::new(lo.x, 0.0, hi.z),
-                        ]
-                    } else {
-                        [
-                            Vector::new(lo.x, lo.y, 0.0),
-                            Vector::new(hi.x, lo.y, 0.0),
-                            Vector::new(hi.x, hi.y, 0.0),
-                            Vector::new(lo.x, hi.y, 0.0),
-                        ]
-                    };
+                for (finger, [a, b]) in edges(*q) {
                     let c = if finger { draw::BLUE } else { draw::GREY };
-                    for k in 0..4 {
-                        draw::thick_line(
-                            &mut img,
-                            to_px(corners[k]),
-                            to_px(corners[(k + 1) % 4]),
-                            c,
-                            2,
-                        );
+                    draw::thick_line(&mut img, to_px(a), to_px(b), c, 2);
+                }
+                // The pads' path over the whole stroke, open to closed, from the side.
+                if col == 0 {
+                    for i in 0..2 {
+                        for p in self.pad_path(i, 24) {
+                            let [x, y] = to_px(p);
+                            draw::thick_line(&mut img, [x - 1.5, y], [x + 1.5, y], draw::ORANGE, 3);
+                        }
                     }
                 }
                 let t = to_px(self.tcp);
@@ -209,7 +220,7 @@ impl Gripper {
             6,
             2 * PANEL as i32 - 14,
             &format!(
-                "{:.0} px per 10 cm; TCP red, closing blue, approach green",
+                "{:.0} px per 10 cm; TCP red, closing blue, approach green, pads' path orange",
                 scale * 0.1
             ),
             draw::BLACK,
