@@ -514,18 +514,19 @@ impl Gripper {
                 ),
             ));
         }
-        if f0.motion == FingerMotion::Revolute && !(effort.is_finite() && effort > 0.0) {
-            if config.max_force_n.is_none() {
-                return Err(config_err(
-                    config_path,
-                    format!(
-                        "finger joint {:?} has effort {effort} in {}: a revolute finger's motor \
-                         limit is its effort (N·m); give one above 0, or max_force_n",
-                        f0.joint,
-                        urdf_path.display()
-                    ),
-                ));
-            }
+        if f0.motion == FingerMotion::Revolute
+            && !(effort.is_finite() && effort > 0.0)
+            && config.max_force_n.is_none()
+        {
+            return Err(config_err(
+                config_path,
+                format!(
+                    "finger joint {:?} has effort {effort} in {}: a revolute finger's motor \
+                     limit is its effort (N·m); give one above 0, or max_force_n",
+                    f0.joint,
+                    urdf_path.display()
+                ),
+            ));
         }
         let axes = conventions(&config, config_path, [&mut f0, &mut f1], tcp)?;
         let mut g = Gripper {
