@@ -73,11 +73,12 @@ fn holds_the_small_cube_not_the_large(g: &Gripper, d: &Path) -> f32 {
         (w - 0.05).abs() <= 0.002,
         "{name}: closed at {w} m on a 5 cm cube"
     );
+    // What the motor limit gives at the pads there (a hinge's N·m at its arm's length).
+    let limit = g.pad_force_n(g.closure_at(0.05));
     let peak = small.outcome.peak_grip_force_n;
     assert!(
-        peak <= 1.5 * g.max_force_n,
-        "{name}: a finger pushed {peak} N against a {} N limit",
-        g.max_force_n
+        peak <= 1.5 * limit,
+        "{name}: a finger pushed {peak} N against a {limit} N limit"
     );
     let large = grasp(&s, g, "cube-12cm", 0.13, None);
     assert!(
@@ -98,11 +99,70 @@ fn holds_the_small_cube_not_the_large(g: &Gripper, d: &Path) -> f32 {
 
 #[test]
 fn the_bundled_panda_style_and_robotiq_style_hands_hold_a_5_cm_cube_and_not_a_12_cm_one() {
-    for config in ["parallel_jaw", "panda_hand", "robotiq_2f85"] {
+    for config in [
+        "parallel_jaw",
+        "panda_hand",
+        "robotiq_2f85",
+        "robotiq_2f85_ros",
+        "pivot_jaw",
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let g = hand(&repo(&format!("robots/{config}.toml")));
         holds_the_small_cube_not_the_large(&g, dir.path());
     }
+}
+
+#[test]
+fn the_real_robotiq_2f85_opens_85_mm_and_its_linkage_keeps_the_pads_parallel() {
+    let g = hand(&repo("robots/robotiq_2f85_ros.toml"));
+    // Read from the manufacturer's description: the stroke, the mimics, the four-bar loops.
+    assert!(
+        (g.max_opening_m - 0.085).abs() <= 0.001,
+        "{}",
+        g.max_opening_m
+    );
+    for f in &g.fingers {
+        assert_eq!(f.links.len(), 2, "{:?}", f.joint);
+        assert_eq!(f.loops.len(), 1, "{:?}", f.joint);
+    }
+    let (_, turn) = g.pad_rise_and_turn();
+    assert!(
+        turn.to_degrees() < 2.0,
+        "the kinematics turn the pads {turn} rad"
+    );
+    // In the world: close the hand step by step in the air; the pads stay parallel and follow
+    // the kinematics.
+    let dir = tempfile::tempdir().unwrap();
+    let s = suite(dir.path());
+    let mut w = graspsim::scene::World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    let tcp = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(0.3, 0.3, 0.4));
+    let h = g.spawn(&mut w, tcp);
+    let pad = |w: &graspsim::scene::World, i: usize| {
+        w.physics.bodies[h.palm]
+            .position()
+            .inv_mul(w.physics.bodies[h.pads[i]].position())
+            .rotation
+    };
+    let start = [pad(&w, 0), pad(&w, 1)];
+    for k in 1..=60 {
+        g.set_closure(&mut w, &h, k as f32 / 60.0 * 0.9);
+        for _ in 0..4 {
+            w.step();
+        }
+        for i in 0..2 {
+            let turned = (pad(&w, i) * start[i].inverse())
+                .to_axis_angle()
+                .1
+                .to_degrees();
+            assert!(turned < 2.0, "pad {i} turned {turned}° at step {k}");
+        }
+    }
+    let measured = g.measured_opening(&w, &h);
+    let kinematic = g.opening_at(g.closure_q(0.9));
+    assert!(
+        (measured - kinematic).abs() < 0.002,
+        "{measured} {kinematic}"
+    );
 }
 
 #[test]

@@ -27,6 +27,7 @@ use crate::scene::urdf_object::{geometry_shapes, read_robot};
 use crate::scene::world::{user_data, ColliderRole, World};
 use crate::scene::SceneError;
 
+pub mod linkage;
 mod picture;
 
 #[derive(Debug, thiserror::Error)]
@@ -123,6 +124,13 @@ pub struct FingerSpec {
     /// `q = multiplier × q₀ + offset` of finger 0's joint, where this finger's joint `<mimic>`s
     /// it (revolute hands follow it exactly; parallel jaws by fraction of travel, as before).
     pub mimic: Option<(f32, f32)>,
+    /// A linkage's further bodies (knuckles, fingertips), each on a joint of its own that
+    /// `<mimic>`s the finger's (2F-85-style hands); empty for a one-body finger.
+    pub links: Vec<linkage::LinkSpec>,
+    /// The joints that close the linkage's loops, which a URDF tree cannot state.
+    pub loops: Vec<linkage::LoopClosure>,
+    /// The finger body's frame from its URDF child link's (its joint axis turned onto +x).
+    pub body_from_link: Pose,
 }
 
 impl FingerSpec {
@@ -168,8 +176,38 @@ pub struct Gripper {
 #[derive(Debug, Clone, Copy)]
 pub struct GripperHandles {
     pub palm: RigidBodyHandle,
+    /// Each finger's driven body (its joint value is read there).
     pub fingers: [RigidBodyHandle; 2],
     pub joints: [ImpulseJointHandle; 2],
+    /// The bodies that carry each finger's pads (what grips): the driven body, or a linkage's
+    /// fingertip.
+    pub pads: [RigidBodyHandle; 2],
+    /// A linkage's other bodies, finger 0's then finger 1's, with their joints to their parents.
+    pub links: [Option<(RigidBodyHandle, ImpulseJointHandle)>; MAX_LINKS],
+}
+
+/// What a linkage body carries besides its links' own inertia, about every axis: a real hand's
+/// motor and gears (reflected inertia; MuJoCo's `armature`). A 2F-85 knuckle's own inertia is
+/// ~4e-6 kg·m², so small beside the joint motor's softness that rapier's solver passed on a
+/// fraction of its torque (measured on a 5 cm cube at 50 N·m: 9 N at the pads with none, 44 N
+/// at 1e-5, 70 N at 1e-4, 32 N at 1e-3, none at 1e-2, the fingers too slow to arrive).
+pub const ARMATURE_KGM2: f32 = 1e-4;
+
+fn armature() -> MassProperties {
+    MassProperties::new(Vector::ZERO, 0.0, Vector::splat(ARMATURE_KGM2))
+}
+
+/// The most linkage bodies a hand may have, both fingers together.
+pub const MAX_LINKS: usize = 12;
+
+impl GripperHandles {
+    /// Every body of the hand: the palm, the driven bodies and the linkages'.
+    pub fn bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
+        [self.palm]
+            .into_iter()
+            .chain(self.fingers)
+            .chain(self.links.iter().flatten().map(|(b, _)| *b))
+    }
 }
 
 fn config_err(path: &Path, message: impl Into<String>) -> GripperError {
@@ -326,51 +364,92 @@ impl Gripper {
                 m
             });
         let finger_set: HashSet<&str> = finger_names.iter().map(String::as_str).collect();
+        // A linkage's joints: moving, not a finger's, and driven through their mimics by one:
+        // each the finger it follows and q = k × q_finger + c.
+        let follows = |name: &str| -> Option<(usize, f32, f32)> {
+            let (mut k, mut c) = (1.0f32, 0.0f32);
+            let mut cur = *joint_by_name.get(name)?;
+            loop {
+                if let Some(i) = finger_names.iter().position(|f| *f == cur.name) {
+                    return Some((i, k, c));
+                }
+                let m = cur.mimic.as_ref()?;
+                let (mk, mc) = (
+                    m.multiplier.unwrap_or(1.0) as f32,
+                    m.offset.unwrap_or(0.0) as f32,
+                );
+                c += k * mc;
+                k *= mk;
+                cur = *joint_by_name.get(m.joint.as_str())?;
+            }
+        };
+        let linkage: HashMap<&str, (usize, f32, f32)> = robot
+            .joints
+            .iter()
+            .filter(|j| {
+                j.joint_type != urdf_rs::JointType::Fixed && !finger_set.contains(j.name.as_str())
+            })
+            .filter_map(|j| follows(&j.name).map(|f| (j.name.as_str(), f)))
+            .collect();
         let mesh_collision = match config.mesh_collision.as_deref() {
             None => MeshCollision::Hull,
             Some(m) => MeshCollision::parse(m).map_err(|e| config_err(config_path, e.0))?,
         };
-        let collect_body = |root: &str| -> Result<Vec<(Pose, SharedShape)>, GripperError> {
-            let mut shapes = Vec::new();
-            let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
-            // A malformed URDF may loop; every link is taken once.
-            let mut seen: HashSet<String> = HashSet::new();
-            while let Some((name, pose)) = stack.pop() {
-                if !seen.insert(name.clone()) {
-                    continue;
-                }
-                let link = links.get(name.as_str()).ok_or_else(|| {
-                    config_err(
-                        config_path,
-                        format!(
-                            "{}: a joint names link {name:?}, which it does not define",
-                            urdf_path.display()
-                        ),
-                    )
-                })?;
-                for c in &link.collision {
-                    let (parts, _) =
-                        geometry_shapes(&c.geometry, urdf_path, packages, mesh_collision, cache)?;
-                    let p = pose * urdf_pose(&c.origin);
-                    shapes.extend(parts.into_iter().map(|s| (p, s)));
-                }
-                for j in children.get(name.as_str()).into_iter().flatten() {
-                    if !finger_set.contains(j.name.as_str())
-                        && links.contains_key(j.child.link.as_str())
-                    {
-                        if j.joint_type != urdf_rs::JointType::Fixed {
-                            tracing::warn!(
+        // One rigid body's shapes from `root` through fixed joints, and the linkage joints met
+        // on the way (with their origins in `root`'s frame), where further bodies hang.
+        type Boundary<'a> = Vec<(&'a urdf_rs::Joint, Pose)>;
+        let collect_group =
+            |root: &str| -> Result<(Vec<(Pose, SharedShape)>, Boundary), GripperError> {
+                let mut shapes = Vec::new();
+                let mut boundary = Vec::new();
+                let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
+                // A malformed URDF may loop; every link is taken once.
+                let mut seen: HashSet<String> = HashSet::new();
+                while let Some((name, pose)) = stack.pop() {
+                    if !seen.insert(name.clone()) {
+                        continue;
+                    }
+                    let link = links.get(name.as_str()).ok_or_else(|| {
+                        config_err(
+                            config_path,
+                            format!(
+                                "{}: a joint names link {name:?}, which it does not define",
+                                urdf_path.display()
+                            ),
+                        )
+                    })?;
+                    for c in &link.collision {
+                        let (parts, _) = geometry_shapes(
+                            &c.geometry,
+                            urdf_path,
+                            packages,
+                            mesh_collision,
+                            cache,
+                        )?;
+                        let p = pose * urdf_pose(&c.origin);
+                        shapes.extend(parts.into_iter().map(|s| (p, s)));
+                    }
+                    for j in children.get(name.as_str()).into_iter().flatten() {
+                        if linkage.contains_key(j.name.as_str()) {
+                            boundary.push((*j, pose * urdf_pose(&j.origin)));
+                            continue;
+                        }
+                        if !finger_set.contains(j.name.as_str())
+                            && links.contains_key(j.child.link.as_str())
+                        {
+                            if j.joint_type != urdf_rs::JointType::Fixed {
+                                tracing::warn!(
                                 "joint {:?} below the palm is not a finger joint: held fixed at 0",
                                 j.name
                             );
+                            }
+                            stack.push((j.child.link.clone(), pose * urdf_pose(&j.origin)));
                         }
-                        stack.push((j.child.link.clone(), pose * urdf_pose(&j.origin)));
                     }
                 }
-            }
-            Ok(shapes)
-        };
-        let palm_shapes = collect_body(&config.palm_link)?;
+                Ok((shapes, boundary))
+            };
+        let (palm_shapes, palm_boundary) = collect_group(&config.palm_link)?;
         // Where each finger joint sits relative to the palm: walk up from its parent link.
         let parent_of: HashMap<&str, &urdf_rs::Joint> = robot
             .joints
@@ -392,6 +471,7 @@ impl Gripper {
         };
         let tcp = Vector::from(config.tcp_m);
         let mut fingers = Vec::new();
+        let mut finger_boundaries = Vec::new();
         for name in &finger_names {
             let j = joint_by_name[name.as_str()];
             let motion = match &j.joint_type {
@@ -439,7 +519,8 @@ impl Gripper {
                     format!("finger joint {name:?} has no travel (limits {lo}..{hi}): zero stroke"),
                 ));
             }
-            let mut shapes = collect_body(&j.child.link)?;
+            let (mut shapes, boundary) = collect_group(&j.child.link)?;
+            finger_boundaries.push(boundary);
             // Shapes are in the child link's frame; the finger body sits at the joint origin.
             if shapes.is_empty() {
                 return Err(config_err(
@@ -486,7 +567,97 @@ impl Gripper {
                 } else {
                     0.05
                 },
+                links: Vec::new(),
+                loops: Vec::new(),
+                body_from_link: Pose::from_rotation(rot_back),
             });
+        }
+        // The linkages' bodies, parents before children: those hanging from a finger's body, and
+        // those hanging from the palm (an inner knuckle), each given to the nearer finger.
+        let mut work: std::collections::VecDeque<(usize, linkage::Parent, &urdf_rs::Joint, Pose)> =
+            std::collections::VecDeque::new();
+        for (i, b) in finger_boundaries.iter().enumerate() {
+            for (j, pose) in b {
+                work.push_back((
+                    i,
+                    linkage::Parent::Finger,
+                    *j,
+                    fingers[i].body_from_link * *pose,
+                ));
+            }
+        }
+        for (j, pose) in &palm_boundary {
+            let d = |i: usize| (fingers[i].frame.translation - pose.translation).length();
+            let i = if d(1) < d(0) { 1 } else { 0 };
+            work.push_back((i, linkage::Parent::Palm, *j, *pose));
+        }
+        while let Some((i, parent, j, origin)) = work.pop_front() {
+            let err = |m: String| {
+                config_err(
+                    config_path,
+                    format!("{}: joint {:?}: {m}", urdf_path.display(), j.name),
+                )
+            };
+            let axis = Vector::new(
+                j.axis.xyz.0[0] as f32,
+                j.axis.xyz.0[1] as f32,
+                j.axis.xyz.0[2] as f32,
+            );
+            if axis.length() <= 1e-6 || !axis.is_finite() {
+                return Err(err("a zero axis".into()));
+            }
+            let motion = match &j.joint_type {
+                urdf_rs::JointType::Prismatic => FingerMotion::Prismatic,
+                _ => FingerMotion::Revolute,
+            };
+            let frame = Pose::from_parts(
+                origin.translation,
+                origin.rotation * Rotation::from_rotation_arc(Vector::X, axis.normalize()),
+            );
+            let (mut shapes, boundary) = collect_group(&j.child.link)?;
+            let rot_back = Pose::from_rotation(frame.rotation.inverse() * origin.rotation);
+            for (p, _) in shapes.iter_mut() {
+                *p = rot_back * *p;
+            }
+            let (r, k, c) = linkage[j.name.as_str()];
+            let (multiplier, offset) = match (r, i, fingers[1].mimic) {
+                (r, i, _) if r == i => (k, c),
+                (0, 1, Some((k1, c1))) => (k / k1, c - k * c1 / k1),
+                (1, 0, Some((k1, c1))) => (k * k1, k * c1 + c),
+                _ => {
+                    return Err(err(format!(
+                        "it follows finger joint {:?} but hangs on the other finger, whose joint \
+                         does not mimic it",
+                        finger_names[r]
+                    )))
+                }
+            };
+            let mass = links[j.child.link.as_str()].inertial.mass.value as f32;
+            let index = fingers[i].links.len();
+            fingers[i].links.push(linkage::LinkSpec {
+                joint: j.name.clone(),
+                parent,
+                frame,
+                motion,
+                multiplier,
+                offset,
+                limits: [j.limit.lower as f32, j.limit.upper as f32],
+                shapes,
+                mass_kg: if mass.is_finite() && mass > 0.0 {
+                    mass
+                } else {
+                    0.02
+                },
+            });
+            for (cj, pose) in boundary {
+                work.push_back((i, linkage::Parent::Link(index), cj, rot_back * pose));
+            }
+        }
+        for f in fingers.iter_mut() {
+            if !f.links.is_empty() {
+                let across = f.frame.rotation * Vector::X;
+                f.loops = linkage::find_loops(f, across);
+            }
         }
         if palm_shapes.is_empty() {
             return Err(config_err(
@@ -584,6 +755,11 @@ impl Gripper {
         }
         for f in self.fingers.iter_mut() {
             f.frame = r * f.frame;
+            for l in f.links.iter_mut() {
+                if l.parent == linkage::Parent::Palm {
+                    l.frame = r * l.frame;
+                }
+            }
         }
         self.tcp = self.to_canonical * self.tcp;
     }
@@ -600,14 +776,39 @@ impl Gripper {
 
     /// The gap between the two fingers' inner faces along the closing axis, at joint values `q`.
     pub fn opening_at(&self, q: [f32; 2]) -> f32 {
+        let pads: [(Pose, &[(Pose, SharedShape)]); 2] =
+            std::array::from_fn(|i| linkage::pad_at(&self.fingers[i], q[i]));
+        self.gap_between(pads)
+    }
+
+    /// The gap between the pads as they are in `world`: a linkage's, measured on its pad bodies
+    /// (its loops give a little, so the driven joints' values overstate how far it closed);
+    /// a one-body finger's, from its joint values.
+    pub fn measured_opening(&self, world: &World, h: &GripperHandles) -> f32 {
+        if self.fingers.iter().all(|f| f.links.is_empty()) {
+            return self.opening_at(self.joint_values(world, h));
+        }
+        let palm = *world.physics.bodies[h.palm].position();
+        let pads: [(Pose, &[(Pose, SharedShape)]); 2] = std::array::from_fn(|i| {
+            let f = &self.fingers[i];
+            let shapes = linkage::body_shapes(f)[linkage::pad_body(f)];
+            (
+                palm.inv_mul(world.physics.bodies[h.pads[i]].position()),
+                shapes,
+            )
+        });
+        self.gap_between(pads)
+    }
+
+    fn gap_between(&self, pads: [(Pose, &[(Pose, SharedShape)]); 2]) -> f32 {
         let axis = self.closing_axis();
         let mut inner = [0.0f32; 2];
-        for (i, f) in self.fingers.iter().enumerate() {
-            let body = f.body_pose(q[i]);
-            // The finger's extent along the closing axis; its inner face is the one nearer the TCP.
+        for (i, (body, shapes)) in pads.iter().enumerate() {
+            // The pads' extent along the closing axis; the inner face is the one nearer the TCP
+            // (a linkage's knuckles lie nearer the middle than its pads: the pads alone).
             let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-            for (p, s) in &f.shapes {
-                let aabb = s.compute_aabb(&(body * *p));
+            for (p, s) in *shapes {
+                let aabb = s.compute_aabb(&(*body * *p));
                 for c in [aabb.mins, aabb.maxs] {
                     let d = (c - self.tcp).dot(axis);
                     lo = lo.min(d);
@@ -638,24 +839,45 @@ impl Gripper {
         let palm = world
             .physics
             .insert_body(RigidBodyBuilder::kinematic_position_based().pose(palm_pose));
+        // A linkage's bodies overlap at their pins: its hand's bodies do not collide with each
+        // other; a hand of one-body fingers keeps rapier's default groups.
+        let robot_groups = if self.fingers.iter().any(|f| !f.links.is_empty()) {
+            InteractionGroups::new(
+                Group::GROUP_2,
+                Group::ALL ^ Group::GROUP_2,
+                InteractionTestMode::And,
+            )
+        } else {
+            InteractionGroups::default()
+        };
         for (p, s) in &self.palm_shapes {
             world.physics.insert_collider(
                 ColliderBuilder::new(s.clone())
                     .position(*p)
                     .friction(self.friction)
                     .friction_combine_rule(world.friction_combine)
+                    .collision_groups(robot_groups)
                     .user_data(robot_data),
                 Some(palm),
             );
         }
         let mut fingers = [palm; 2];
+        let mut pads = [palm; 2];
+        let mut links = [None; MAX_LINKS];
+        let mut n_links = 0;
         let mut joints = Vec::new();
+
         for (i, f) in self.fingers.iter().enumerate() {
             let q0 = self.open_q(i);
             let pose = palm_pose * f.body_pose(q0);
             let body = match f.motion {
                 FingerMotion::Prismatic => RigidBodyBuilder::dynamic().pose(pose).lock_rotations(),
-                FingerMotion::Revolute => RigidBodyBuilder::dynamic().pose(pose),
+                FingerMotion::Revolute if f.links.is_empty() => {
+                    RigidBodyBuilder::dynamic().pose(pose)
+                }
+                FingerMotion::Revolute => RigidBodyBuilder::dynamic()
+                    .pose(pose)
+                    .additional_mass_properties(armature()),
             };
             let body = world.physics.insert_body(body);
             let n = f.shapes.len() as f32;
@@ -666,6 +888,7 @@ impl Gripper {
                         .friction(self.friction)
                         .friction_combine_rule(world.friction_combine)
                         .mass_properties(crate::scene::mass::with_mass(&**s, f.mass_kg / n))
+                        .collision_groups(robot_groups)
                         .user_data(robot_data),
                     Some(body),
                 );
@@ -697,11 +920,85 @@ impl Gripper {
                 .build();
             joints.push(world.physics.insert_impulse_joint(palm, body, joint));
             fingers[i] = body;
+            pads[i] = body;
+            // A linkage: its bodies on their own joints, then the joints closing its loops.
+            let poses = linkage::body_poses(f, q0);
+            let mut handles = vec![body];
+            for (k, l) in f.links.iter().enumerate() {
+                let b = world.physics.insert_body(
+                    RigidBodyBuilder::dynamic()
+                        .pose(palm_pose * poses[k + 1])
+                        .additional_mass_properties(armature()),
+                );
+                let n = l.shapes.len().max(1) as f32;
+                for (p, s) in &l.shapes {
+                    world.physics.insert_collider(
+                        ColliderBuilder::new(s.clone())
+                            .position(*p)
+                            .friction(self.friction)
+                            .friction_combine_rule(world.friction_combine)
+                            .mass_properties(crate::scene::mass::with_mass(&**s, l.mass_kg / n))
+                            .collision_groups(robot_groups)
+                            .user_data(robot_data),
+                        Some(b),
+                    );
+                }
+                let parent = match l.parent {
+                    linkage::Parent::Palm => palm,
+                    linkage::Parent::Finger => body,
+                    linkage::Parent::Link(j) => handles[j + 1],
+                };
+                let (locked, axis) = match l.motion {
+                    FingerMotion::Prismatic => (
+                        JointAxesMask::LIN_Y | JointAxesMask::LIN_Z | JointAxesMask::ANG_AXES,
+                        JointAxis::LinX,
+                    ),
+                    FingerMotion::Revolute => (
+                        JointAxesMask::LIN_AXES | JointAxesMask::ANG_Y | JointAxesMask::ANG_Z,
+                        JointAxis::AngX,
+                    ),
+                };
+                let mut joint = GenericJointBuilder::new(locked)
+                    .local_frame1(l.frame)
+                    .local_frame2(Pose::IDENTITY)
+                    .contacts_enabled(false);
+                // A joint in no loop holds its mimic by a motor; one in a loop is held by it.
+                if f.loops.is_empty() {
+                    joint = joint
+                        .motor_model(axis, MotorModel::ForceBased)
+                        .motor_position(
+                            axis,
+                            l.multiplier * q0 + l.offset,
+                            self.config.motor_stiffness,
+                            self.config.motor_damping,
+                        )
+                        .motor_max_force(axis, self.max_force_n);
+                }
+                let j = world.physics.insert_impulse_joint(parent, b, joint.build());
+                handles.push(b);
+                if n_links < MAX_LINKS {
+                    links[n_links] = Some((b, j));
+                    n_links += 1;
+                }
+            }
+            pads[i] = handles[linkage::pad_body(f)];
+            for c in &f.loops {
+                let pin = GenericJointBuilder::new(JointAxesMask::LIN_AXES)
+                    .local_anchor1(c.anchor_a)
+                    .local_anchor2(c.anchor_b)
+                    .contacts_enabled(false)
+                    .build();
+                world
+                    .physics
+                    .insert_impulse_joint(handles[c.a], handles[c.b], pin);
+            }
         }
         GripperHandles {
             palm,
             fingers,
             joints: [joints[0], joints[1]],
+            pads,
+            links,
         }
     }
 
@@ -728,6 +1025,9 @@ impl Gripper {
     /// 1 = fully closed) of its travel: the mimic coupling, done in the targets.
     pub fn set_closure(&self, world: &mut World, h: &GripperHandles, closure: f32) {
         let q = self.closure_q(closure);
+        if h.links.iter().any(Option::is_some) {
+            self.set_link_targets(world, h, q);
+        }
         for i in 0..2 {
             let q = q[i];
             let axis = match self.fingers[i].motion {
@@ -770,13 +1070,12 @@ impl Gripper {
         (0..=steps.max(1))
             .map(|k| {
                 let q = self.closure_q(k as f32 / steps.max(1) as f32)[i];
-                let body = f.body_pose(q);
-                let corners: Vec<Vector> = f
-                    .shapes
+                let (body, shapes) = linkage::pad_at(f, q);
+                let corners: Vec<Vector> = shapes
                     .iter()
-                    .flat_map(|(p, s)| {
+                    .map(|(p, s)| (body * *p, s))
+                    .flat_map(|(pose, s)| {
                         let b = s.compute_local_aabb();
-                        let pose = body * *p;
                         (0..8).map(move |c| {
                             pose * Vector::new(
                                 if c & 1 == 0 { b.mins.x } else { b.maxs.x },
@@ -801,15 +1100,74 @@ impl Gripper {
             .collect()
     }
 
-    /// How far finger 0's pad rises (palm frame +z) and how far it turns from open to closed: 0
-    /// and 0 for a parallel jaw, the arc's for a pivoting one.
+    /// How far finger 0's pad moves towards the palm (palm frame +z; negative: away from it)
+    /// from open to closed, and the most its pad turns on the way (radians): 0 and 0 for a
+    /// parallel jaw, the arc's for a pivoting one, nearly none for a parallel linkage.
     pub fn pad_rise_and_turn(&self) -> (f32, f32) {
         let path = self.pad_path(0, 1);
-        let turn = match self.fingers[0].motion {
-            FingerMotion::Prismatic => 0.0,
-            FingerMotion::Revolute => (self.closed_q(0) - self.open_q(0)).abs(),
-        };
+        let f = &self.fingers[0];
+        let open = linkage::pad_at(f, self.open_q(0)).0.rotation;
+        let turn = (0..=32)
+            .map(|k| {
+                let q = self.closure_q(k as f32 / 32.0)[0];
+                let r = linkage::pad_at(f, q).0.rotation * open.inverse();
+                r.to_axis_angle().1.abs()
+            })
+            .fold(0.0, f32::max);
         (path[1].z - path[0].z, turn)
+    }
+
+    /// Where a linkage joint without a loop is driven, its motor follows its mimic.
+    fn set_link_targets(&self, world: &mut World, h: &GripperHandles, q: [f32; 2]) {
+        let mut k = 0;
+        for (i, f) in self.fingers.iter().enumerate() {
+            for l in &f.links {
+                if let (true, Some(Some((_, j)))) = (f.loops.is_empty(), h.links.get(k)) {
+                    let axis = match l.motion {
+                        FingerMotion::Prismatic => JointAxis::LinX,
+                        FingerMotion::Revolute => JointAxis::AngX,
+                    };
+                    if let Some(joint) = world.physics.impulse_joints.get_mut(*j, true) {
+                        joint.data.set_motor_position(
+                            axis,
+                            l.multiplier * q[i] + l.offset,
+                            self.config.motor_stiffness,
+                            self.config.motor_damping,
+                        );
+                    }
+                }
+                k += 1;
+            }
+        }
+    }
+
+    /// What each pad presses with when the motor gives its limit with the hand at `closure`
+    /// (0 open, 1 closed), by virtual work: the limit over how far a pad moves per unit of its
+    /// joint (a slider's limit is its pad force; a hinge's N·m become N at its arm's length).
+    pub fn pad_force_n(&self, closure: f32) -> f32 {
+        if self.fingers[0].motion == FingerMotion::Prismatic {
+            return self.max_force_n;
+        }
+        let h = 1e-3;
+        let c = closure.clamp(h, 1.0 - h);
+        let (a, b) = (self.closure_q(c - h), self.closure_q(c + h));
+        let dw = self.opening_at(b) - self.opening_at(a);
+        let dq = (b[0] - a[0]).abs().max(1e-9);
+        self.max_force_n / (0.5 * dw.abs() / dq).max(1e-6)
+    }
+
+    /// The closure (0 open, 1 closed) at which the pads are `opening_m` apart.
+    pub fn closure_at(&self, opening_m: f32) -> f32 {
+        let (mut lo, mut hi) = (0.0f32, 1.0f32);
+        for _ in 0..40 {
+            let mid = (lo + hi) / 2.0;
+            if self.opening_at(self.closure_q(mid)) > opening_m {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        (lo + hi) / 2.0
     }
 
     /// The full closing travel of one finger.
@@ -820,11 +1178,31 @@ impl Gripper {
     /// How far the fingertips reach below the palm's underside: the deepest an object can go
     /// between the fingers.
     pub fn reach_m(&self) -> f32 {
-        let palm_bottom = self
+        let mut palm_bottom = self
             .palm_shapes
             .iter()
             .map(|(p, s)| s.compute_aabb(p).mins.z)
             .fold(f32::MAX, f32::min);
+        // A linkage's knuckles hang below the palm and swing in as it closes: what lies between
+        // the pads must stay below the lowest they come anywhere on the stroke.
+        for (i, f) in self.fingers.iter().enumerate() {
+            if f.links.is_empty() {
+                continue;
+            }
+            let pad = linkage::pad_body(f);
+            for k in 0..=16 {
+                let q = self.closure_q(k as f32 / 16.0)[i];
+                let poses = linkage::body_poses(f, q);
+                for (b, (pose, shapes)) in poses.iter().zip(linkage::body_shapes(f)).enumerate() {
+                    if b == pad {
+                        continue;
+                    }
+                    for (p, s) in shapes {
+                        palm_bottom = palm_bottom.min(s.compute_aabb(&(*pose * *p)).mins.z);
+                    }
+                }
+            }
+        }
         let tip = self.tcp.z - self.fingertip_below_tcp_m();
         if palm_bottom.is_finite() {
             (palm_bottom - tip).max(0.0)
@@ -837,9 +1215,11 @@ impl Gripper {
     pub fn fingertip_below_tcp_m(&self) -> f32 {
         let mut min_z = f32::MAX;
         for (i, f) in self.fingers.iter().enumerate() {
-            let body = f.body_pose(self.open_q(i));
-            for (p, s) in &f.shapes {
-                min_z = min_z.min(s.compute_aabb(&(body * *p)).mins.z);
+            let poses = linkage::body_poses(f, self.open_q(i));
+            for (body, shapes) in poses.into_iter().zip(linkage::body_shapes(f)) {
+                for (p, s) in shapes {
+                    min_z = min_z.min(s.compute_aabb(&(body * *p)).mins.z);
+                }
             }
         }
         self.tcp.z - min_z
@@ -855,13 +1235,19 @@ struct Axes {
 
 /// The centre of a finger's collision geometry (palm link frame) at joint value `q`.
 fn finger_centre(f: &FingerSpec, q: f32) -> Vector {
-    let body = f.body_pose(q);
     let mut sum = Vector::ZERO;
-    for (p, s) in &f.shapes {
-        let aabb = s.compute_aabb(&(body * *p));
-        sum += (aabb.mins + aabb.maxs) / 2.0;
+    let mut n = 0;
+    for (body, shapes) in linkage::body_poses(f, q)
+        .into_iter()
+        .zip(linkage::body_shapes(f))
+    {
+        for (p, s) in shapes {
+            let aabb = s.compute_aabb(&(body * *p));
+            sum += (aabb.mins + aabb.maxs) / 2.0;
+            n += 1;
+        }
     }
-    sum / f.shapes.len().max(1) as f32
+    sum / n.max(1) as f32
 }
 
 fn unit(v: [f32; 3], what: &str, path: &Path) -> Result<Vector, GripperError> {

@@ -61,11 +61,37 @@ impl Gripper {
             closed * 1000.0
         );
         let (rise, turn) = self.pad_rise_and_turn();
+        let way = if rise >= 0.0 {
+            "towards the palm"
+        } else {
+            "away from the palm"
+        };
         s += &format!(
-            "pads: rise {:.1} mm and turn {:.1}° from open to closed\n",
-            rise * 1000.0,
+            "pads: move {:.1} mm {way} from open to closed and turn at most {:.1}° on the way\n",
+            rise.abs() * 1000.0,
             turn.to_degrees()
         );
+        if self.fingers[0].motion == FingerMotion::Revolute {
+            s += &format!(
+                "pad force at the motor limit: {:.0} N open, {:.0} N at 50 mm, {:.0} N at 20 mm \
+                 (by virtual work)\n",
+                self.pad_force_n(0.0),
+                self.pad_force_n(self.closure_at(0.05)),
+                self.pad_force_n(self.closure_at(0.02)),
+            );
+        }
+        if self.fingers.iter().any(|f| !f.links.is_empty()) {
+            for (i, f) in self.fingers.iter().enumerate() {
+                let names: Vec<&str> = f.links.iter().map(|l| l.joint.as_str()).collect();
+                s += &format!(
+                    "finger {i}: a linkage of {} bodies (joints {}), its loops closed by {} \
+                     joint(s) in the world\n",
+                    f.links.len() + 1,
+                    names.join(", "),
+                    f.loops.len()
+                );
+            }
+        }
         let (force, speed) = match self.fingers[0].motion {
             FingerMotion::Prismatic => ("N", "m/s"),
             FingerMotion::Revolute => ("N·m at the joint", "rad/s"),
@@ -128,9 +154,11 @@ impl Gripper {
                 add(false, *p, s);
             }
             for (i, f) in self.fingers.iter().enumerate() {
-                let body = f.body_pose(q[i]);
-                for (p, s) in &f.shapes {
-                    add(true, body * *p, s);
+                let poses = super::linkage::body_poses(f, q[i]);
+                for (body, shapes) in poses.into_iter().zip(super::linkage::body_shapes(f)) {
+                    for (p, s) in shapes {
+                        add(true, body * *p, s);
+                    }
                 }
             }
             out

@@ -79,6 +79,9 @@ pub fn geometry(world: &World, gripper: Option<&GripperHandles>) -> Vec<BodyGeom
                 GRIPPER_COLOR,
             ));
         }
+        for (k, (b, _)) in h.links.iter().flatten().enumerate() {
+            bodies.push(body(world, format!("gripper/link_{k}"), *b, GRIPPER_COLOR));
+        }
     }
     bodies
 }

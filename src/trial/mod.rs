@@ -71,6 +71,7 @@ pub fn fault(world: &World, h: &GripperHandles) -> Option<Reason> {
         .map(|o| o.body)
         .chain(h.fingers)
         .chain([h.palm])
+        .chain(h.links.iter().flatten().map(|(b, _)| *b))
     {
         let rb = &bodies[b];
         if !(rb.position().is_finite() && rb.linvel().is_finite() && rb.angvel().is_finite()) {
@@ -290,8 +291,7 @@ pub fn run_observed(
             return finish(world, outcome);
         }
     }
-    let q = gripper.joint_values(world, &h);
-    outcome.closing_width_m = gripper.opening_at(q);
+    outcome.closing_width_m = gripper.measured_opening(world, &h);
     let gripped = gripped_object(world, &h);
     let Some(obj) = gripped else {
         // Non-finite states never get here: every step's fault check ends the trial.
@@ -350,7 +350,7 @@ pub fn run_observed(
     outcome.slip_mm = (rel_end.translation - rel_start.translation).length() * 1000.0;
     outcome.lift_m = world.object_pose(obj).translation.z - z_before;
     let touching_both = h
-        .fingers
+        .pads
         .iter()
         .all(|&f| body_contact_force(world, f, world.objects[obj].body) > 0.0);
     outcome.success = outcome.lift_m >= spec.success_lift_m && touching_both;
@@ -510,10 +510,7 @@ fn body_touch_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f3
 fn robot_touch_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {
     let mut out = Vec::new();
     for (i, o) in world.objects.iter().enumerate() {
-        let f: f32 = [h.palm, h.fingers[0], h.fingers[1]]
-            .iter()
-            .map(|&b| body_touch_force(world, b, o.body))
-            .sum();
+        let f: f32 = h.bodies().map(|b| body_touch_force(world, b, o.body)).sum();
         if f > 0.0 {
             out.push((i, f));
         }
@@ -526,7 +523,7 @@ fn gripped_object(world: &World, h: &GripperHandles) -> Option<usize> {
     let mut best: Option<(usize, usize, f32)> = None;
     for (i, o) in world.objects.iter().enumerate() {
         let forces: Vec<f32> = h
-            .fingers
+            .pads
             .iter()
             .map(|&f| body_contact_force(world, f, o.body))
             .collect();
@@ -545,7 +542,7 @@ fn finger_squeeze_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {
     let dt = pw.integration_parameters.dt;
     let axis = pw.bodies[h.palm].position().rotation * Vector::X;
     let object = world.objects[obj].body;
-    h.fingers
+    h.pads
         .iter()
         .map(|&f| {
             let mut net = Vector::ZERO;
@@ -569,7 +566,7 @@ fn finger_squeeze_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {
 }
 
 fn finger_force(world: &World, h: &GripperHandles, obj: usize) -> f32 {
-    h.fingers
+    h.pads
         .iter()
         .map(|&f| body_contact_force(world, f, world.objects[obj].body))
         .fold(0.0, f32::max)
