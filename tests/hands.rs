@@ -149,11 +149,8 @@ fn the_real_robotiq_2f85_opens_85_mm_and_its_linkage_keeps_the_pads_parallel() {
         for _ in 0..4 {
             w.step();
         }
-        for i in 0..2 {
-            let turned = (pad(&w, i) * start[i].inverse())
-                .to_axis_angle()
-                .1
-                .to_degrees();
+        for (i, s0) in start.iter().enumerate() {
+            let turned = (pad(&w, i) * s0.inverse()).to_axis_angle().1.to_degrees();
             assert!(turned < 2.0, "pad {i} turned {turned}° at step {k}");
         }
     }
