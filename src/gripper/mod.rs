@@ -334,10 +334,52 @@ impl Gripper {
         match finger_names.len() {
             2 => {}
             1 => {
+                // Of the joints that mimic it, the partner carries the most links below it (a
+                // linkage's other knuckle, not an inner knuckle or a fingertip), and is not
+                // below the named finger; the first such in the file.
+                let below = |link: &str| -> usize {
+                    let mut n = 0;
+                    let mut stack = vec![link];
+                    let mut seen = HashSet::new();
+                    while let Some(l) = stack.pop() {
+                        if !seen.insert(l) {
+                            continue;
+                        }
+                        n += 1;
+                        stack.extend(
+                            robot
+                                .joints
+                                .iter()
+                                .filter(|j| j.parent.link == l)
+                                .map(|j| j.child.link.as_str()),
+                        );
+                    }
+                    n
+                };
+                let under_first = {
+                    let mut stack =
+                        vec![joint_by_name[finger_names[0].as_str()].child.link.as_str()];
+                    let mut all = HashSet::new();
+                    while let Some(l) = stack.pop() {
+                        if all.insert(l) {
+                            stack.extend(
+                                robot
+                                    .joints
+                                    .iter()
+                                    .filter(|j| j.parent.link == l)
+                                    .map(|j| j.child.link.as_str()),
+                            );
+                        }
+                    }
+                    all
+                };
                 let mimic = robot
                     .joints
                     .iter()
-                    .find(|j| j.mimic.as_ref().is_some_and(|m| m.joint == finger_names[0]))
+                    .filter(|j| j.mimic.as_ref().is_some_and(|m| m.joint == finger_names[0]))
+                    .filter(|j| !under_first.contains(j.parent.link.as_str()))
+                    .rev()
+                    .max_by_key(|j| below(&j.child.link))
                     .ok_or_else(|| {
                         config_err(
                             config_path,
@@ -1288,8 +1330,13 @@ fn conventions(
         (None, FingerMotion::Prismatic) => a0,
         // Pivoting jaws close across their hinges' axis, from one jaw towards the other.
         (None, FingerMotion::Revolute) => {
-            let mid = |f: &FingerSpec| finger_centre(f, (f.limits[0] + f.limits[1]) / 2.0);
-            let d = mid(fingers[1]) - mid(fingers[0]);
+            // Both jaws half way, the partner where its mimic puts it.
+            let q0 = (fingers[0].limits[0] + fingers[0].limits[1]) / 2.0;
+            let q1 = match fingers[1].mimic {
+                Some((k, c)) => k * q0 + c,
+                None => (fingers[1].limits[0] + fingers[1].limits[1]) / 2.0,
+            };
+            let d = finger_centre(fingers[1], q1) - finger_centre(fingers[0], q0);
             unit(
                 (d - a0 * d.dot(a0)).into(),
                 "the line between the jaws",
@@ -1336,6 +1383,13 @@ fn conventions(
         };
         f.open_q = open;
         f.closed_q = closed;
+    }
+    // A revolute partner opens and closes where its mimic puts it, whatever its own limits.
+    if let (FingerMotion::Revolute, Some((k, c))) = (fingers[1].motion, fingers[1].mimic) {
+        let [lo, hi] = fingers[1].limits;
+        let (open0, closed0) = (fingers[0].open_q, fingers[0].closed_q);
+        fingers[1].open_q = (k * open0 + c).clamp(lo, hi);
+        fingers[1].closed_q = (k * closed0 + c).clamp(lo, hi);
     }
     // Open fingers on both sides of the TCP: they face each other.
     let s0 = along(fingers[0], fingers[0].open_q);
