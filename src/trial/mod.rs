@@ -163,6 +163,10 @@ pub fn run(world: &mut World, gripper: &Gripper, grasp: &GraspPose, spec: &Trial
 
 /// [`run`], calling `observe` once when the gripper has been added and after every physics step
 /// (recorders sample the world from it; it cannot change the trial).
+///
+/// The trial is its phases in order — [`Trial::pre_grasp`], [`Trial::descend`],
+/// [`Trial::close`], [`Trial::lift`], [`Trial::hold`] — each with its own check, each ending the
+/// trial with a reason where its check fails; a hand with another closing law changes one phase.
 pub fn run_observed(
     world: &mut World,
     gripper: &Gripper,
@@ -172,32 +176,61 @@ pub fn run_observed(
 ) -> Outcome {
     let started = Instant::now();
     let t0 = world.time_s;
-    let dt = world.physics.integration_parameters.dt;
     world.update_queries();
     // Turn the palm about +Z only, so that its closing axis points along the grasp's yaw (a
     // shortest-arc rotation between opposite vectors may flip the gripper upside down).
     let axis = gripper.closing_axis();
     let palm_rot = Rotation::from_rotation_z(grasp.yaw_deg.to_radians() - axis.y.atan2(axis.x));
-
-    // Grasp height from the highest surface the jaws will sweep, as a depth image of the grasp
-    // rectangle would give it (the centre alone sees the floor of a mug, and the fingers would
-    // come down on its rim); over bare table the fingertips go down to the table clearance.
-    let top =
-        jaw_region_height(world, grasp, gripper.max_opening_m.min(grasp.opening_m)).unwrap_or(0.0);
     let initial: Vec<Pose> = (0..world.objects.len())
         .map(|i| world.object_pose(i))
         .collect();
+    let grasp_z = grasp_height(world, gripper, grasp, spec, palm_rot);
     let mut outcome = Outcome::ended(Reason::Empty);
-    let finish = |world: &World, mut o: Outcome| {
-        o.sim_time_s = world.time_s - t0;
-        o.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
-        o.final_poses = world.object_poses();
-        o
+    outcome.grasp_height_m = grasp_z;
+    let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
+    let pre_z = grasp_z + spec.pregrasp_height_m;
+    let h = gripper.spawn(world, tcp_at(pre_z));
+    observe(world, &h);
+    let mut trial = Trial {
+        world,
+        gripper,
+        spec,
+        h,
+        observe,
+        grasp: *grasp,
+        palm_rot,
+        outcome,
     };
+    let ended = trial.phases(pre_z, grasp_z, &initial);
+    let Trial {
+        world, mut outcome, ..
+    } = trial;
+    if let Err(reason) = ended {
+        outcome.reason = reason;
+    }
+    outcome.sim_time_s = world.time_s - t0;
+    outcome.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
+    outcome.final_poses = world.object_poses();
+    outcome
+}
+
+/// The TCP's height at the grasp: from the highest surface the jaws will sweep, as a depth
+/// image of the grasp rectangle would give it (the centre alone sees the floor of a mug, and the
+/// fingers would come down on its rim); over bare table the fingertips go down to the table
+/// clearance; never so deep that the palm (or a linkage's knuckles) meets what lies under it.
+fn grasp_height(
+    world: &World,
+    gripper: &Gripper,
+    grasp: &GraspPose,
+    spec: &TrialSpec,
+    palm_rot: Rotation,
+) -> f32 {
+    let top =
+        jaw_region_height(world, grasp, gripper.max_opening_m.min(grasp.opening_m)).unwrap_or(0.0);
     let tip_below_tcp = gripper.fingertip_below_tcp_m();
-    // Never so deep that the palm meets what lies under it: the top under the jaws, or anything
-    // higher under the rest of the palm's footprint (measured: a 12 cm palm came down on a part
-    // of the object 36 mm from the jaws when only the jaws' band was probed).
+    // The top under the jaws, or anything higher under the rest of the palm's footprint
+    // (measured: a 12 cm palm came down on a part of the object 36 mm from the jaws when only the
+    // jaws' band was probed).
     let under_palm = palm_region_height(world, grasp, gripper, palm_rot)
         .unwrap_or(0.0)
         .max(top);
@@ -207,159 +240,186 @@ pub fn run_observed(
             .max(under_palm - 0.8 * gripper.reach_m())
             .max(spec.table_clearance_m)
     }) + spec.height_error_m;
-    let grasp_z = tip_z + tip_below_tcp;
-    outcome.grasp_height_m = grasp_z;
-    let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
+    tip_z + tip_below_tcp
+}
 
-    let pre_z = grasp_z + spec.pregrasp_height_m;
-    let h = gripper.spawn(world, tcp_at(pre_z));
-    observe(world, &h);
-    let mut step = |world: &mut World| {
-        world.step();
-        observe(world, &h);
-        fault(world, &h)
-    };
-    let full = gripper.max_opening_m;
-    let closed = gripper.opening_at([gripper.closed_q(0), gripper.closed_q(1)]);
-    let opening = grasp.opening_m.clamp(closed, full);
-    let closure_open = if full > closed {
-        (full - opening) / (full - closed)
-    } else {
-        0.0
-    };
-    gripper.set_closure(world, &h, closure_open);
-    let move_palm = |world: &mut World, tcp: Pose| {
-        let palm = tcp * Pose::from_translation(-gripper.tcp);
-        world.physics.bodies[h.palm].set_next_kinematic_position(palm);
-    };
-    // Let the fingers reach the pre-grasp opening above the scene.
-    for _ in 0..steps(0.3, dt) {
-        move_palm(world, tcp_at(pre_z));
-        if let Some(r) = step(world) {
-            outcome.reason = r;
-            return finish(world, outcome);
+/// A trial in progress: the world with the hand in it, and what has been measured so far.
+/// Each phase returns `Err(reason)` when the trial ends in it.
+struct Trial<'a, 'o> {
+    world: &'a mut World,
+    gripper: &'a Gripper,
+    spec: &'a TrialSpec,
+    h: GripperHandles,
+    observe: &'o mut dyn FnMut(&World, &GripperHandles),
+    grasp: GraspPose,
+    palm_rot: Rotation,
+    outcome: Outcome,
+}
+
+type Phase<T = ()> = Result<T, Reason>;
+
+impl Trial<'_, '_> {
+    fn phases(&mut self, pre_z: f32, grasp_z: f32, initial: &[Pose]) -> Phase {
+        let closure_open = self.pre_grasp(pre_z)?;
+        self.descend(pre_z, initial)?;
+        let obj = self.close(grasp_z, closure_open)?;
+        let z_before = self.world.object_pose(obj).translation.z;
+        self.lift(grasp_z, obj)?;
+        self.hold(grasp_z + self.spec.lift_height_m, obj, z_before)
+    }
+
+    fn dt(&self) -> f32 {
+        self.world.physics.integration_parameters.dt
+    }
+
+    fn tcp_at(&self, z: f32) -> Pose {
+        Pose::from_parts(
+            Vector::new(self.grasp.x_m, self.grasp.y_m, z),
+            self.palm_rot,
+        )
+    }
+
+    fn move_palm(&mut self, tcp: Pose) {
+        let palm = tcp * Pose::from_translation(-self.gripper.tcp);
+        self.world.physics.bodies[self.h.palm].set_next_kinematic_position(palm);
+    }
+
+    /// One physics step with the palm at `tcp`; a fault ends the trial.
+    fn step_at(&mut self, tcp: Pose) -> Phase {
+        self.move_palm(tcp);
+        self.world.step();
+        (self.observe)(self.world, &self.h);
+        match fault(self.world, &self.h) {
+            Some(r) => Err(r),
+            None => Ok(()),
         }
     }
 
-    // Descent.
-    let n = steps(spec.pregrasp_height_m / spec.descend_speed_mps, dt);
-    for k in 1..=n {
-        move_palm(
-            world,
-            tcp_at(pre_z - spec.pregrasp_height_m * k as f32 / n as f32),
+    /// The fingers open to the grasp's opening above the scene; the closure that opening is.
+    fn pre_grasp(&mut self, pre_z: f32) -> Phase<f32> {
+        let g = self.gripper;
+        let full = g.max_opening_m;
+        let closed = g.opening_at([g.closed_q(0), g.closed_q(1)]);
+        let opening = self.grasp.opening_m.clamp(closed, full);
+        let closure_open = if full > closed {
+            (full - opening) / (full - closed)
+        } else {
+            0.0
+        };
+        g.set_closure(self.world, &self.h, closure_open);
+        for _ in 0..steps(0.3, self.dt()) {
+            self.step_at(self.tcp_at(pre_z))?;
+        }
+        Ok(closure_open)
+    }
+
+    /// Down to the grasp height; touching an object harder than the approach force, or moving
+    /// one farther than the approach move, ends it.
+    fn descend(&mut self, pre_z: f32, initial: &[Pose]) -> Phase {
+        let spec = self.spec;
+        let n = steps(spec.pregrasp_height_m / spec.descend_speed_mps, self.dt());
+        for k in 1..=n {
+            self.step_at(self.tcp_at(pre_z - spec.pregrasp_height_m * k as f32 / n as f32))?;
+            let world = &*self.world;
+            let force = robot_touch_forces(world, &self.h)
+                .iter()
+                .map(|(_, f)| *f)
+                .fold(0.0, f32::max);
+            let moved = (0..world.objects.len())
+                .map(|i| (world.object_pose(i).translation - initial[i].translation).length())
+                .fold(0.0, f32::max);
+            if force > spec.approach_force_n || moved > spec.approach_move_m {
+                return Err(Reason::ApproachCollision);
+            }
+        }
+        Ok(())
+    }
+
+    /// Ramps the motors' target closed at the closing speed, lets the grip settle, and measures
+    /// the gap; the object touching the most pads is the one gripped (none: empty).
+    fn close(&mut self, grasp_z: f32, closure_open: f32) -> Phase<usize> {
+        let g = self.gripper;
+        let travel = g.travel_m(0).max(1e-6);
+        let n = steps(
+            (1.0 - closure_open) * travel / g.closing_speed_mps,
+            self.dt(),
         );
-        if let Some(r) = step(world) {
-            outcome.reason = r;
-            return finish(world, outcome);
+        for k in 1..=n {
+            g.set_closure(
+                self.world,
+                &self.h,
+                closure_open + (1.0 - closure_open) * k as f32 / n as f32,
+            );
+            self.step_at(self.tcp_at(grasp_z))?;
         }
-        let force = robot_touch_forces(world, &h)
-            .iter()
-            .map(|(_, f)| *f)
-            .fold(0.0, f32::max);
-        let moved = (0..world.objects.len())
-            .map(|i| (world.object_pose(i).translation - initial[i].translation).length())
-            .fold(0.0, f32::max);
-        if force > spec.approach_force_n || moved > spec.approach_move_m {
-            outcome.reason = Reason::ApproachCollision;
-            return finish(world, outcome);
+        g.set_closure(self.world, &self.h, 1.0);
+        for _ in 0..steps(self.spec.grip_settle_s, self.dt()) {
+            self.step_at(self.tcp_at(grasp_z))?;
         }
-    }
-
-    // Close: ramp the target at the closing speed, then let the grip settle.
-    let travel = gripper.travel_m(0).max(1e-6);
-    let n = steps(
-        (1.0 - closure_open) * travel / gripper.closing_speed_mps,
-        dt,
-    );
-    for k in 1..=n {
-        gripper.set_closure(
-            world,
-            &h,
-            closure_open + (1.0 - closure_open) * k as f32 / n as f32,
-        );
-        move_palm(world, tcp_at(grasp_z));
-        if let Some(r) = step(world) {
-            outcome.reason = r;
-            return finish(world, outcome);
-        }
-    }
-    gripper.set_closure(world, &h, 1.0);
-    for _ in 0..steps(spec.grip_settle_s, dt) {
-        move_palm(world, tcp_at(grasp_z));
-        if let Some(r) = step(world) {
-            outcome.reason = r;
-            return finish(world, outcome);
-        }
-    }
-    outcome.closing_width_m = gripper.measured_opening(world, &h);
-    let gripped = gripped_object(world, &h);
-    let Some(obj) = gripped else {
+        self.outcome.closing_width_m = g.measured_opening(self.world, &self.h);
         // Non-finite states never get here: every step's fault check ends the trial.
-        outcome.reason = Reason::Empty;
-        return finish(world, outcome);
-    };
-    outcome.object = Some(world.objects[obj].name.clone());
-    let z_before = world.object_pose(obj).translation.z;
+        let obj = gripped_object(self.world, &self.h).ok_or(Reason::Empty)?;
+        self.outcome.object = Some(self.world.objects[obj].name.clone());
+        Ok(obj)
+    }
 
-    // Lift, then hold.
-    let n = steps(spec.lift_time_s, dt);
-    for k in 1..=n {
-        move_palm(
-            world,
-            tcp_at(grasp_z + spec.lift_height_m * k as f32 / n as f32),
-        );
-        if let Some(r) = step(world) {
-            outcome.reason = r;
-            return finish(world, outcome);
-        }
-        outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
-        outcome.peak_squeeze_force_n = outcome
+    /// The grip's forces on `obj`, kept at their peaks.
+    fn measure_grip(&mut self, obj: usize) {
+        let o = &mut self.outcome;
+        o.peak_grip_force_n = o
+            .peak_grip_force_n
+            .max(finger_force(self.world, &self.h, obj));
+        o.peak_squeeze_force_n = o
             .peak_squeeze_force_n
-            .max(finger_squeeze_force(world, &h, obj));
+            .max(finger_squeeze_force(self.world, &self.h, obj));
     }
-    let top_z = grasp_z + spec.lift_height_m;
-    let rel_start = world.physics.bodies[h.palm]
-        .position()
-        .inv_mul(&world.object_pose(obj));
-    let hold = steps(spec.hold_time_s, dt);
-    for k in 0..hold {
-        let t = k as f32 * dt;
-        let dx = spec.shake_amplitude_m * (std::f32::consts::TAU * spec.shake_hz * t).sin();
-        move_palm(
-            world,
-            Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * tcp_at(top_z),
-        );
-        if let Some(r) = step(world) {
-            outcome.reason = r;
-            return finish(world, outcome);
+
+    fn lift(&mut self, grasp_z: f32, obj: usize) -> Phase {
+        let spec = self.spec;
+        let n = steps(spec.lift_time_s, self.dt());
+        for k in 1..=n {
+            self.step_at(self.tcp_at(grasp_z + spec.lift_height_m * k as f32 / n as f32))?;
+            self.measure_grip(obj);
         }
-        outcome.peak_grip_force_n = outcome.peak_grip_force_n.max(finger_force(world, &h, obj));
-        outcome.peak_squeeze_force_n = outcome
-            .peak_squeeze_force_n
-            .max(finger_squeeze_force(world, &h, obj));
+        Ok(())
     }
-    // Back to the unshaken hold pose before measuring slip.
-    move_palm(world, tcp_at(top_z));
-    if let Some(r) = step(world) {
-        outcome.reason = r;
-        return finish(world, outcome);
+
+    /// Held at the top and shaken; then the slip and the lift are measured, and it held if the
+    /// object rose far enough still touching both pads.
+    fn hold(&mut self, top_z: f32, obj: usize, z_before: f32) -> Phase {
+        let spec = self.spec;
+        let rel_start = self.world.physics.bodies[self.h.palm]
+            .position()
+            .inv_mul(&self.world.object_pose(obj));
+        let dt = self.dt();
+        for k in 0..steps(spec.hold_time_s, dt) {
+            let t = k as f32 * dt;
+            let dx = spec.shake_amplitude_m * (std::f32::consts::TAU * spec.shake_hz * t).sin();
+            self.step_at(Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * self.tcp_at(top_z))?;
+            self.measure_grip(obj);
+        }
+        // Back to the unshaken hold pose before measuring slip.
+        self.step_at(self.tcp_at(top_z))?;
+        let world = &*self.world;
+        let rel_end = world.physics.bodies[self.h.palm]
+            .position()
+            .inv_mul(&world.object_pose(obj));
+        let o = &mut self.outcome;
+        o.slip_mm = (rel_end.translation - rel_start.translation).length() * 1000.0;
+        o.lift_m = world.object_pose(obj).translation.z - z_before;
+        let touching_both = self
+            .h
+            .pads
+            .iter()
+            .all(|&f| body_contact_force(world, f, world.objects[obj].body) > 0.0);
+        o.success = o.lift_m >= spec.success_lift_m && touching_both;
+        o.reason = if o.success {
+            Reason::Held
+        } else {
+            Reason::Slipped
+        };
+        Ok(())
     }
-    let rel_end = world.physics.bodies[h.palm]
-        .position()
-        .inv_mul(&world.object_pose(obj));
-    outcome.slip_mm = (rel_end.translation - rel_start.translation).length() * 1000.0;
-    outcome.lift_m = world.object_pose(obj).translation.z - z_before;
-    let touching_both = h
-        .pads
-        .iter()
-        .all(|&f| body_contact_force(world, f, world.objects[obj].body) > 0.0);
-    outcome.success = outcome.lift_m >= spec.success_lift_m && touching_both;
-    outcome.reason = if outcome.success {
-        Reason::Held
-    } else {
-        Reason::Slipped
-    };
-    finish(world, outcome)
 }
 
 fn steps(seconds: f32, dt: f32) -> usize {
