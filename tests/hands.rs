@@ -447,6 +447,42 @@ fn ground_truth_labelled_with_one_hand_is_refused_for_another() {
 }
 
 #[test]
+fn a_suite_labelled_for_the_real_2f85_runs_with_it_and_not_with_another_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let with_gt = CUBES.replace("seed = 1\n", "seed = 1\nground_truth = \"gt.json\"\n");
+    std::fs::write(d.join("cubes.toml"), with_gt).unwrap();
+    let s = Suite::load(&d.join("cubes.toml")).unwrap();
+    let robotiq = hand(&repo("robots/robotiq_2f85_ros.toml"));
+    common::label_ground_truth(&s, &robotiq, d, 4);
+    let truth = graspsim::label::truth::GroundTruth::load(&s, &robotiq).unwrap();
+    assert!(!truth.scene("cube-5cm").unwrap().positives.is_empty());
+    let cfg = graspsim::run::RunConfig {
+        detector: "antipodal".into(),
+        top_k: 1,
+        ..Default::default()
+    };
+    let out = graspsim::run::run_suite(
+        &s,
+        &robotiq,
+        None,
+        &cfg,
+        &MeshCache::default(),
+        &graspsim::util::Silent,
+        None,
+    )
+    .unwrap();
+    let small = &out.results[0].0;
+    assert!(small.success && small.rectangle.is_some(), "{small:?}");
+    assert!(!out.results[1].0.success);
+    let own = hand(&repo("robots/parallel_jaw.toml"));
+    let e = graspsim::label::truth::GroundTruth::load(&s, &own)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("another gripper"), "{e}");
+}
+
+#[test]
 fn the_gripper_command_prints_what_it_read_and_draws_the_hand() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -1198,6 +1198,32 @@ impl Gripper {
         self.max_force_n / (0.5 * dw.abs() / dq).max(1e-6)
     }
 
+    /// The closure (0 open, 1 closed) a grasp opened `opening_m` starts from: a slider's in
+    /// proportion to the stroke, a hinge's where its pads are that far apart.
+    pub fn closure_for(&self, opening_m: f32) -> f32 {
+        let full = self.max_opening_m;
+        let closed = self.opening_at([self.closed_q(0), self.closed_q(1)]);
+        let opening = opening_m.clamp(closed, full);
+        match self.fingers[0].motion {
+            FingerMotion::Revolute => self.closure_at(opening),
+            FingerMotion::Prismatic if full > closed => (full - opening) / (full - closed),
+            FingerMotion::Prismatic => 0.0,
+        }
+    }
+
+    /// How far below where they start at `closure` the pads come on the rest of the stroke: a
+    /// linkage's whose pads move away from the palm as they close would meet the table under a
+    /// small object (0 for a slider, whose pads move level).
+    pub fn pad_drop_after(&self, closure: f32) -> f32 {
+        if self.fingers[0].motion == FingerMotion::Prismatic {
+            return 0.0;
+        }
+        let path = self.pad_path(0, 32);
+        let start = ((closure.clamp(0.0, 1.0) * 32.0).floor() as usize).min(32);
+        let z0 = path[start].z;
+        path[start..].iter().map(|p| z0 - p.z).fold(0.0, f32::max)
+    }
+
     /// The closure (0 open, 1 closed) at which the pads are `opening_m` apart.
     pub fn closure_at(&self, opening_m: f32) -> f32 {
         let (mut lo, mut hi) = (0.0f32, 1.0f32);

@@ -238,7 +238,11 @@ fn grasp_height(
         (top - spec.fingertip_depth_m)
             .min(top * spec.fingertip_height_fraction)
             .max(under_palm - 0.8 * gripper.reach_m())
-            .max(spec.table_clearance_m)
+            // Pads that move down as they close start high enough to clear the table.
+            .max(
+                spec.table_clearance_m
+                    + gripper.pad_drop_after(gripper.closure_for(grasp.opening_m)),
+            )
     }) + spec.height_error_m;
     tip_z + tip_below_tcp
 }
@@ -298,14 +302,7 @@ impl Trial<'_, '_> {
     /// The fingers open to the grasp's opening above the scene; the closure that opening is.
     fn pre_grasp(&mut self, pre_z: f32) -> Phase<f32> {
         let g = self.gripper;
-        let full = g.max_opening_m;
-        let closed = g.opening_at([g.closed_q(0), g.closed_q(1)]);
-        let opening = self.grasp.opening_m.clamp(closed, full);
-        let closure_open = if full > closed {
-            (full - opening) / (full - closed)
-        } else {
-            0.0
-        };
+        let closure_open = g.closure_for(self.grasp.opening_m);
         g.set_closure(self.world, &self.h, closure_open);
         for _ in 0..steps(0.3, self.dt()) {
             self.step_at(self.tcp_at(pre_z))?;
