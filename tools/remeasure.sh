@@ -21,6 +21,10 @@ for s in default unseen household; do
     $G run scenes/$s.toml --seed $seed --jobs 2 --no-record --out $R/seed-$s-$seed > $R/seed-$s-$seed.txt 2>&1
   done
 done
+echo "== the real Robotiq 2F-85 $(date +%T)"
+for d in pso-cnn antipodal grid-cnn random; do
+  t $G run scenes/default-2f85.toml --detector $d --jobs 2 --no-record --out $R/run-default-2f85-$d > $R/run-default-2f85-$d.txt 2>&1
+done
 echo "== clutter $(date +%T)"
 for s in pile packed; do
   for d in pso-cnn antipodal random; do
