@@ -153,6 +153,9 @@ INTERRUPTED_RUN = """
 import os, signal, sys, threading, time
 import graspsim
 
+# A child of a test runner may start with SIGINT ignored (then Ctrl-C never reaches Python).
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
 def slow(frame):
     time.sleep(0.05)
     return [(112.0, 112.0, 0.0, 20.0, 60.0)]

@@ -922,19 +922,7 @@ impl Gripper {
                     .additional_mass_properties(armature()),
             };
             let body = world.physics.insert_body(body);
-            let n = f.shapes.len() as f32;
-            for (p, s) in &f.shapes {
-                world.physics.insert_collider(
-                    ColliderBuilder::new(s.clone())
-                        .position(*p)
-                        .friction(self.friction)
-                        .friction_combine_rule(world.friction_combine)
-                        .mass_properties(crate::scene::mass::with_mass(&**s, f.mass_kg / n))
-                        .collision_groups(robot_groups)
-                        .user_data(robot_data),
-                    Some(body),
-                );
-            }
+            self.add_colliders(world, body, &f.shapes, f.mass_kg, robot_groups);
             // A slider's angular axes are held by the body's locked rotations (module doc); a
             // hinge holds all three linear axes and two angular ones.
             let (locked, axis) = match f.motion {
@@ -972,19 +960,7 @@ impl Gripper {
                         .pose(palm_pose * poses[k + 1])
                         .additional_mass_properties(armature()),
                 );
-                let n = l.shapes.len().max(1) as f32;
-                for (p, s) in &l.shapes {
-                    world.physics.insert_collider(
-                        ColliderBuilder::new(s.clone())
-                            .position(*p)
-                            .friction(self.friction)
-                            .friction_combine_rule(world.friction_combine)
-                            .mass_properties(crate::scene::mass::with_mass(&**s, l.mass_kg / n))
-                            .collision_groups(robot_groups)
-                            .user_data(robot_data),
-                        Some(b),
-                    );
-                }
+                self.add_colliders(world, b, &l.shapes, l.mass_kg, robot_groups);
                 let parent = match l.parent {
                     linkage::Parent::Palm => palm,
                     linkage::Parent::Finger => body,
@@ -1041,6 +1017,30 @@ impl Gripper {
             joints: [joints[0], joints[1]],
             pads,
             links,
+        }
+    }
+
+    /// A finger body's colliders: its shapes at the hand's friction, sharing its mass.
+    fn add_colliders(
+        &self,
+        world: &mut World,
+        body: RigidBodyHandle,
+        shapes: &[(Pose, SharedShape)],
+        mass_kg: f32,
+        groups: InteractionGroups,
+    ) {
+        let n = shapes.len() as f32;
+        for (p, s) in shapes {
+            world.physics.insert_collider(
+                ColliderBuilder::new(s.clone())
+                    .position(*p)
+                    .friction(self.friction)
+                    .friction_combine_rule(world.friction_combine)
+                    .mass_properties(crate::scene::mass::with_mass(&**s, mass_kg / n))
+                    .collision_groups(groups)
+                    .user_data(user_data(0, ColliderRole::Robot)),
+                Some(body),
+            );
         }
     }
 
