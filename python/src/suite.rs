@@ -338,9 +338,14 @@ fn pose_map(p: &graspsim::grasp::GraspPose) -> BTreeMap<String, f32> {
 }
 
 impl Outcome {
-    fn tried(t: Tried) -> Outcome {
-        let o = &t.outcome;
-        let success = t.fault.is_none() && o.success;
+    /// A trial's figures; `p_success` and the samples' counts are the caller's to fill in.
+    fn of(
+        o: &graspsim::trial::Outcome,
+        success: bool,
+        fault: Option<String>,
+        grasp: &graspsim::grasp::GraspPose,
+        json: String,
+    ) -> Outcome {
         Outcome {
             success,
             reason: reason_name(o.reason),
@@ -350,37 +355,38 @@ impl Outcome {
             slip_mm: o.slip_mm,
             lift_m: o.lift_m,
             object: o.object.clone(),
-            fault: t.fault.clone(),
+            fault,
             p_success: None,
             p_success_ci95: None,
             samples: 1,
             held: usize::from(success),
             failures: BTreeMap::new(),
-            grasp: pose_map(&t.grasp),
-            json: serde_json::to_string(&t).expect("a trial serialises"),
+            grasp: pose_map(grasp),
+            json,
         }
     }
 
+    fn tried(t: Tried) -> Outcome {
+        let success = t.fault.is_none() && t.outcome.success;
+        let json = serde_json::to_string(&t).expect("a trial serialises");
+        Outcome::of(&t.outcome, success, t.fault.clone(), &t.grasp, json)
+    }
+
     fn sampled(s: Sampled) -> Outcome {
-        let o = &s.nominal;
-        Outcome {
-            success: s.trials[0].success,
-            reason: reason_name(o.reason),
-            closing_width_m: o.closing_width_m,
-            peak_grip_force_n: o.peak_grip_force_n,
-            peak_squeeze_force_n: o.peak_squeeze_force_n,
-            slip_mm: o.slip_mm,
-            lift_m: o.lift_m,
-            object: o.object.clone(),
-            fault: s.fault.clone(),
-            p_success: Some(s.p_success),
-            p_success_ci95: Some(s.p_success_ci95),
-            samples: s.samples,
-            held: s.held,
-            failures: s.failures.clone(),
-            grasp: pose_map(&s.grasp),
-            json: serde_json::to_string(&s).expect("samples serialise"),
-        }
+        let json = serde_json::to_string(&s).expect("samples serialise");
+        let mut o = Outcome::of(
+            &s.nominal,
+            s.trials[0].success,
+            s.fault.clone(),
+            &s.grasp,
+            json,
+        );
+        o.p_success = Some(s.p_success);
+        o.p_success_ci95 = Some(s.p_success_ci95);
+        o.samples = s.samples;
+        o.held = s.held;
+        o.failures = s.failures.clone();
+        o
     }
 }
 

@@ -337,49 +337,15 @@ impl Gripper {
                 // Of the joints that mimic it, the partner carries the most links below it (a
                 // linkage's other knuckle, not an inner knuckle or a fingertip), and is not
                 // below the named finger; the first such in the file.
-                let below = |link: &str| -> usize {
-                    let mut n = 0;
-                    let mut stack = vec![link];
-                    let mut seen = HashSet::new();
-                    while let Some(l) = stack.pop() {
-                        if !seen.insert(l) {
-                            continue;
-                        }
-                        n += 1;
-                        stack.extend(
-                            robot
-                                .joints
-                                .iter()
-                                .filter(|j| j.parent.link == l)
-                                .map(|j| j.child.link.as_str()),
-                        );
-                    }
-                    n
-                };
-                let under_first = {
-                    let mut stack =
-                        vec![joint_by_name[finger_names[0].as_str()].child.link.as_str()];
-                    let mut all = HashSet::new();
-                    while let Some(l) = stack.pop() {
-                        if all.insert(l) {
-                            stack.extend(
-                                robot
-                                    .joints
-                                    .iter()
-                                    .filter(|j| j.parent.link == l)
-                                    .map(|j| j.child.link.as_str()),
-                            );
-                        }
-                    }
-                    all
-                };
+                let under_first =
+                    links_below(robot, &joint_by_name[finger_names[0].as_str()].child.link);
                 let mimic = robot
                     .joints
                     .iter()
                     .filter(|j| j.mimic.as_ref().is_some_and(|m| m.joint == finger_names[0]))
                     .filter(|j| !under_first.contains(j.parent.link.as_str()))
                     .rev()
-                    .max_by_key(|j| below(&j.child.link))
+                    .max_by_key(|j| links_below(robot, &j.child.link).len())
                     .ok_or_else(|| {
                         config_err(
                             config_path,
@@ -1292,6 +1258,24 @@ impl Gripper {
         }
         self.tcp.z - min_z
     }
+}
+
+/// Every link at or below `link` in the URDF's tree (each once, however malformed the tree).
+fn links_below<'a>(robot: &'a urdf_rs::Robot, link: &'a str) -> HashSet<&'a str> {
+    let mut all = HashSet::new();
+    let mut stack = vec![link];
+    while let Some(l) = stack.pop() {
+        if all.insert(l) {
+            stack.extend(
+                robot
+                    .joints
+                    .iter()
+                    .filter(|j| j.parent.link == l)
+                    .map(|j| j.child.link.as_str()),
+            );
+        }
+    }
+    all
 }
 
 /// The axes a hand's URDF implies, and the rotation to the canonical palm frame.
