@@ -78,23 +78,9 @@ impl Rectangle {
     /// The library's rectangle, checked as the external protocol checks an answer: every field
     /// finite, the opening and the jaw above 0.
     pub fn checked(&self, what: &str) -> PyResult<Grasp> {
-        let fields = [
-            ("x", self.x),
-            ("y", self.y),
-            ("angle_deg", self.angle_deg),
-            ("h", self.h),
-            ("w", self.w),
-        ];
-        if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(refuse(format!(
-                "{what}: {name} = {v}, every field must be a finite number"
-            )));
-        }
-        if self.w <= 0.0 || self.h <= 0.0 {
-            return Err(refuse(format!(
-                "{what}: w = {} and h = {} (the opening and the jaw size, pixels) must be above 0",
-                self.w, self.h
-            )));
+        let angle = ("angle_deg", self.angle_deg);
+        if let Some(p) = graspsim::grasp::rectangle_problem(self.x, self.y, angle, self.h, self.w) {
+            return Err(refuse(format!("{what}: {p}")));
         }
         if self.score.is_some_and(|s| !s.is_finite()) {
             return Err(refuse(format!("{what}: the score must be a finite number")));

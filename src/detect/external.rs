@@ -61,27 +61,10 @@ pub fn parse_answer(line: &str, k: usize) -> Result<Vec<Grasp>, String> {
         format!("answered {shown:?}, which is not {{\"grasps\": [...]}} ({e}){hint}")
     })?;
     for (i, g) in parsed.grasps.iter().enumerate() {
-        let fields = [
-            ("x", g.x),
-            ("y", g.y),
-            ("theta_deg", g.theta_deg),
-            ("h", g.h),
-            ("w", g.w),
-        ];
-        if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(format!(
-                "answered rectangle {} with {name} = {v}: every field must be a finite number",
-                i + 1
-            ));
-        }
-        for (name, v, what) in [("w", g.w, "the opening"), ("h", g.h, "the jaw size")] {
-            if v <= 0.0 {
-                return Err(format!(
-                    "answered rectangle {} with {name} = {v}: {name} ({what}, pixels) must be \
-                     above 0",
-                    i + 1
-                ));
-            }
+        let problem =
+            crate::grasp::rectangle_problem(g.x, g.y, ("theta_deg", g.theta_deg), g.h, g.w);
+        if let Some(p) = problem {
+            return Err(format!("answered rectangle {} with {p}", i + 1));
         }
     }
     let mut grasps: Vec<Grasp> = parsed

@@ -43,6 +43,19 @@ pub fn angle_diff_deg(a: f32, b: f32) -> f32 {
     wrap_angle_deg(a - b).abs()
 }
 
+/// What makes a rectangle unusable, if anything: a field that is not a finite number, or an
+/// opening or jaw size not above 0 (`angle` is the angle field as the caller's format names it).
+pub fn rectangle_problem(x: f32, y: f32, angle: (&str, f32), h: f32, w: f32) -> Option<String> {
+    let fields = [("x", x), ("y", y), angle, ("h", h), ("w", w)];
+    if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+        return Some(format!("{name} = {v}: every field must be a finite number"));
+    }
+    [("w", w, "the opening"), ("h", h, "the jaw size")]
+        .into_iter()
+        .find(|(_, v, _)| *v <= 0.0)
+        .map(|(name, v, what)| format!("{name} = {v}: {name} ({what}, pixels) must be above 0"))
+}
+
 impl Grasp {
     /// A grasp without a score; θ is wrapped.
     pub fn new(x: f32, y: f32, theta_deg: f32, h: f32, w: f32) -> Grasp {
