@@ -32,21 +32,12 @@ pub fn model(path: Option<&Path>) -> PyResult<LoadedModel> {
     let models = models.get_or_insert_with(HashMap::new);
     if let Some((s, m)) = models.get(path) {
         if *s == stamp {
-            return Ok(LoadedModel {
-                path: m.path.clone(),
-                sha256: m.sha256.clone(),
-                model: m.model.clone(),
-            });
+            return Ok(m.clone());
         }
     }
     let m = LoadedModel::read(path).map_err(error)?;
-    let copy = LoadedModel {
-        path: m.path.clone(),
-        sha256: m.sha256.clone(),
-        model: m.model.clone(),
-    };
-    models.insert(path.to_path_buf(), (stamp, m));
-    Ok(copy)
+    models.insert(path.to_path_buf(), (stamp, m.clone()));
+    Ok(m)
 }
 
 /// The model a built-in detector needs (none for those that need none).
