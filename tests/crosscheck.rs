@@ -33,6 +33,35 @@ fn python_with_pybullet() -> Option<String> {
     Some(python)
 }
 
+/// Runs the small cross-check with `args` into a fresh folder; it must succeed.
+fn small_crosscheck(python: &str, args: &[&str]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(python)
+        .arg(common::repo("tools/crosscheck/crosscheck.py"))
+        .args([
+            "--small",
+            "--graspsim",
+            env!("CARGO_BIN_EXE_graspsim"),
+            "--out",
+        ])
+        .arg(dir.path())
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+fn report_of(dir: &tempfile::TempDir) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.path().join("report.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
 #[test]
 fn the_small_crosscheck_agrees_with_pybullet() {
     let Some(python) = python_with_pybullet() else {
@@ -46,29 +75,12 @@ fn the_small_crosscheck_agrees_with_pybullet() {
         has_mujoco || std::env::var_os("CI").is_none(),
         "CI's Python ({python}) lacks mujoco: .ci/run installs it"
     );
-    let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(&python)
-        .arg(common::repo("tools/crosscheck/crosscheck.py"))
-        .args([
-            "--small",
-            "--graspsim",
-            env!("CARGO_BIN_EXE_graspsim"),
-            "--out",
-        ])
-        .arg(dir.path())
-        .args(["--min-agreement", &MIN_AGREEMENT_PCT.to_string()])
-        .args(if has_mujoco { &["--mujoco"][..] } else { &[] })
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
-            .unwrap();
+    let min = MIN_AGREEMENT_PCT.to_string();
+    let mut args = vec!["--min-agreement", min.as_str()];
+    if has_mujoco {
+        args.push("--mujoco");
+    }
+    let report = report_of(&small_crosscheck(&python, &args));
     assert!(report["grasps"].as_u64().unwrap() >= 60, "{report}");
     assert!(report["agreement_pct"].as_f64().unwrap() >= MIN_AGREEMENT_PCT);
     if has_mujoco {
@@ -97,27 +109,9 @@ fn the_small_crosscheck_across_properties_reports_each_stratum() {
     let Some(python) = python_with_pybullet() else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(&python)
-        .arg(common::repo("tools/crosscheck/crosscheck.py"))
-        .args([
-            "--small",
-            "--properties",
-            "--graspsim",
-            env!("CARGO_BIN_EXE_graspsim"),
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let dir = small_crosscheck(&python, &["--properties"]);
     let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
-    let report: serde_json::Value = serde_json::from_str(&read("report.json")).unwrap();
+    let report = report_of(&dir);
     assert!(
         report["agreement_pct"].as_f64().unwrap() >= MIN_PROPERTIES_AGREEMENT_PCT,
         "{report}"
@@ -146,4 +140,58 @@ fn the_small_crosscheck_across_properties_reports_each_stratum() {
     let grasps: u64 = strata.iter().map(|c| c["grasps"].as_u64().unwrap()).sum();
     assert_eq!(grasps, report["grasps"].as_u64().unwrap());
     assert!(strata.len() >= 4, "{strata:?}");
+}
+
+/// The small set with the real Robotiq 2F-85 (`--hand`): both references load its description
+/// themselves (gears, equalities for the mimics) and run the grasps graspsim ran. Measured with
+/// the physics and hand of this revision: 65.5 % against PyBullet, 74.6 % against both references
+/// where they agree, the references 84.5 % with each other (docs/physics.md says why graspsim is
+/// short of them); each less 5 points.
+const MIN_2F85_AGREEMENT_PCT: f64 = 60.5;
+const MIN_2F85_CONSENSUS_PCT: f64 = 69.6;
+const MIN_2F85_REFERENCES_PCT: f64 = 79.5;
+
+#[test]
+fn the_small_crosscheck_runs_the_real_2f85_in_both_references() {
+    let Some(python) = python_with_pybullet() else {
+        return;
+    };
+    let has_deps = std::process::Command::new(&python)
+        .args(["-c", "import mujoco, scipy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_deps {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI's Python ({python}) lacks mujoco or scipy: .ci/run installs them"
+        );
+        return;
+    }
+    let hand = common::repo("robots/robotiq_2f85_ros.toml");
+    let dir = small_crosscheck(&python, &["--mujoco", "--hand", hand.to_str().unwrap()]);
+    let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
+    let report = report_of(&dir);
+    // graspsim said where it put the hand and how it drove it, grasp by grasp.
+    let rows: Vec<serde_json::Value> = read("graspsim.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(rows.len() >= 60, "{}", rows.len());
+    for r in &rows {
+        assert_eq!(
+            r["hand"]["finger_joints"][0], "robotiq_85_left_knuckle_joint",
+            "{r}"
+        );
+    }
+    let pct = |v: &serde_json::Value| v["agreement_pct"].as_f64().unwrap();
+    let mj = &report["mujoco"];
+    assert!(pct(&report) >= MIN_2F85_AGREEMENT_PCT, "{report}");
+    assert!(
+        pct(&mj["graspsim_vs_consensus"]) >= MIN_2F85_CONSENSUS_PCT,
+        "{mj}"
+    );
+    assert!(
+        pct(&mj["pybullet_vs_mujoco"]) >= MIN_2F85_REFERENCES_PCT,
+        "{mj}"
+    );
 }

@@ -162,6 +162,36 @@ fn the_real_robotiq_2f85_opens_85_mm_and_its_linkage_keeps_the_pads_parallel() {
     );
 }
 
+/// A low box (22 mm) under a 2F-85 opened only a little wider than it: a hinge's fingertips hang
+/// lower part closed than open, and the height rule must count from where they are (measured:
+/// counted from the open hand, the pads started at the table and jammed there, "empty", at every
+/// opening but the widest).
+#[test]
+fn the_real_2f85_opened_for_a_low_box_starts_above_the_table_and_holds_it() {
+    let g = hand(&repo("robots/robotiq_2f85_ros.toml"));
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("low.toml"),
+        CUBES.replace("[0.05, 0.05, 0.05]", "[0.02, 0.05, 0.022]"),
+    )
+    .unwrap();
+    let s = Suite::load(&dir.path().join("low.toml")).unwrap();
+    for opening in [0.03, 0.05, 0.07] {
+        let closure = g.closure_for(opening);
+        // Part closed, the fingertips hang lower than open, and lower still as they close on.
+        assert!(g.fingertip_below_tcp_at(closure) > g.fingertip_below_tcp_m());
+        let t = grasp(&s, &g, "cube-5cm", opening, None);
+        assert!(t.outcome.success, "opened {opening} m: {:?}", t.outcome);
+        // It closed on the box (the gap is read off the pads' innermost points, which on a
+        // 2F-85 fingertip lie above the part that grips a low object).
+        assert!(
+            t.outcome.closing_width_m < 0.021,
+            "opened {opening} m: closed at {}",
+            t.outcome.closing_width_m
+        );
+    }
+}
+
 #[test]
 fn a_pivoting_jaw_hand_closes_on_an_arc_holds_a_cylinder_across_its_axis_and_replays() {
     let dir = tempfile::tempdir().unwrap();
@@ -320,6 +350,12 @@ fn hand_files_that_disagree_with_their_config_are_clear_errors() {
             ),
             base.to_string(),
             "both must slide or both turn",
+        ),
+        (
+            "no solver iterations",
+            urdf.clone(),
+            format!("{base}solver_iterations = 0\n"),
+            "solver_iterations must be ≥ 1",
         ),
         (
             "a continuous finger joint",

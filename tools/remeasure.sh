@@ -62,4 +62,7 @@ echo "== crosscheck $(date +%T)"
 echo "== properties $(date +%T)"
 .ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --properties --out $R/cc0-prop > $R/cc0-prop.txt 2>&1
 .ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --properties --set-seed 1 --out $R/cc1-prop > $R/cc1-prop.txt 2>&1
+echo "== the real 2F-85 $(date +%T)"
+.ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --hand robots/robotiq_2f85_ros.toml --out $R/cc0-2f85 > $R/cc0-2f85.txt 2>&1
+.ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --hand robots/robotiq_2f85_ros.toml --set-seed 1 --out $R/cc1-2f85 > $R/cc1-2f85.txt 2>&1
 echo "== all done $(date +%T)"

@@ -89,6 +89,11 @@ pub struct GripperConfig {
     /// pad); it meets an object's by the suite's `[physics] friction_combine`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pad_friction: Option<f32>,
+    /// Solver iterations while this hand is in a world, where more than the suite's
+    /// `[physics] solver_iterations`: a linkage's closed loops pass the motor's torque to the pads
+    /// through several joints, which an iterative solver resolves slowly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solver_iterations: Option<usize>,
 }
 
 const DEFAULT_FORCE_N: f32 = 40.0;
@@ -732,6 +737,9 @@ impl Gripper {
             }
             g.friction = mu;
         }
+        if g.config.solver_iterations == Some(0) {
+            return Err(config_err(config_path, "solver_iterations must be ≥ 1"));
+        }
         g.canonicalise();
         g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
         if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {
@@ -780,6 +788,29 @@ impl Gripper {
     /// The joint value at which finger `i` is fully closed.
     pub fn closed_q(&self, i: usize) -> f32 {
         self.fingers[i].closed_q
+    }
+
+    /// The palm's turn about +Z that points its closing axis along `yaw_deg` (turned about +Z
+    /// only: a shortest-arc rotation between opposite vectors may flip the hand upside down).
+    pub fn palm_rotation(&self, yaw_deg: f32) -> Rotation {
+        let axis = self.closing_axis();
+        Rotation::from_rotation_z(yaw_deg.to_radians() - axis.y.atan2(axis.x))
+    }
+
+    /// The pose of the palm's URDF link (its own frame, not the canonical one) when the TCP is at
+    /// `tcp_pose`: where another simulator loading the same description puts its base.
+    pub fn palm_link_pose(&self, tcp_pose: Pose) -> Pose {
+        tcp_pose * Pose::from_translation(-self.tcp) * Pose::from_rotation(self.to_canonical)
+    }
+
+    /// The joint whose child link carries finger `i`'s pad (the finger joint itself for a
+    /// one-body finger).
+    pub fn pad_joint(&self, i: usize) -> &str {
+        let f = &self.fingers[i];
+        match linkage::pad_body(f) {
+            0 => &f.joint,
+            b => &f.links[b - 1].joint,
+        }
     }
 
     /// The gap between the two fingers' inner faces along the closing axis, at joint values `q`.
@@ -1177,17 +1208,18 @@ impl Gripper {
         }
     }
 
-    /// How far below where they start at `closure` the pads come on the rest of the stroke: a
+    /// How far below where they reach at `closure` the fingers come on the rest of the stroke: a
     /// linkage's whose pads move away from the palm as they close would meet the table under a
-    /// small object (0 for a slider, whose pads move level).
+    /// small object (0 for a slider, whose fingers move level).
     pub fn pad_drop_after(&self, closure: f32) -> f32 {
         if self.fingers[0].motion == FingerMotion::Prismatic {
             return 0.0;
         }
-        let path = self.pad_path(0, 32);
-        let start = ((closure.clamp(0.0, 1.0) * 32.0).floor() as usize).min(32);
-        let z0 = path[start].z;
-        path[start..].iter().map(|p| z0 - p.z).fold(0.0, f32::max)
+        let c = closure.clamp(0.0, 1.0);
+        let start = self.fingertip_below_tcp_at(c);
+        (1..=32)
+            .map(|k| self.fingertip_below_tcp_at(c + (1.0 - c) * k as f32 / 32.0) - start)
+            .fold(0.0, f32::max)
     }
 
     /// The closure (0 open, 1 closed) at which the pads are `opening_m` apart.
@@ -1245,11 +1277,18 @@ impl Gripper {
         }
     }
 
-    /// How far the fingertips reach below the TCP (palm frame −z).
+    /// How far the fingertips reach below the TCP (palm frame −z) with the hand open.
     pub fn fingertip_below_tcp_m(&self) -> f32 {
+        self.fingertip_below_tcp_at(0.0)
+    }
+
+    /// How far the fingertips reach below the TCP with the hand at `closure` (0 open, 1 closed):
+    /// a hinge's and a linkage's change as they close, a slider's do not.
+    pub fn fingertip_below_tcp_at(&self, closure: f32) -> f32 {
+        let q = self.closure_q(closure);
         let mut min_z = f32::MAX;
         for (i, f) in self.fingers.iter().enumerate() {
-            let poses = linkage::body_poses(f, self.open_q(i));
+            let poses = linkage::body_poses(f, q[i]);
             for (body, shapes) in poses.into_iter().zip(linkage::body_shapes(f)) {
                 for (p, s) in shapes {
                     min_z = min_z.min(s.compute_aabb(&(body * *p)).mins.z);

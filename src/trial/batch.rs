@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rapier3d::math::Pose;
+use rapier3d::math::{Pose, Vector};
 use serde::{Deserialize, Serialize};
 
 use super::uncertainty::{grasp_seed, preset, Robustness, Sampling, ROBUST_THRESHOLD};
@@ -49,6 +49,8 @@ pub struct BatchGrasp {
     pub y_m: f32,
     pub yaw_deg: f32,
     pub opening_m: f32,
+    /// The fingertips' lowest point at the grasp, with the hand opened for it (default: the
+    /// trial's height rule).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingertip_z_m: Option<f32>,
     /// A free label carried to the output (e.g. `centred`, `rotated-45`).
@@ -131,6 +133,48 @@ pub struct BatchResult {
     /// Under uncertainty: its samples counted (p_success, its interval, failures by reason).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robustness: Option<Robustness>,
+    /// Where the hand was put and how it was driven, in its URDF's terms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hand: Option<HandPlacement>,
+}
+
+/// A trial's hand in the terms of its URDF, so that another simulator loading the same
+/// description runs the same grasp: its base where graspsim put the palm link, its driven joints
+/// opened and closed to the same values at the same speed (the cross-check's linkage hands).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct HandPlacement {
+    /// The palm link's frame in the world with the TCP at the grasp height (the pre-grasp is
+    /// the same raised by the trial's pre-grasp height).
+    pub palm_link_pose: ObjectPose,
+    /// Each finger's driven joint, as the URDF names it.
+    pub finger_joints: [String; 2],
+    /// Their values when opened for this grasp, and when fully closed.
+    pub open_q: [f32; 2],
+    pub closed_q: [f32; 2],
+    /// The joint whose child link carries each finger's pad.
+    pub pad_joints: [String; 2],
+    /// How fast the fingers' targets close (m/s for a slider, rad/s for a hinge).
+    pub closing_speed: f32,
+    /// The motor limit (N or N·m).
+    pub max_force: f32,
+}
+
+impl HandPlacement {
+    fn of(gripper: &Gripper, grasp: &GraspPose, tcp_z_m: f32) -> HandPlacement {
+        let tcp = Pose::from_parts(
+            Vector::new(grasp.x_m, grasp.y_m, tcp_z_m),
+            gripper.palm_rotation(grasp.yaw_deg),
+        );
+        HandPlacement {
+            palm_link_pose: ObjectPose::from_pose(&gripper.palm_link_pose(tcp)),
+            finger_joints: std::array::from_fn(|i| gripper.fingers[i].joint.clone()),
+            open_q: gripper.closure_q(gripper.closure_for(grasp.opening_m)),
+            closed_q: std::array::from_fn(|i| gripper.closed_q(i)),
+            pad_joints: std::array::from_fn(|i| gripper.pad_joint(i).to_string()),
+            closing_speed: gripper.closing_speed_mps,
+            max_force: gripper.max_force_n,
+        }
+    }
 }
 
 /// A parsed batch file: its lines, and the folder their paths resolve against.
@@ -349,7 +393,6 @@ pub fn run_line(
 ) -> Result<Vec<BatchResult>, BatchError> {
     let (settled, settle) = settle_line(batch, line, settings, cache)?;
     let b = &batch.lines[line];
-    let tip_below_tcp = gripper.fingertip_below_tcp_m();
     let sampling = batch.sampling_for(line);
     Ok(b.grasps
         .iter()
@@ -377,7 +420,9 @@ pub fn run_line(
                 .summary()
             });
             let mut grasp = g.clone();
+            let tip_below_tcp = gripper.fingertip_below_tcp_at(gripper.closure_for(g.opening_m));
             grasp.fingertip_z_m = Some(outcome.grasp_height_m - tip_below_tcp);
+            let hand = HandPlacement::of(gripper, &g.pose(), outcome.grasp_height_m);
             BatchResult {
                 id: b.id.clone(),
                 grasp_index: k,
@@ -387,6 +432,7 @@ pub fn run_line(
                 outcome,
                 settle: settle.clone(),
                 robustness,
+                hand: Some(hand),
             }
         })
         .collect())

@@ -177,10 +177,7 @@ pub fn run_observed(
     let started = Instant::now();
     let t0 = world.time_s;
     world.update_queries();
-    // Turn the palm about +Z only, so that its closing axis points along the grasp's yaw (a
-    // shortest-arc rotation between opposite vectors may flip the gripper upside down).
-    let axis = gripper.closing_axis();
-    let palm_rot = Rotation::from_rotation_z(grasp.yaw_deg.to_radians() - axis.y.atan2(axis.x));
+    let palm_rot = gripper.palm_rotation(grasp.yaw_deg);
     let initial: Vec<Pose> = (0..world.objects.len())
         .map(|i| world.object_pose(i))
         .collect();
@@ -190,6 +187,11 @@ pub fn run_observed(
     let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
     let pre_z = grasp_z + spec.pregrasp_height_m;
     let h = gripper.spawn(world, tcp_at(pre_z));
+    // The hand's own solver iterations hold for its trial (clearing removes the hand after it).
+    let suite_iterations = world.physics.integration_parameters.num_solver_iterations;
+    if let Some(n) = gripper.config.solver_iterations {
+        world.physics.integration_parameters.num_solver_iterations = n.max(suite_iterations);
+    }
     observe(world, &h);
     let mut trial = Trial {
         world,
@@ -205,6 +207,7 @@ pub fn run_observed(
     let Trial {
         world, mut outcome, ..
     } = trial;
+    world.physics.integration_parameters.num_solver_iterations = suite_iterations;
     if let Err(reason) = ended {
         outcome.reason = reason;
     }
@@ -227,7 +230,10 @@ fn grasp_height(
 ) -> f32 {
     let top =
         jaw_region_height(world, grasp, gripper.max_opening_m.min(grasp.opening_m)).unwrap_or(0.0);
-    let tip_below_tcp = gripper.fingertip_below_tcp_m();
+    // Where the fingertips are with the hand opened for this grasp (a hinge's hang lower part
+    // closed: measured, a 2F-85 opened to 4 cm started 9 mm lower than open and jammed on the table).
+    let closure = gripper.closure_for(grasp.opening_m);
+    let tip_below_tcp = gripper.fingertip_below_tcp_at(closure);
     // The top under the jaws, or anything higher under the rest of the palm's footprint
     // (measured: a 12 cm palm came down on a part of the object 36 mm from the jaws when only the
     // jaws' band was probed).
@@ -239,10 +245,7 @@ fn grasp_height(
             .min(top * spec.fingertip_height_fraction)
             .max(under_palm - 0.8 * gripper.reach_m())
             // Pads that move down as they close start high enough to clear the table.
-            .max(
-                spec.table_clearance_m
-                    + gripper.pad_drop_after(gripper.closure_for(grasp.opening_m)),
-            )
+            .max(spec.table_clearance_m + gripper.pad_drop_after(closure))
     }) + spec.height_error_m;
     tip_z + tip_below_tcp
 }

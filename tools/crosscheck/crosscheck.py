@@ -14,6 +14,9 @@ Steps (all written under --out):
  4. PyBullet runs the same grasps with the same protocol and the same fingertip heights.
  5. With --mujoco, MuJoCo (the `mujoco` package) runs them too: a second reference that shares
     no code with Bullet (tools/crosscheck/mujoco_side.py).
+ With --hand CONFIG (a graspsim gripper config, e.g. robots/robotiq_2f85_ros.toml) graspsim runs the
+    grasps with that hand and both references load its URDF themselves (tools/crosscheck/urdf_hand.py):
+    mimic joints geared (PyBullet) or tied by equalities (MuJoCo) to their finger's driven joint.
  6. report.json / report.md: agreement, Cohen's kappa with a bootstrap interval over objects,
     the confusion matrix, agreement per grasp kind, every disagreement, trials per CPU-second;
     with MuJoCo, each pair of simulators and graspsim against the grasps both references agree on.
@@ -32,6 +35,8 @@ import time
 
 import numpy as np
 import pybullet as pb
+
+import urdf_hand
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -74,6 +79,16 @@ MARGIN = {} if _margin is None else {"collisionMargin": float(_margin)}
 SOLVER_ITERATIONS = int(os.environ.get("CROSSCHECK_PYBULLET_ITERATIONS", "150"))
 # Whose moments of inertia PyBullet's bodies take (`--pybullet-inertia`; see Bullet.add_object).
 INERTIA = "bullet"
+
+# A hand from its URDF (`--hand`; tools/crosscheck/urdf_hand.py). Each moving joint carries
+# graspsim's armature (its model of a linkage's motor and gears, gripper::ARMATURE_KGM2) in
+# MuJoCo, whose position actuators there are soft enough for a 1/240 s step with that inertia
+# (the motor limit, not the gain, sets the grip: a blocked finger's target is far ahead of it).
+URDF_HAND = None
+URDF_HAND_PLAN = None
+ARMATURE_KGM2 = 1e-4
+HAND_KP = 10.0
+HAND_KV = 0.2
 
 KINDS = ["centred", "rotated-45", "rotated-90", "off-centre-1cm", "off-centre-2cm", "tight"]
 
@@ -298,6 +313,9 @@ def rotate(q, v):
     return np.array(pb.multiplyTransforms([0, 0, 0], q, list(v), [0, 0, 0, 1])[0])
 
 
+# The collision margin Bullet gives a convex hull (and keeps on a multi-body's links).
+BULLET_HULL_MARGIN_M = 0.001
+
 # A part thinner than this (the fingertips' clearance above the table, metres) is simulated in
 # PyBullet with a collision margin of THIN_MARGIN_M instead of Bullet's default.
 THIN_M = 0.003
@@ -484,6 +502,60 @@ class Bullet:
         return len(pb.getContactPoints(bodyA=self.hand, bodyB=self.obj, linkIndexA=link,
                                        physicsClientId=self.cid)) > 0
 
+    # ------------------------------------------------ a hand from its URDF (urdf_hand.run_protocol)
+
+    def spawn_hand(self, pos, quat, plan):
+        """The description loaded with its base at the palm link's pose, every mimic joint
+        geared to its finger's driven joint, the driven joints position-controlled at the motor
+        limit, the other joints' default motors off."""
+        c, hand = self.cid, self.urdf_hand
+        self.hand, idx = hand.bullet_body(pb, c, pos, quat, BULLET_HULL_MARGIN_M)
+        for link in range(-1, pb.getNumJoints(self.hand, physicsClientId=c)):
+            pb.changeDynamics(self.hand, link, lateralFriction=FINGER_FRICTION, physicsClientId=c)
+        for name, q in hand.initial_q(plan).items():
+            pb.resetJointState(self.hand, idx[name], q, physicsClientId=c)
+            if name not in plan["finger_joints"]:
+                pb.setJointMotorControl2(self.hand, idx[name], pb.VELOCITY_CONTROL, force=0, physicsClientId=c)
+        for name, driven, ratio in hand.couplings(plan["finger_joints"]):
+            g = pb.createConstraint(self.hand, idx[driven], self.hand, idx[name], pb.JOINT_GEAR, [0, 1, 0],
+                                    [0, 0, 0], [0, 0, 0], physicsClientId=c)
+            pb.changeConstraint(g, gearRatio=-ratio, maxForce=1000, erp=1, physicsClientId=c)
+        self.finger_idx = [idx[j] for j in plan["finger_joints"]]
+        self.pad_links = [idx[j] for j in plan["pad_joints"]]
+        self.max_force = plan["max_force"]
+        self.set_finger_targets(plan["open_q"])
+        # The constraint holds the base's link frame (Bullet's base frame is its centre of mass).
+        info = pb.getDynamicsInfo(self.hand, -1, physicsClientId=c)
+        link_in_com = pb.invertTransform(info[3], info[4])
+        self.hand_cons = pb.createConstraint(self.hand, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], link_in_com[0],
+                                             list(pos), parentFrameOrientation=link_in_com[1],
+                                             childFrameOrientation=list(quat), physicsClientId=c)
+
+    def hand_step(self, pos, quat):
+        pb.changeConstraint(self.hand_cons, list(pos), jointChildFrameOrientation=list(quat), maxForce=2000,
+                            physicsClientId=self.cid)
+        pb.stepSimulation(physicsClientId=self.cid)
+
+    def set_finger_targets(self, q):
+        for j, qj in zip(self.finger_idx, q):
+            pb.setJointMotorControl2(self.hand, j, pb.POSITION_CONTROL, targetPosition=float(qj),
+                                     force=self.max_force, physicsClientId=self.cid)
+
+    def hand_object_force(self):
+        return self.contact_force()
+
+    def pad_forces(self):
+        return [self.contact_force(l) for l in self.pad_links]
+
+    def pad_touch(self):
+        return [self.touching(l) for l in self.pad_links]
+
+    def obj_pos(self):
+        return np.array(pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)[0])
+
+    def finger_q(self):
+        return [pb.getJointState(self.hand, j, physicsClientId=self.cid)[0] for j in self.finger_idx]
+
     def trial(self, grasp):
         """One grasp, graspsim's protocol; returns (success, reason, figures)."""
         c = self.cid
@@ -630,6 +702,8 @@ def at_graspsim_heights(trials, gs_rows):
             row = next(rows)
             assert row["id"] == t["id"] and row["grasp_index"] == k
             grasps.append(dict(g, fingertip_z_m=row["grasp"]["fingertip_z_m"]))
+            if URDF_HAND is not None:
+                grasps[-1]["hand"] = row["hand"]
         out.append((t, geo, grasps))
     return out
 
@@ -858,10 +932,20 @@ def main():
     ap.add_argument("--properties", action="store_true",
                     help="draw every object's mass (0.03–1 kg) and friction (0.3–1.0), move every other "
                          "one's centre of mass up to 2 cm, add thin parts; report agreement per stratum")
+    ap.add_argument("--hand", help="a graspsim gripper config (e.g. robots/robotiq_2f85_ros.toml): graspsim runs "
+                                   "the grasps with it, and both references load its URDF themselves "
+                                   "(tools/crosscheck/urdf_hand.py); default: robots/parallel_jaw.urdf as written here")
     args = ap.parse_args()
-    global INERTIA
+    global INERTIA, URDF_HAND, URDF_HAND_PLAN
     INERTIA = args.pybullet_inertia
     out = os.path.abspath(args.out)
+    hand_args = []
+    if args.hand:
+        import tomllib
+        with open(args.hand, "rb") as f:
+            config = tomllib.load(f)
+        URDF_HAND = urdf_hand.UrdfHand(os.path.join(os.path.dirname(os.path.abspath(args.hand)), config["urdf"]))
+        hand_args = ["--gripper", os.path.abspath(args.hand)]
     os.makedirs(os.path.join(out, "geometry"), exist_ok=True)
 
     lines = make_objects(out, args.small, args.set_seed)
@@ -883,6 +967,9 @@ def main():
         export_geometry()
 
     sim = Bullet()
+    if URDF_HAND is not None:
+        sim.urdf_hand = URDF_HAND
+        urdf_hand.P.update({k: v for k, v in globals().items() if k.isupper()})
     trials = []
     unrested = []
     trials_path = os.path.join(out, "trials.jsonl")
@@ -927,9 +1014,11 @@ def main():
     gs_out = os.path.join(out, "graspsim.jsonl")
     extra = ["--suite", os.path.abspath(args.suite)] if args.suite else []
     subprocess.run([args.graspsim, "trials", os.path.join(out, "trials.jsonl"), "--jobs", "1", "--out", gs_out]
-                   + extra, check=True, cwd=ROOT)
+                   + extra + hand_args, check=True, cwd=ROOT)
     with open(gs_out) as f:
         gs_rows = [json.loads(x) for x in f if x.strip()]
+    if URDF_HAND is not None:
+        URDF_HAND_PLAN = gs_rows[0]["hand"]
     gs_cpu = sum(r["outcome"]["wall_ms"] for r in gs_rows) / 1000.0
 
     pb_rows = []
@@ -948,7 +1037,10 @@ def main():
         for k, grasp in enumerate(grasps):
             c0 = time.process_time()
             pb.restoreState(stateId=state, physicsClientId=sim.cid)
-            ok, reason, fig = sim.trial(grasp)
+            if URDF_HAND is None:
+                ok, reason, fig = sim.trial(grasp)
+            else:
+                ok, reason, fig = urdf_hand.run_protocol(sim, grasp, grasp["hand"])
             pb.removeBody(sim.hand, physicsClientId=sim.cid)
             pb_cpu += time.process_time() - c0
             pb_rows.append({"id": t["id"], "grasp_index": k, "kind": grasp["kind"], "success": ok, "reason": reason,

@@ -20,6 +20,8 @@ import time
 import mujoco
 import numpy as np
 
+import urdf_hand
+
 # Filled in from crosscheck.py (one protocol, one place).
 P = {}
 
@@ -73,34 +75,15 @@ class Mujoco:
         sx, sy = P["TABLE"]["size"]
         t = P["TABLE"]["thickness"]
         fh, ph = FINGER_HALF, PALM_HALF
+        hand = P.get("URDF_HAND")
         # The table's priority makes its friction the pair's (MuJoCo otherwise takes the larger of
         # two geoms' frictions): what rapier's average of 0.8 and the object's gives (0.9 for an
         # object of 1.0). Pads and object both carry the pads' pair, so the larger is that.
         mu = geo["friction"]
         finger_pair = (P["FINGER_FRICTION"] + mu) / 2.0
         table_pair = (P["TABLE_FRICTION"] + mu) / 2.0
-        xml = f"""
-<mujoco model="crosscheck">
-  <compiler angle="radian"/>
-  <option timestep="{P['DT']:.9g}" cone="elliptic" impratio="{IMPRATIO:.9g}" integrator="implicitfast" gravity="0 0 -9.81">
-    <flag multiccd="enable"/>
-  </option>
-  <default>
-    <geom solref="{SOLREF_S:.9g} 1"/>
-    <default class="obj"><geom friction="{finger_pair:.9g} 0.005 0.0001" density="0"/></default>
-    <default class="hand"><geom friction="{finger_pair:.9g} 0.005 0.0001" density="0"/></default>
-  </default>
-  <asset>{''.join(assets)}</asset>
-  <worldbody>
-    <geom name="table" type="box" size="{sx / 2:.9g} {sy / 2:.9g} {t / 2:.9g}" pos="0 0 {-t / 2:.9g}"
-          friction="{table_pair:.9g} 0.005 0.0001" priority="1"/>
-    <body name="object" pos="{_f(body_pose['position_m'])}" quat="{_f(_xyzw_to_wxyz(body_pose['orientation']))}">
-      <freejoint name="object"/>
-      <inertial pos="{_f(geo['center_of_mass_m'])}" quat="{_f(_xyzw_to_wxyz(geo['inertia_frame']))}"
-                mass="{geo['mass_kg']:.9g}" diaginertia="{_f(inertia)}"/>
-      {''.join(geoms)}
-    </body>
-    <body name="target" mocap="true" pos="0 0 2"/>
+        if hand is None:
+            hand_bodies = f"""
     <body name="palm" pos="0 0 2">
       <freejoint name="palm"/>
       <inertial pos="0 0 0" mass="0.5" diaginertia="6e-4 1e-4 6e-4"/>
@@ -115,26 +98,67 @@ class Mujoco:
         <inertial pos="0 0 -0.025" mass="0.05" diaginertia="1.2e-5 1.1e-5 2e-6"/>
         <geom name="right" type="box" size="{_f(fh)}" pos="0 0 -0.025" class="hand"/>
       </body>
-    </body>
-  </worldbody>
-  <contact><exclude body1="left" body2="right"/></contact>
-  <!-- The palm follows its target through a stiff weld, as PyBullet's palm follows a fixed
-       constraint: a teleported (mocap) palm would carry no velocity, and friction would not lift. -->
-  <equality><weld body1="palm" body2="target" solref="0.01 1"/></equality>
-  <actuator>
+    </body>"""
+            hand_contact = '<contact><exclude body1="left" body2="right"/></contact>'
+            hand_eqs, hand_assets, hand_default = "", "", ""
+            hand_acts = f"""
     <position name="left" joint="left" kp="5000" kv="50" forcerange="-{P['MAX_FORCE_N']:.9g} {P['MAX_FORCE_N']:.9g}"
               forcelimited="true" ctrlrange="0 {P['TRAVEL_M']:.9g}" ctrllimited="true"/>
     <position name="right" joint="right" kp="5000" kv="50" forcerange="-{P['MAX_FORCE_N']:.9g} {P['MAX_FORCE_N']:.9g}"
               forcelimited="true" ctrlrange="0 {P['TRAVEL_M']:.9g}" ctrllimited="true"/>
-  </actuator>
+  """
+        else:
+            hand_assets, tree, hand_eqs, hand_acts, pads, hand_default = hand.mjcf(
+                P["URDF_HAND_PLAN"], finger_pair, SOLREF_S)
+            hand_bodies = (f'    <body name="palm" pos="0 0 2"><freejoint name="palm"/>'
+                           f'<inertial pos="0 0 0" mass="0.001" diaginertia="1e-7 1e-7 1e-7"/>{tree}</body>')
+            hand_contact = ""
+        xml = f"""
+<mujoco model="crosscheck">
+  <compiler angle="radian"/>
+  <option timestep="{P['DT']:.9g}" cone="elliptic" impratio="{IMPRATIO:.9g}" integrator="implicitfast" gravity="0 0 -9.81">
+    <flag multiccd="enable"/>
+  </option>
+  <default>
+    <geom solref="{SOLREF_S:.9g} 1"/>
+    <default class="obj"><geom friction="{finger_pair:.9g} 0.005 0.0001" density="0"/></default>
+    <default class="hand"><geom friction="{finger_pair:.9g} 0.005 0.0001" density="0"/></default>
+    {hand_default}
+  </default>
+  <asset>{''.join(assets)}{hand_assets}</asset>
+  <worldbody>
+    <geom name="table" type="box" size="{sx / 2:.9g} {sy / 2:.9g} {t / 2:.9g}" pos="0 0 {-t / 2:.9g}"
+          friction="{table_pair:.9g} 0.005 0.0001" priority="1"/>
+    <body name="object" pos="{_f(body_pose['position_m'])}" quat="{_f(_xyzw_to_wxyz(body_pose['orientation']))}">
+      <freejoint name="object"/>
+      <inertial pos="{_f(geo['center_of_mass_m'])}" quat="{_f(_xyzw_to_wxyz(geo['inertia_frame']))}"
+                mass="{geo['mass_kg']:.9g}" diaginertia="{_f(inertia)}"/>
+      {''.join(geoms)}
+    </body>
+    <body name="target" mocap="true" pos="0 0 2"/>
+{hand_bodies}
+  </worldbody>
+  {hand_contact}
+  <!-- The palm follows its target through a stiff weld, as PyBullet's palm follows a fixed
+       constraint: a teleported (mocap) palm would carry no velocity, and friction would not lift. -->
+  <equality><weld body1="palm" body2="target" solref="0.01 1"/>{hand_eqs}</equality>
+  <actuator>{hand_acts}</actuator>
 </mujoco>"""
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.obj_body = m.body("object").id
         self.obj_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == self.obj_body}
-        self.finger_geoms = [m.geom("left").id, m.geom("right").id]
-        self.hand_geoms = set(self.finger_geoms) | {m.geom("palm").id}
+        if hand is None:
+            self.finger_geoms = [{m.geom("left").id}, {m.geom("right").id}]
+            self.hand_geoms = set.union(*self.finger_geoms) | {m.geom("palm").id}
+        else:
+            palm_tree = m.body("palm").id
+            in_hand = lambda b: b == palm_tree or (b != 0 and in_hand(m.body_parentid[b]))
+            self.hand_geoms = {g for g in range(m.ngeom) if in_hand(m.geom_bodyid[g])}
+            self.finger_geoms = [{g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(b).id} for b in pads]
+            plan = P["URDF_HAND_PLAN"]
+            self.finger_act = [m.actuator(j).id for j in plan["finger_joints"]]
         self.qadr = m.jnt_qposadr[m.joint("object").id]
         self.palm_mocap = m.body_mocapid[m.body("target").id]
         self.palm_q = m.jnt_qposadr[m.joint("palm").id]
@@ -204,11 +228,50 @@ class Mujoco:
                 continue
             mujoco.mj_contactForce(m, d, i, f6)
             total += f6[0]
-            for k, g in enumerate(self.finger_geoms):
-                if g in (a, b):
+            for k, gs in enumerate(self.finger_geoms):
+                if a in gs or b in gs:
                     per[k] += f6[0]
                     touch[k] = True
         return per, total, touch
+
+    # ------------------------------------------------ a hand from its URDF (urdf_hand.run_protocol)
+
+    def spawn_hand(self, pos, quat_xyzw, plan):
+        m, d = self.model, self.data
+        quat = _xyzw_to_wxyz(quat_xyzw)
+        for name, q in P["URDF_HAND"].initial_q(plan).items():
+            j = m.joint(name).id
+            d.qpos[m.jnt_qposadr[j]] = q
+            d.qvel[m.jnt_dofadr[j]] = 0.0
+        self.set_finger_targets(plan["open_q"])
+        d.mocap_pos[self.palm_mocap] = pos
+        d.mocap_quat[self.palm_mocap] = quat
+        d.qpos[self.palm_q:self.palm_q + 3] = pos
+        d.qpos[self.palm_q + 3:self.palm_q + 7] = quat
+        d.qvel[self.palm_v:self.palm_v + 6] = 0.0
+        mujoco.mj_forward(m, d)
+
+    def hand_step(self, pos, quat_xyzw):
+        self.data.mocap_pos[self.palm_mocap] = pos
+        self.data.mocap_quat[self.palm_mocap] = _xyzw_to_wxyz(quat_xyzw)
+        mujoco.mj_step(self.model, self.data)
+
+    def set_finger_targets(self, q):
+        for a, qa in zip(self.finger_act, q):
+            self.data.ctrl[a] = qa
+
+    def hand_object_force(self):
+        return self._forces()[1]
+
+    def pad_forces(self):
+        return self._forces()[0]
+
+    def pad_touch(self):
+        return self._forces()[2]
+
+    def finger_q(self):
+        m = self.model
+        return [self.data.qpos[m.jnt_qposadr[m.joint(j).id]] for j in P["URDF_HAND_PLAN"]["finger_joints"]]
 
     def trial(self, grasp):
         m, d = self.model, self.data
@@ -289,7 +352,10 @@ def run(objects, proto):
         for k, grasp in enumerate(grasps):
             c0 = time.process_time()
             sim.restore(state)
-            ok, reason, fig = sim.trial(grasp)
+            if "hand" in grasp:
+                ok, reason, fig = urdf_hand.run_protocol(sim, grasp, grasp["hand"])
+            else:
+                ok, reason, fig = sim.trial(grasp)
             cpu += time.process_time() - c0
             rows.append({"id": t["id"], "grasp_index": k, "kind": grasp["kind"], "success": ok, "reason": reason,
                          "figures": fig, "settled": bool(at_rest)})
