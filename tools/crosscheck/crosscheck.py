@@ -831,10 +831,11 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None, strata=
         "pybullet_reasons": count(p["reason"] for p in pb_rows),
         "graspsim_peak_finger_force_n_max": max(g["outcome"]["peak_grip_force_n"] for g in gs_rows),
         # The bound: a finger's peak contact force within 1.5 × its motor's limit.
-        "graspsim_trials_over_1_5x_force_limit": sum(
+        # (Not counted with --hand: a linkage's limit at the pads varies over its stroke.)
+        "graspsim_trials_over_1_5x_force_limit": None if URDF_HAND is not None else sum(
             1 for g in gs_rows if g["outcome"]["peak_grip_force_n"] > 1.5 * MAX_FORCE_N),
         # The same bound on the push along the closing axis (what the motor works against).
-        "graspsim_trials_squeeze_over_1_5x_force_limit": sum(
+        "graspsim_trials_squeeze_over_1_5x_force_limit": None if URDF_HAND is not None else sum(
             1 for g in gs_rows if g["outcome"].get("peak_squeeze_force_n", 0.0) > 1.5 * MAX_FORCE_N),
         "left_out_never_at_rest_in_pybullet": unrested,
         "disagreements": disagreements,
@@ -860,9 +861,11 @@ def report(gs_rows, pb_rows, gs_cpu_s, pb_cpu_s, out, unrested, mj=None, strata=
             lines.append(f"| {kk} | {v['grasps']} | {v['agreement_pct']:.1f} % | {v['graspsim_pct']:.1f} % | {v['pybullet_pct']:.1f} % |")
     lines += ["", f"confusion: {conf}", f"settled in place: {rep['settle_in_place']}",
               f"graspsim reasons: {rep['graspsim_reasons']}", f"PyBullet reasons: {rep['pybullet_reasons']}",
-              f"graspsim trials whose peak finger force exceeds 1.5 × {MAX_FORCE_N:g} N: "
-              f"{rep['graspsim_trials_over_1_5x_force_limit']} of {n} "
-              f"(along the closing axis: {rep['graspsim_trials_squeeze_over_1_5x_force_limit']})",
+              (f"graspsim trials whose peak finger force exceeds 1.5 × {MAX_FORCE_N:g} N: "
+               f"{rep['graspsim_trials_over_1_5x_force_limit']} of {n} "
+               f"(along the closing axis: {rep['graspsim_trials_squeeze_over_1_5x_force_limit']})")
+              if URDF_HAND is None else f"graspsim's highest peak pad force: "
+              f"{rep['graspsim_peak_finger_force_n_max']:.0f} N",
               f"left out (never at rest in PyBullet): {unrested}", "", "disagreements:"]
     for d in disagreements:
         lines.append(f"- {d['id']} {d['kind']}: graspsim {d['graspsim']}, PyBullet {d['pybullet']}")
