@@ -35,6 +35,13 @@ fn suite(d: &Path) -> Suite {
     Suite::load(&d.join("cubes.toml")).unwrap()
 }
 
+/// The cubes with a `ground_truth` file named (not yet written) in `d`.
+fn suite_with_ground_truth(d: &Path) -> Suite {
+    let with_gt = CUBES.replace("seed = 1\n", "seed = 1\nground_truth = \"gt.json\"\n");
+    std::fs::write(d.join("cubes.toml"), with_gt).unwrap();
+    Suite::load(&d.join("cubes.toml")).unwrap()
+}
+
 fn hand(config: &Path) -> Gripper {
     Gripper::load(config, &[repo("robots")], &MeshCache::default())
         .unwrap_or_else(|e| panic!("{e}"))
@@ -469,9 +476,7 @@ fn hand_files_that_disagree_with_their_config_are_clear_errors() {
 fn ground_truth_labelled_with_one_hand_is_refused_for_another() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let with_gt = CUBES.replace("seed = 1\n", "seed = 1\nground_truth = \"gt.json\"\n");
-    std::fs::write(d.join("cubes.toml"), with_gt).unwrap();
-    let s = Suite::load(&d.join("cubes.toml")).unwrap();
+    let s = suite_with_ground_truth(d);
     let own = hand(&repo("robots/parallel_jaw.toml"));
     common::label_ground_truth(&s, &own, d, 2);
     let gt = graspsim::label::truth::GroundTruth::load;
@@ -486,9 +491,7 @@ fn ground_truth_labelled_with_one_hand_is_refused_for_another() {
 fn a_suite_labelled_for_the_real_2f85_runs_with_it_and_not_with_another_hand() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let with_gt = CUBES.replace("seed = 1\n", "seed = 1\nground_truth = \"gt.json\"\n");
-    std::fs::write(d.join("cubes.toml"), with_gt).unwrap();
-    let s = Suite::load(&d.join("cubes.toml")).unwrap();
+    let s = suite_with_ground_truth(d);
     let robotiq = hand(&repo("robots/robotiq_2f85_ros.toml"));
     common::label_ground_truth(&s, &robotiq, d, 4);
     let truth = graspsim::label::truth::GroundTruth::load(&s, &robotiq).unwrap();
