@@ -79,7 +79,10 @@ pub struct Inputs {
 /// 4: a polyhedron–box manifold that appears claiming a touch is checked against the separating
 ///    axes (`scene::contact`: parry's warm-started first manifolds claimed touches millimetres
 ///    apart, and fingers passing a bulge met approach collisions nothing else felt).
-pub const PHYSICS_REVISION: u32 = 4;
+/// 5: two polyhedra's manifolds checked against the separating axes like a polyhedron and a box
+///    (`scene::sat::polyhedron_polyhedron`: EPA claimed hull pads 13–21 mm inside VHACD parts, and
+///    objects in a pile pressed into each other).
+pub const PHYSICS_REVISION: u32 = 5;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {

@@ -104,11 +104,12 @@ fn widest_quad(n: usize, vertex: impl Fn(usize) -> Vector, normal: Vector) -> Ve
     best.0.to_vec()
 }
 
-/// parry's dispatcher, with [`WideFaces`] for polyhedra and exact polyhedron–box depths.
+/// parry's dispatcher, with [`WideFaces`] for polyhedra and exact polyhedron–box and hull–hull
+/// depths.
 #[derive(Debug, Clone, Copy)]
 pub struct ContactDispatcher {
-    /// Polyhedron–box manifolds that claim a penetration deeper than this are checked against
-    /// the separating axes (`[physics] exact_contact_check_m`).
+    /// Polyhedron–box and hull–hull manifolds that claim a penetration deeper than this are
+    /// checked against the separating axes (`[physics] exact_contact_check_m`).
     pub exact_check_m: Real,
 }
 
@@ -337,7 +338,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
             jumped,
             fresh: before.is_none(),
         };
-        if !exact_polyhedron_cuboid(pos12, g1, g2, prediction, check, manifold) {
+        if !exact_convex(pos12, g1, g2, prediction, check, manifold) {
             check_penetration(pos12, g1, g2, prediction, manifold);
         }
         Ok(())
@@ -354,7 +355,15 @@ const DEPTH_TOLERANCE_M: Real = 0.0002;
 /// cos 30°: a contact normal turning further than this in one step is checked.
 const NORMAL_JUMP_COS: Real = 0.866;
 
-/// Which polyhedron–box manifolds [`exact_polyhedron_cuboid`] checks.
+/// The pairs whose separation [`exact_convex`] computes exactly.
+enum Exact<'a> {
+    /// A polyhedron and a box's half extents; true when the box is the first shape.
+    PolyhedronBox(&'a ConvexPolyhedron, Vector, bool),
+    /// Two polyhedra.
+    Hulls(&'a ConvexPolyhedron, &'a ConvexPolyhedron),
+}
+
+/// Which manifolds [`exact_convex`] checks.
 #[derive(Debug, Clone, Copy)]
 struct ExactCheck {
     /// Those claiming a penetration deeper than this.
@@ -370,11 +379,11 @@ struct ExactCheck {
     fresh: bool,
 }
 
-/// A polyhedron against a box: a manifold that claims penetration is checked against the exact
-/// separation ([`sat`](super::sat)) and, where parry's depth is off, rebuilt from the two shapes'
-/// support features along the separating axis. False when the pair is not a polyhedron and a
-/// box (then [`check_penetration`] takes it).
-fn exact_polyhedron_cuboid(
+/// A polyhedron against a box or another polyhedron: a manifold that claims penetration is
+/// checked against the exact separation ([`sat`](super::sat)) and, where parry's depth is off,
+/// rebuilt from the two shapes' support features along the separating axis. False when the pair
+/// is neither (then [`check_penetration`] takes it).
+fn exact_convex(
     pos12: &Pose,
     g1: &dyn Shape,
     g2: &dyn Shape,
@@ -393,12 +402,10 @@ fn exact_polyhedron_cuboid(
         g2.as_convex_polyhedron(),
         g2.as_cuboid(),
     ) {
-        (Some(p), _, _, Some(b)) => Some((p, b, false)),
-        (_, Some(b), Some(p), _) => Some((p, b, true)),
-        _ => None,
-    };
-    let Some((poly, cuboid, flipped)) = pair else {
-        return false;
+        (Some(p), _, _, Some(b)) => Exact::PolyhedronBox(p, b.half_extents, false),
+        (_, Some(b), Some(p), _) => Exact::PolyhedronBox(p, b.half_extents, true),
+        (Some(p1), _, Some(p2), _) => Exact::Hulls(p1, p2),
+        _ => return false,
     };
     // Resting and gripping contacts sit within a fraction of a millimetre; checking only deeper
     // claims keeps the cost of the check off every resting contact (measured: a check of every
@@ -409,12 +416,19 @@ fn exact_polyhedron_cuboid(
     if deepest >= -check.deeper_than && !check.jumped && !first_touch {
         return true;
     }
-    let (separation, n1) = if flipped {
-        let s = super::sat::polyhedron_cuboid(poly, cuboid.half_extents, &pos12.inverse());
-        (s.gap, -(pos12.rotation * s.axis))
-    } else {
-        let s = super::sat::polyhedron_cuboid(poly, cuboid.half_extents, pos12);
-        (s.gap, s.axis)
+    let (separation, n1) = match pair {
+        Exact::PolyhedronBox(poly, half, true) => {
+            let s = super::sat::polyhedron_cuboid(poly, half, &pos12.inverse());
+            (s.gap, -(pos12.rotation * s.axis))
+        }
+        Exact::PolyhedronBox(poly, half, false) => {
+            let s = super::sat::polyhedron_cuboid(poly, half, pos12);
+            (s.gap, s.axis)
+        }
+        Exact::Hulls(p1, p2) => {
+            let s = super::sat::polyhedron_polyhedron(p1, p2, pos12);
+            (s.gap, s.axis)
+        }
     };
     let too_shallow = check.jumped && deepest.min(prediction) > separation + DEPTH_TOLERANCE_M;
     if deepest >= separation - DEPTH_TOLERANCE_M && !too_shallow {
@@ -555,11 +569,22 @@ mod tests {
         assert_eq!(widest_quad(3, v, Vector::Z), vec![0, 1, 2]);
     }
 
-    #[test]
-    fn a_false_deep_manifold_on_a_thin_hull_is_rebuilt_from_the_separating_axes() {
-        // A VHACD part of scenes/objects/bottle.obj and the parallel-jaw finger pad, as a
-        // cross-check trial had them: the separating axes put them 0.5 mm apart, parry's manifold
-        // 17 mm inside each other (the finger was then thrown into the bottle).
+    /// A manifold of one point claiming `dist` (parry's false claim, planted).
+    fn false_claim(dist: Real) -> Manifold {
+        let mut m = ContactManifold::new();
+        m.points.push(TrackedContact::new(
+            Vector::ZERO,
+            Vector::ZERO,
+            PackedFeatureId::UNKNOWN,
+            PackedFeatureId::UNKNOWN,
+            dist,
+        ));
+        m
+    }
+
+    /// A VHACD part of scenes/objects/bottle.obj and where a finger pad stood against it in a
+    /// cross-check trial (the pad's pose in the part's frame).
+    fn bottle_part_and_pad_pose() -> (ConvexPolyhedron, Pose) {
         let points: Vec<Vector> = [
             [0.02189, -0.01746, 0.004],
             [0.021777777, -0.017572222, 0.004],
@@ -599,7 +624,6 @@ mod tests {
         .map(|p: &[f32; 3]| Vector::new(p[0], p[1], p[2]))
         .collect();
         let hull = ConvexPolyhedron::from_convex_hull(&points).unwrap();
-        let pad = rapier3d::parry::shape::Cuboid::new(Vector::new(0.005, 0.01, 0.025));
         let pos12 = Pose::from_parts(
             Vector::new(0.02967401, 0.0040597515, 0.11306341),
             rapier3d::math::Rotation::from_xyzw(
@@ -609,6 +633,16 @@ mod tests {
                 0.99769413,
             ),
         );
+        (hull, pos12)
+    }
+
+    #[test]
+    fn a_false_deep_manifold_on_a_thin_hull_is_rebuilt_from_the_separating_axes() {
+        // A VHACD part of scenes/objects/bottle.obj and the parallel-jaw finger pad, as a
+        // cross-check trial had them: the separating axes put them 0.5 mm apart, parry's manifold
+        // 17 mm inside each other (the finger was then thrown into the bottle).
+        let (hull, pos12) = bottle_part_and_pad_pose();
+        let pad = rapier3d::parry::shape::Cuboid::new(Vector::new(0.005, 0.01, 0.025));
         let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
         assert!((sat.gap - 0.0005).abs() < 1e-4, "{sat:?}");
 
@@ -634,15 +668,8 @@ mod tests {
 
         // The same pair the other way round (the pad first), as rapier may hand it over, with
         // parry's false claim planted: the rebuilt manifold is the same one, seen from the pad.
-        let mut flipped = ContactManifold::new();
-        flipped.points.push(TrackedContact::new(
-            Vector::ZERO,
-            Vector::ZERO,
-            PackedFeatureId::UNKNOWN,
-            PackedFeatureId::UNKNOWN,
-            -0.017,
-        ));
-        assert!(exact_polyhedron_cuboid(
+        let mut flipped = false_claim(-0.017);
+        assert!(exact_convex(
             &pos12.inverse(),
             &pad,
             &hull,
@@ -654,7 +681,7 @@ mod tests {
         let mut planted = ContactManifold::new();
         planted.points = flipped.points.clone();
         planted.points.iter_mut().for_each(|p| p.dist = -0.017);
-        assert!(exact_polyhedron_cuboid(
+        assert!(exact_convex(
             &pos12,
             &hull,
             &pad,
@@ -666,6 +693,41 @@ mod tests {
             (flipped.local_n1 - planted.local_n2).length() < 1e-4,
             "{flipped:?} {planted:?}"
         );
+    }
+
+    #[test]
+    fn a_false_deep_manifold_between_two_hulls_is_rebuilt_from_the_separating_axes() {
+        // The same part against the same pad given as a hull (as the 2F-85's pads are): two
+        // polyhedra, checked like a polyhedron and a box, and a planted 17 mm claim rebuilt at the
+        // separating axes' 0.5 mm.
+        let (hull, pos12) = bottle_part_and_pad_pose();
+        let h = Vector::new(0.005, 0.01, 0.025);
+        let corners: Vec<Vector> = (0..8)
+            .map(|i| {
+                let sign = |bit: i32| if i & bit == 0 { -1.0 } else { 1.0 };
+                Vector::new(sign(1) * h.x, sign(2) * h.y, sign(4) * h.z)
+            })
+            .collect();
+        let pad = ConvexPolyhedron::from_convex_hull(&corners).unwrap();
+        let sat = crate::scene::sat::polyhedron_polyhedron(&hull, &pad, &pos12);
+        let boxed = crate::scene::sat::polyhedron_cuboid(&hull, h, &pos12);
+        assert!((sat.gap - boxed.gap).abs() < 1e-5, "{sat:?} {boxed:?}");
+        for (pose, first, second) in [(pos12, &hull, &pad), (pos12.inverse(), &pad, &hull)] {
+            let mut planted = false_claim(-0.017);
+            assert!(exact_convex(
+                &pose,
+                first,
+                second,
+                0.002,
+                DEEP_CLAIMS,
+                &mut planted
+            ));
+            assert!(deepest(&planted) > -0.0002, "{:?}", planted.points);
+            assert!(
+                !planted.points.is_empty(),
+                "0.5 mm apart is within the prediction"
+            );
+        }
     }
 
     #[test]
@@ -703,7 +765,7 @@ mod tests {
         };
         // Unless the normal jumped, a claim of separation stands (checking all costs too much).
         let mut kept = claim();
-        assert!(exact_polyhedron_cuboid(
+        assert!(exact_convex(
             &pos12,
             &hull,
             &pad,
@@ -717,7 +779,7 @@ mod tests {
             jumped: true,
             ..DEEP_CLAIMS
         };
-        assert!(exact_polyhedron_cuboid(
+        assert!(exact_convex(
             &pos12,
             &hull,
             &pad,
@@ -734,7 +796,7 @@ mod tests {
         // A contact that vanished while the shapes still touch comes back too.
         let mut vanished = claim();
         vanished.points.clear();
-        assert!(exact_polyhedron_cuboid(
+        assert!(exact_convex(
             &pos12,
             &hull,
             &pad,

@@ -360,11 +360,11 @@ pub struct PhysicsSpec {
     /// objects apart when a finger met an interior hull of a decomposed mesh (finger contact
     /// forces up to 1.7 kN under a 40 N motor); 0.2 m/s: +2 points of agreement.
     pub max_corrective_velocity_mps: f32,
-    /// A polyhedron–box manifold (finger pad or table against an object's hull) that claims a
-    /// penetration deeper than this is checked against the exact separating-axis depth and
-    /// rebuilt along that axis where parry's is wrong (measured: EPA put a finger 17–38 mm
-    /// inside thin VHACD parts it was 0.5 mm away from; +2.4 points of agreement at 8
-    /// iterations). 0 checks every penetrating manifold: +1.5 points at four-fifths of the
+    /// A polyhedron–box or hull–hull manifold (a finger pad or the table against an object's
+    /// hull, two objects' hulls) that claims a penetration deeper than this is checked against
+    /// the exact separating-axis depth and rebuilt along that axis where parry's is wrong
+    /// (measured: EPA put a finger 17–38 mm inside thin VHACD parts it was 0.5 mm away from;
+    /// +2.4 points of agreement at 8 iterations). 0 checks every penetrating manifold: +1.5 points at four-fifths of the
     /// trial rate.
     pub exact_contact_check_m: f32,
     /// Merge manifolds of one pair that share a normal (rapier's default, a speed-up on compounds).
