@@ -70,7 +70,12 @@ fn grasp(s: &Suite, g: &Gripper, scene: &str, opening_m: f32, record: Option<&Pa
 
 /// The cube tests every hand must pass; returns the closing width on the 5 cm cube.
 fn holds_the_small_cube_not_the_large(g: &Gripper, d: &Path) -> f32 {
-    let s = suite(d);
+    holds_the_small_cube_not(g, &suite(d), "cube-12cm", d)
+}
+
+/// The 5 cm cube held (closing width, pad force, replay) and the cube `large` not.
+fn holds_the_small_cube_not(g: &Gripper, s: &Suite, large: &str, d: &Path) -> f32 {
+    let s = s.clone();
     let name = g.config_path.display().to_string();
     let path = d.join("small.mcap");
     let small = grasp(&s, g, "cube-5cm", 0.075, Some(&path));
@@ -87,7 +92,7 @@ fn holds_the_small_cube_not_the_large(g: &Gripper, d: &Path) -> f32 {
         peak <= 1.5 * limit,
         "{name}: a finger pushed {peak} N against a {limit} N limit"
     );
-    let large = grasp(&s, g, "cube-12cm", 0.13, None);
+    let large = grasp(&s, g, large, g.max_opening_m, None);
     assert!(
         !large.outcome.success,
         "{name}: held a 12 cm cube: {:?}",
@@ -121,10 +126,48 @@ fn the_bundled_panda_style_and_robotiq_style_hands_hold_a_5_cm_cube_and_not_a_12
 
 #[test]
 fn the_real_robotiq_2f85_opens_85_mm_and_its_linkage_keeps_the_pads_parallel() {
-    let g = hand(&repo("robots/robotiq_2f85_ros.toml"));
-    // Read from the manufacturer's description: the stroke, the mimics, the four-bar loops.
+    opens_and_keeps_the_pads_parallel(&hand(&repo("robots/robotiq_2f85_ros.toml")), 0.085);
+}
+
+/// The 2F-140 from the same package: its description's pads open 128.5 mm (the boxes it puts on
+/// the inner fingers), it holds 5 and 10 cm cubes and fails a 14 cm one, and replays.
+#[test]
+fn the_real_robotiq_2f140_opens_its_pads_128_mm_holds_a_10_cm_cube_and_not_a_14_cm_one() {
+    let g = hand(&repo("robots/robotiq_2f140_ros.toml"));
+    opens_and_keeps_the_pads_parallel(&g, 0.1285);
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text = format!(
+        "{CUBES}{}",
+        r#"[[scenes]]
+name = "cube-10cm"
+[[scenes.objects]]
+shape = "box"
+size_m = [0.10, 0.10, 0.10]
+mass_kg = 0.3
+[[scenes]]
+name = "cube-14cm"
+[[scenes.objects]]
+shape = "box"
+size_m = [0.14, 0.14, 0.14]
+mass_kg = 0.3
+"#
+    );
+    std::fs::write(d.join("cubes.toml"), text).unwrap();
+    let s = Suite::load(&d.join("cubes.toml")).unwrap();
+    holds_the_small_cube_not(&g, &s, "cube-14cm", d);
+    let o = grasp(&s, &g, "cube-10cm", 0.125, None).outcome;
     assert!(
-        (g.max_opening_m - 0.085).abs() <= 0.001,
+        o.success && (o.closing_width_m - 0.10).abs() <= 0.002,
+        "{o:?}"
+    );
+}
+
+/// Read from the manufacturer's description: the stroke, the mimics, the four-bar loops; in the
+/// world the pads stay parallel over the stroke and follow the kinematics.
+fn opens_and_keeps_the_pads_parallel(g: &Gripper, opening_m: f32) {
+    assert!(
+        (g.max_opening_m - opening_m).abs() <= 0.001,
         "{}",
         g.max_opening_m
     );
@@ -143,6 +186,9 @@ fn the_real_robotiq_2f85_opens_85_mm_and_its_linkage_keeps_the_pads_parallel() {
     let s = suite(dir.path());
     let mut w = graspsim::scene::World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
     let tcp = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(0.3, 0.3, 0.4));
+    if let Some(n) = g.config.solver_iterations {
+        w.physics.integration_parameters.num_solver_iterations = n;
+    }
     let h = g.spawn(&mut w, tcp);
     let pad = |w: &graspsim::scene::World, i: usize| {
         w.physics.bodies[h.palm]

@@ -65,4 +65,5 @@ echo "== properties $(date +%T)"
 echo "== the real 2F-85 $(date +%T)"
 .ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --hand robots/robotiq_2f85_ros.toml --out $R/cc0-2f85 > $R/cc0-2f85.txt 2>&1
 .ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --hand robots/robotiq_2f85_ros.toml --set-seed 1 --out $R/cc1-2f85 > $R/cc1-2f85.txt 2>&1
+.ci/venv/bin/python tools/crosscheck/crosscheck.py --graspsim $G --mujoco --small --hand robots/robotiq_2f140_ros.toml --out $R/small-2f140 > $R/small-2f140.txt 2>&1
 echo "== all done $(date +%T)"

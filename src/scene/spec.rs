@@ -364,8 +364,8 @@ pub struct PhysicsSpec {
     /// hull, two objects' hulls) that claims a penetration deeper than this is checked against
     /// the exact separating-axis depth and rebuilt along that axis where parry's is wrong
     /// (measured: EPA put a finger 17–38 mm inside thin VHACD parts it was 0.5 mm away from;
-    /// +2.4 points of agreement at 8 iterations). 0 checks every penetrating manifold: +1.5 points at four-fifths of the
-    /// trial rate.
+    /// +2.4 points of agreement at 8 iterations). 0 checks every penetrating manifold: +1.5
+    /// points at four-fifths of the trial rate.
     pub exact_contact_check_m: f32,
     /// Merge manifolds of one pair that share a normal (rapier's default, a speed-up on compounds).
     pub contact_clustering: bool,

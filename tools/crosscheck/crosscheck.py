@@ -521,7 +521,9 @@ class Bullet:
                                     [0, 0, 0], [0, 0, 0], physicsClientId=c)
             pb.changeConstraint(g, gearRatio=-ratio, maxForce=1000, erp=1, physicsClientId=c)
         self.finger_idx = [idx[j] for j in plan["finger_joints"]]
-        self.pad_links = [idx[j] for j in plan["pad_joints"]]
+        # Each pad is its joint's link and the links welded to it.
+        link_of = {j["child"]: idx[j["name"]] for j in hand.joints if j["name"] in idx}
+        self.pad_links = [[link_of[l] for l in hand.welded(hand.by_name[j]["child"])] for j in plan["pad_joints"]]
         self.max_force = plan["max_force"]
         self.set_finger_targets(plan["open_q"])
         # The constraint holds the base's link frame (Bullet's base frame is its centre of mass).
@@ -545,10 +547,10 @@ class Bullet:
         return self.contact_force()
 
     def pad_forces(self):
-        return [self.contact_force(l) for l in self.pad_links]
+        return [sum(self.contact_force(l) for l in pad) for pad in self.pad_links]
 
     def pad_touch(self):
-        return [self.touching(l) for l in self.pad_links]
+        return [any(self.touching(l) for l in pad) for pad in self.pad_links]
 
     def obj_pos(self):
         return np.array(pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)[0])
@@ -947,7 +949,8 @@ def main():
         import tomllib
         with open(args.hand, "rb") as f:
             config = tomllib.load(f)
-        URDF_HAND = urdf_hand.UrdfHand(os.path.join(os.path.dirname(os.path.abspath(args.hand)), config["urdf"]))
+        URDF_HAND = urdf_hand.UrdfHand(os.path.join(os.path.dirname(os.path.abspath(args.hand)), config["urdf"]),
+                                       config["palm_link"])
         hand_args = ["--gripper", os.path.abspath(args.hand)]
     os.makedirs(os.path.join(out, "geometry"), exist_ok=True)
 

@@ -111,7 +111,8 @@ class Mujoco:
             hand_assets, tree, hand_eqs, hand_acts, pads, hand_default = hand.mjcf(
                 P["URDF_HAND_PLAN"], finger_pair, SOLREF_S)
             hand_bodies = (f'    <body name="palm" pos="0 0 2"><freejoint name="palm"/>'
-                           f'<inertial pos="0 0 0" mass="0.001" diaginertia="1e-7 1e-7 1e-7"/>{tree}</body>')
+                           f'<inertial pos="0 0 0" mass="0.001" diaginertia="1e-7 1e-7 1e-7"/>'
+                           f'<body name="{hand.root}">{tree}</body></body>')
             hand_contact = ""
         xml = f"""
 <mujoco model="crosscheck">
@@ -156,7 +157,8 @@ class Mujoco:
             palm_tree = m.body("palm").id
             in_hand = lambda b: b == palm_tree or (b != 0 and in_hand(m.body_parentid[b]))
             self.hand_geoms = {g for g in range(m.ngeom) if in_hand(m.geom_bodyid[g])}
-            self.finger_geoms = [{g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(b).id} for b in pads]
+            self.finger_geoms = [{g for g in range(m.ngeom) if m.geom_bodyid[g] in {m.body(b).id for b in pad}}
+                                 for pad in pads]
             plan = P["URDF_HAND_PLAN"]
             self.finger_act = [m.actuator(j).id for j in plan["finger_joints"]]
         self.qadr = m.jnt_qposadr[m.joint("object").id]

@@ -32,7 +32,10 @@ def _vec(s, n=3, default=0.0):
 
 
 class UrdfHand:
-    def __init__(self, urdf_path):
+    def __init__(self, urdf_path, palm_link):
+        """`palm_link`: the link the config names, the hand's root here as in graspsim (links
+        above it, a ROS "world" and the 2F-140's turned mounting link, are left out: graspsim
+        gives the palm link's own pose)."""
         self.path = os.path.abspath(urdf_path)
         # package:// paths resolve against the URDF's own folder's ancestors (graspsim's default).
         search_dirs, d = [], os.path.dirname(self.path)
@@ -46,13 +49,17 @@ class UrdfHand:
             cols = []
             for c in l.findall("collision"):
                 o = c.find("origin")
-                m = c.find("geometry/mesh")
-                if m is None:
-                    raise ValueError(f"{urdf_path}: link {l.get('name')}: only mesh collisions are read here")
-                cols.append({"file": self._resolve(m.get("filename"), search_dirs),
-                             "xyz": _vec(None if o is None else o.get("xyz")),
-                             "rpy": _vec(None if o is None else o.get("rpy")),
-                             "scale": _vec(m.get("scale"), default=1.0)})
+                frame = {"xyz": _vec(None if o is None else o.get("xyz")),
+                         "rpy": _vec(None if o is None else o.get("rpy"))}
+                m, box = c.find("geometry/mesh"), c.find("geometry/box")
+                if m is not None:
+                    cols.append({"file": self._resolve(m.get("filename"), search_dirs),
+                                 "scale": _vec(m.get("scale"), default=1.0), **frame})
+                elif box is not None:
+                    # A box (the 2F-140's pads): its sides as written.
+                    cols.append({"box": _vec(box.get("size")), **frame})
+                else:
+                    raise ValueError(f"{urdf_path}: link {l.get('name')}: only mesh and box collisions are read here")
             inertial = None
             i = l.find("inertial")
             if i is not None:
@@ -82,7 +89,9 @@ class UrdfHand:
         roots = [n for n in self.links if n not in children]
         if len(roots) != 1:
             raise ValueError(f"{urdf_path}: {len(roots)} root links")
-        self.root = roots[0]
+        if palm_link not in self.links:
+            raise ValueError(f"{urdf_path}: no link {palm_link}")
+        self.root = palm_link
         self.by_name = {j["name"]: j for j in self.joints}
 
     @staticmethod
@@ -138,6 +147,15 @@ class UrdfHand:
                 below[j["name"]] = int(np.argmin(d))
         return below
 
+    def welded(self, link):
+        """`link` and the links fixed to it (the 2F-140's pad boxes hang from its inner fingers on
+        fixed joints): one rigid body, which graspsim merges and each reference keeps apart."""
+        out = [link]
+        for j in self.joints:
+            if j["parent"] == link and j["type"] == "fixed":
+                out += self.welded(j["child"])
+        return out
+
     def initial_q(self, plan):
         """Every moving joint's value with the fingers opened as `plan` says."""
         q = dict(zip(plan["finger_joints"], plan["open_q"]))
@@ -154,17 +172,11 @@ class UrdfHand:
         it on a multi-body's base only, not its links (measured: a link's margin stayed 1 mm
         whatever was set, the 2F-85's pads' gap read 83.0 mm where the description has 85.0, and
         with an object's margin too the "tight" grasps' 2 mm a side became approach collisions).
-        The base is the palm link (a ROS "world" root is left out), each joint's child a link in
+        The base is the palm link, each joint's child a link in
         the tree's order, fixed joints fixed; masses are the URDF's, the moments Bullet's own
         estimate from the shapes (as loadURDF gives them). Returns the body and each joint's
         index."""
         root = self.root
-        top_joints = [j for j in self.joints if j["parent"] == root]
-        if not self.links[root]["collisions"] and self.links[root]["inertial"] is None and len(top_joints) == 1 \
-                and top_joints[0]["type"] == "fixed":
-            if any(abs(v) > 1e-12 for v in top_joints[0]["xyz"] + top_joints[0]["rpy"]):
-                raise ValueError(f"{self.path}: the root's fixed joint is not the identity")
-            root = top_joints[0]["child"]
         # Depth first, children in file order: the order Bullet keeps a multi-body's links in.
         order, index = [], {root: 0}
 
@@ -183,11 +195,14 @@ class UrdfHand:
             if len(cols) > 1:
                 raise ValueError(f"{self.path}: link {link}: one collision mesh per link is read here")
             c = cols[0]
+            frame = {"collisionFramePosition": c["xyz"],
+                     "collisionFrameOrientation": pb.getQuaternionFromEuler(c["rpy"])}
+            if "box" in c:
+                # A Bullet box keeps its margin inside its half extents: the sides as written.
+                return pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[x / 2 for x in c["box"]],
+                                               physicsClientId=cid, **frame)
             points = shrunk_hull(stl_points(c["file"]) * np.array(c["scale"]), margin).tolist()
-            return pb.createCollisionShape(pb.GEOM_MESH, vertices=points,
-                                           collisionFramePosition=c["xyz"],
-                                           collisionFrameOrientation=pb.getQuaternionFromEuler(c["rpy"]),
-                                           physicsClientId=cid)
+            return pb.createCollisionShape(pb.GEOM_MESH, vertices=points, physicsClientId=cid, **frame)
 
         def inertial(link):
             i = self.links[link]["inertial"]
@@ -218,7 +233,7 @@ class UrdfHand:
     # -------------------------------------------------------------------------------- MuJoCo
 
     def mjcf(self, plan, pad_friction, solref):
-        """(assets, the hand's body tree, equalities, actuators, pad body names) for MuJoCo:
+        """(assets, the hand's body tree, equalities, actuators, each pad's body names) for MuJoCo:
         bodies nested as the URDF's joints nest links, hinge and slide joints, a mesh asset per
         collision mesh, the links' inertials, an equality per mimic joint relative to its finger's
         driven joint, a position actuator on each driven joint at the motor limit."""
@@ -251,7 +266,9 @@ class UrdfHand:
                 out.append(f'<inertial pos="{_f(i["xyz"])}" mass="{i["mass"]:.9g}" '
                            f'fullinertia="{_f([t[0, 0], t[1, 1], t[2, 2], t[0, 1], t[0, 2], t[1, 2]])}"/>')
             for c in l["collisions"]:
-                out.append(f'<geom type="mesh" mesh="{mesh_name(c)}" pos="{_f(c["xyz"])}" quat="{_f(quat(c["rpy"]))}" '
+                shape = (f'type="box" size="{_f([x / 2 for x in c["box"]])}"' if "box" in c
+                         else f'type="mesh" mesh="{mesh_name(c)}"')
+                out.append(f'<geom {shape} pos="{_f(c["xyz"])}" quat="{_f(quat(c["rpy"]))}" '
                            f'class="urdfhand" name="g-{name}-{len(out)}"/>')
             for j in self.joints:
                 if j["parent"] != name:
@@ -276,7 +293,7 @@ class UrdfHand:
             f = plan["max_force"]
             acts += (f'<position name="{fj}" joint="{fj}" kp="{P["HAND_KP"]:.9g}" kv="{P["HAND_KV"]:.9g}" '
                      f'forcerange="-{f:.9g} {f:.9g}" forcelimited="true" ctrlrange="{lo:.9g} {hi:.9g}" ctrllimited="true"/>')
-        pads = [self.by_name[j]["child"] for j in plan["pad_joints"]]
+        pads = [self.welded(self.by_name[j]["child"]) for j in plan["pad_joints"]]
         default = f'<default class="urdfhand"><geom friction="{pad_friction:.9g} 0.005 0.0001" density="0" contype="1" conaffinity="2"/></default>'
         return "".join(assets), tree, eqs, acts, pads, default
 
