@@ -561,34 +561,17 @@ mod tests {
                 "{hulls:?} vs {exact:?}"
             );
             overlapping += usize::from(exact.gap < 0.0);
-            let pb: Vec<Vector> = b
-                .points()
-                .iter()
-                .map(|p| pos12.transform_point(*p))
-                .collect();
             // Apart, a vertex–vertex or vertex–edge pair can be nearer than any candidate axis
             // says (the gap is then a lower bound); overlapping, the deepest axis is a candidate.
             for _ in 0..if exact.gap < 0.0 { 200 } else { 0 } {
                 let m = v(&mut rng, 1.0).normalize_or(Vector::Z);
-                let lo = pb.iter().map(|p| p.dot(m)).fold(Real::MAX, Real::min);
-                let hi = a
-                    .points()
-                    .iter()
-                    .map(|p| p.dot(m))
-                    .fold(Real::MIN, Real::max);
-                assert!(lo - hi <= hulls.gap + 1e-5, "axis {m:?} beats {hulls:?}");
+                let gap = gap_along(&a, &b, &pos12, m);
+                assert!(gap <= hulls.gap + 1e-5, "axis {m:?} beats {hulls:?}");
             }
-            let m = hulls.axis;
-            let lo = pb.iter().map(|p| p.dot(m)).fold(Real::MAX, Real::min);
-            let hi = a
-                .points()
-                .iter()
-                .map(|p| p.dot(m))
-                .fold(Real::MIN, Real::max);
+            let gap = gap_along(&a, &b, &pos12, hulls.axis);
             assert!(
-                (lo - hi - hulls.gap).abs() < 1e-5,
-                "the gap is not along its axis: {hulls:?} {} {exact:?}",
-                lo - hi
+                (gap - hulls.gap).abs() < 1e-5,
+                "the gap is not along its axis: {hulls:?} {gap} {exact:?}"
             );
         }
         assert!(
@@ -611,6 +594,22 @@ mod tests {
     #[test]
     fn hulls_with_merged_faces_get_their_deepest_axis() {
         irregular_hulls(200, true, 12);
+    }
+
+    /// The gap between hull `a` and hull `b` (placed by `pos12`) along `m`: `b`'s least
+    /// extent minus `a`'s greatest.
+    fn gap_along(a: &ConvexPolyhedron, b: &ConvexPolyhedron, pos12: &Pose, m: Vector) -> Real {
+        let lo = b
+            .points()
+            .iter()
+            .map(|p| pos12.transform_point(*p).dot(m))
+            .fold(Real::MAX, Real::min);
+        let hi = a
+            .points()
+            .iter()
+            .map(|p| p.dot(m))
+            .fold(Real::MIN, Real::max);
+        lo - hi
     }
 
     fn irregular_hulls(points: usize, on_sphere: bool, seed: u64) {
@@ -639,26 +638,12 @@ mod tests {
             let angle = rng.random_range(-3.0..3.0);
             let pos12 = Pose::from_parts(v(&mut rng, 0.04), Rotation::from_axis_angle(axis, angle));
             let s = polyhedron_polyhedron(&a, &b, &pos12);
-            let pb: Vec<Vector> = b
-                .points()
-                .iter()
-                .map(|p| pos12.transform_point(*p))
-                .collect();
-            let gap_along = |m: Vector| {
-                let lo = pb.iter().map(|p| p.dot(m)).fold(Real::MAX, Real::min);
-                let hi = a
-                    .points()
-                    .iter()
-                    .map(|p| p.dot(m))
-                    .fold(Real::MIN, Real::max);
-                lo - hi
-            };
             assert!(
-                (gap_along(s.axis) - s.gap).abs() < 1e-5,
+                (gap_along(&a, &b, &pos12, s.axis) - s.gap).abs() < 1e-5,
                 "not along its axis: {s:?}"
             );
             let sampled = (0..400)
-                .map(|_| gap_along(v(&mut rng, 1.0).normalize_or(Vector::Z)))
+                .map(|_| gap_along(&a, &b, &pos12, v(&mut rng, 1.0).normalize_or(Vector::Z)))
                 .fold(Real::MIN, Real::max);
             if sampled > 0.0 {
                 assert!(
