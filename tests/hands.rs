@@ -137,21 +137,17 @@ fn the_real_robotiq_2f140_opens_its_pads_128_mm_holds_a_10_cm_cube_and_not_a_14_
     opens_and_keeps_the_pads_parallel(&g, 0.1285);
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
+    // CUBES with two more, as its scenes are written.
+    let more = |name: &str, side: f32| {
+        format!(
+            "[[scenes]]\nname = \"{name}\"\n[[scenes.objects]]\nshape = \"box\"\n\
+             size_m = [{side}, {side}, {side}]\nmass_kg = 0.3\n"
+        )
+    };
     let text = format!(
-        "{CUBES}{}",
-        r#"[[scenes]]
-name = "cube-10cm"
-[[scenes.objects]]
-shape = "box"
-size_m = [0.10, 0.10, 0.10]
-mass_kg = 0.3
-[[scenes]]
-name = "cube-14cm"
-[[scenes.objects]]
-shape = "box"
-size_m = [0.14, 0.14, 0.14]
-mass_kg = 0.3
-"#
+        "{CUBES}{}{}",
+        more("cube-10cm", 0.10),
+        more("cube-14cm", 0.14)
     );
     std::fs::write(d.join("cubes.toml"), text).unwrap();
     let s = Suite::load(&d.join("cubes.toml")).unwrap();
