@@ -79,6 +79,9 @@ MARGIN = {} if _margin is None else {"collisionMargin": float(_margin)}
 SOLVER_ITERATIONS = int(os.environ.get("CROSSCHECK_PYBULLET_ITERATIONS", "150"))
 # Whose moments of inertia PyBullet's bodies take (`--pybullet-inertia`; see Bullet.add_object).
 INERTIA = "bullet"
+# Whether PyBullet's object hulls are shrunk by Bullet's margin (`--pybullet-hulls`; see
+# Bullet.add_object and docs/physics.md's "Tried and not kept").
+HULLS = "padded"
 
 # A hand from its URDF (`--hand`; tools/crosscheck/urdf_hand.py). Each moving joint carries
 # graspsim's armature (its model of a linkage's motor and gears, gripper::ARMATURE_KGM2) in
@@ -340,6 +343,16 @@ def thinnest_m(geo):
     return float((a.max(axis=0) - a.min(axis=0)).min())
 
 
+def shrunk_or_as_is(points, by):
+    """A hull's points with every face moved in by `by`, or as they are where the hull is too
+    thin for that (a sliver of a decomposed part)."""
+    try:
+        inner = urdf_hand.shrunk_hull(points, by)
+    except Exception:  # scipy's Qhull refuses an empty or degenerate intersection
+        return points
+    return inner if len(inner) >= 4 and np.all(np.isfinite(inner)) else points
+
+
 class Bullet:
     def __init__(self):
         self.cid = pb.connect(pb.DIRECT)
@@ -377,9 +390,18 @@ class Bullet:
 
         poss = []
         types, radii, lengths, verts_list, orns = [], [], [], [], []
+        # Bullet pads a hull with its collision margin all round, graspsim's hulls have none. With
+        # "shrunk" each hull is shrunk by the margin so that both simulate the same surface (as
+        # the hands' hulls are in urdf_hand), unless the part is thinner than the fingertips'
+        # clearance above the table (its margin is cut instead, below) or too thin to shrink.
+        # The default keeps PyBullet's hulls as its users get them, padded.
+        thin = not MARGIN and thinnest_m(geo) < THIN_M
+        shrink = HULLS == "shrunk" and not MARGIN and not thin
         for p in geo["parts"]:
             if p["kind"] == "hull":
                 pts = [local(v).tolist() for v in p["points_m"]]
+                if shrink:
+                    pts = shrunk_or_as_is(np.array(pts), BULLET_HULL_MARGIN_M).tolist()
                 types.append(pb.GEOM_MESH)
                 verts_list.append(pts)
                 radii.append(0)
@@ -446,13 +468,10 @@ class Bullet:
         # Bullet multiplies: pads of 1.0 meet the object at its own coefficient, so that is the
         # pads' pair, and the table's is divided by it.
         finger_pair, table_pair = pair_frictions(geo["friction"])
-        # Bullet pads a hull with its collision margin all round; graspsim's hulls have none. On a
-        # part thinner than the fingertips' clearance above the table the pad decides the grasp
-        # (a 2.2 mm coin, padded, stands above a 3 mm fingertip and is pinched), so thin parts get
-        # a margin of 0.1 mm: both sides then simulate the same thickness.
-        margin = MARGIN
-        if not MARGIN and thinnest_m(geo) < THIN_M:
-            margin = {"collisionMargin": THIN_MARGIN_M}
+        # On a part thinner than the fingertips' clearance above the table the padding decides
+        # the grasp (a 2.2 mm coin, padded, stands above a 3 mm fingertip and is pinched), so thin
+        # parts get a margin of 0.1 mm: both sides then simulate the same thickness.
+        margin = {"collisionMargin": THIN_MARGIN_M} if thin else MARGIN
         for link in range(-1, n):
             pb.changeDynamics(body, link, lateralFriction=finger_pair,
                               physicsClientId=c, **margin)
@@ -933,6 +952,10 @@ def main():
     ap.add_argument("--pybullet-inertia", choices=["bullet", "graspsim"], default="bullet",
                     help="PyBullet's moments of inertia: Bullet's own estimate from each part's bounding box "
                          "(as docs/physics.md's figures were measured) or graspsim's exact ones")
+    ap.add_argument("--pybullet-hulls", choices=["padded", "shrunk"], default="padded",
+                    help="PyBullet's object hulls: as given, padded by Bullet's 1 mm collision margin (as "
+                         "docs/physics.md's figures were measured), or shrunk by it so that hull and margin "
+                         "are graspsim's surface")
     ap.add_argument("--min-kappa", type=float, default=None, help="exit 1 when κ falls below this")
     ap.add_argument("--properties", action="store_true",
                     help="draw every object's mass (0.03–1 kg) and friction (0.3–1.0), move every other "
@@ -941,8 +964,9 @@ def main():
                                    "the grasps with it, and both references load its URDF themselves "
                                    "(tools/crosscheck/urdf_hand.py); default: robots/parallel_jaw.urdf as written here")
     args = ap.parse_args()
-    global INERTIA, URDF_HAND, URDF_HAND_PLAN
+    global INERTIA, HULLS, URDF_HAND, URDF_HAND_PLAN
     INERTIA = args.pybullet_inertia
+    HULLS = args.pybullet_hulls
     out = os.path.abspath(args.out)
     hand_args = []
     if args.hand:
