@@ -143,13 +143,14 @@ fn the_small_crosscheck_across_properties_reports_each_stratum() {
 }
 
 /// The small set with the real Robotiq 2F-85 (`--hand`): both references load its description
-/// themselves (gears, equalities for the mimics) and run the grasps graspsim ran. Measured with
-/// the physics and hand of this revision (5: two hulls meet at the separating axes' depth):
-/// 79.8 % against PyBullet, 90.1 % against both references where they agree, the references
-/// 84.5 % with each other (on revision 4 graspsim's were 65.5 and 74.6 %); each less 5 points.
-const MIN_2F85_AGREEMENT_PCT: f64 = 74.8;
-const MIN_2F85_CONSENSUS_PCT: f64 = 85.1;
-const MIN_2F85_REFERENCES_PCT: f64 = 79.5;
+/// themselves (gears, equalities for the mimics; PyBullet through its URDF reader, which keeps
+/// the joints' limits) and run the grasps graspsim ran. Measured with the physics and hand of
+/// this revision (5: two hulls meet at the separating axes' depth): 85.7 % against PyBullet,
+/// 94.3 % against both references where they agree, the references 83.3 % with each other
+/// (with PyBullet's fingers unlimited 79.8, 90.1 and 84.5 %); each less 5 points.
+const MIN_2F85_AGREEMENT_PCT: f64 = 80.7;
+const MIN_2F85_CONSENSUS_PCT: f64 = 89.3;
+const MIN_2F85_REFERENCES_PCT: f64 = 78.3;
 
 #[test]
 fn the_small_crosscheck_runs_the_real_2f85_in_both_references() {

@@ -528,7 +528,10 @@ class Bullet:
         geared to its finger's driven joint, the driven joints position-controlled at the motor
         limit, the other joints' default motors off."""
         c, hand = self.cid, self.urdf_hand
-        self.hand, idx = hand.bullet_body(pb, c, pos, quat, BULLET_HULL_MARGIN_M)
+        if not hasattr(self, "hand_dir"):
+            import tempfile
+            self.hand_dir = tempfile.mkdtemp(prefix="crosscheck-hand-")
+        self.hand, idx = hand.bullet_body(pb, c, pos, quat, BULLET_HULL_MARGIN_M, self.hand_dir)
         for link in range(-1, pb.getNumJoints(self.hand, physicsClientId=c)):
             pb.changeDynamics(self.hand, link, lateralFriction=FINGER_FRICTION, physicsClientId=c)
         for name, q in hand.initial_q(plan).items():

@@ -165,70 +165,65 @@ class UrdfHand:
 
     # ------------------------------------------------------------------------------ PyBullet
 
-    def bullet_body(self, pb, cid, pos, quat, margin):
-        """The description built as one Bullet multi-body from its own meshes, each a hull
-        shrunk by Bullet's collision margin (`margin`) so that hull and margin together are the
-        mesh's surface. Bullet pads every hull with its margin (1 mm), and changeDynamics sets
-        it on a multi-body's base only, not its links (measured: a link's margin stayed 1 mm
-        whatever was set, the 2F-85's pads' gap read 83.0 mm where the description has 85.0, and
-        with an object's margin too the "tight" grasps' 2 mm a side became approach collisions).
-        The base is the palm link, each joint's child a link in
-        the tree's order, fixed joints fixed; masses are the URDF's, the moments Bullet's own
-        estimate from the shapes (as loadURDF gives them). Returns the body and each joint's
-        index."""
-        root = self.root
-        # Depth first, children in file order: the order Bullet keeps a multi-body's links in.
-        order, index = [], {root: 0}
-
-        def visit(link):
+    def bullet_body(self, pb, cid, pos, quat, margin, workdir):
+        """The description loaded by PyBullet's own URDF reader (so that its joints keep their
+        limits: a multi-body built with createMultiBody has none, and measured, a 2F-85 finger
+        pushed by an object then swung up to 0.17 rad past its open limit while the other closed
+        fully), from a copy written to `workdir` that differs in three things:
+        - it starts at the palm link (graspsim gives that link's pose; links above it, a ROS
+          "world" and the 2F-140's turned mount, are left out);
+        - each mesh is its convex hull shrunk by Bullet's collision margin (`margin`), written as
+          OBJ, so that hull and margin together are the mesh's surface. Bullet pads every hull
+          with its margin (1 mm), and changeDynamics sets it on a multi-body's base only, not its
+          links (measured: the 2F-85's pads' gap read 83.0 mm where the description has 85.0,
+          and the "tight" grasps' 2 mm a side became approach collisions);
+        - a link without an inertial gets a gram (Bullet's default, a kilogram, would weigh the
+          2F-140's pads down).
+        Masses are the URDF's, the moments Bullet's own estimate from the shapes (its URDF
+        reader's default). Returns the body and each joint's index."""
+        import xml.etree.ElementTree as ETW
+        os.makedirs(workdir, exist_ok=True)
+        keep, stack = {self.root}, [self.root]
+        while stack:
+            link = stack.pop()
             for j in self.joints:
                 if j["parent"] == link:
-                    order.append(j)
-                    index[j["child"]] = len(order)
-                    visit(j["child"])
-        visit(root)
-
-        def shape(link):
-            cols = self.links[link]["collisions"]
-            if not cols:
-                return -1
-            if len(cols) > 1:
-                raise ValueError(f"{self.path}: link {link}: one collision mesh per link is read here")
-            c = cols[0]
-            frame = {"collisionFramePosition": c["xyz"],
-                     "collisionFrameOrientation": pb.getQuaternionFromEuler(c["rpy"])}
-            if "box" in c:
-                # A Bullet box keeps its margin inside its half extents: the sides as written.
-                return pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[x / 2 for x in c["box"]],
-                                               physicsClientId=cid, **frame)
-            points = shrunk_hull(stl_points(c["file"]) * np.array(c["scale"]), margin).tolist()
-            return pb.createCollisionShape(pb.GEOM_MESH, vertices=points, physicsClientId=cid, **frame)
-
-        def inertial(link):
-            i = self.links[link]["inertial"]
-            if i is None:
-                return 1e-3, [0, 0, 0], [0, 0, 0, 1]
-            return i["mass"], i["xyz"], list(pb.getQuaternionFromEuler(i["rpy"]))
-
-        types = {"revolute": pb.JOINT_REVOLUTE, "continuous": pb.JOINT_REVOLUTE,
-                 "prismatic": pb.JOINT_PRISMATIC, "fixed": pb.JOINT_FIXED}
-        m0, c0, o0 = inertial(root)
-        links = [j["child"] for j in order]
-        body = pb.createMultiBody(
-            baseMass=m0, baseCollisionShapeIndex=shape(root), basePosition=list(pos), baseOrientation=list(quat),
-            baseInertialFramePosition=c0, baseInertialFrameOrientation=o0,
-            linkMasses=[inertial(l)[0] for l in links],
-            linkCollisionShapeIndices=[shape(l) for l in links],
-            linkVisualShapeIndices=[-1] * len(links),
-            linkPositions=[j["xyz"] for j in order],
-            linkOrientations=[list(pb.getQuaternionFromEuler(j["rpy"])) for j in order],
-            linkInertialFramePositions=[inertial(l)[1] for l in links],
-            linkInertialFrameOrientations=[inertial(l)[2] for l in links],
-            linkParentIndices=[index[j["parent"]] for j in order],
-            linkJointTypes=[types[j["type"]] for j in order],
-            linkJointAxis=[j["axis"] for j in order],
-            physicsClientId=cid)
-        return body, {j["name"]: k for k, j in enumerate(order)}
+                    keep.add(j["child"])
+                    stack.append(j["child"])
+        root = ETW.parse(self.path).getroot()
+        for el in list(root):
+            if el.tag == "link" and el.get("name") not in keep:
+                root.remove(el)
+            elif el.tag == "joint" and el.find("child").get("link") not in keep - {self.root}:
+                root.remove(el)
+            elif el.tag not in ("link", "joint"):
+                root.remove(el)
+        written = {}
+        for l in root.findall("link"):
+            for v in l.findall("visual"):
+                l.remove(v)
+            for c in l.findall("collision"):
+                m = c.find("geometry/mesh")
+                if m is None:
+                    continue
+                src = self._resolve(m.get("filename"), self.search_dirs)
+                key = (src, m.get("scale"))
+                if key not in written:
+                    pts = shrunk_hull(stl_points(src) * np.array(_vec(m.get("scale"), default=1.0)), margin)
+                    written[key] = os.path.join(workdir, f"hull{len(written)}.obj")
+                    write_obj(written[key], pts)
+                m.set("filename", written[key])
+                m.attrib.pop("scale", None)
+            if l.find("inertial") is None:
+                i = ETW.SubElement(l, "inertial")
+                ETW.SubElement(i, "mass", value="0.001")
+                ETW.SubElement(i, "inertia", ixx="1e-9", iyy="1e-9", izz="1e-9", ixy="0", ixz="0", iyz="0")
+        path = os.path.join(workdir, "hand.urdf")
+        ETW.ElementTree(root).write(path)
+        body = pb.loadURDF(path, list(pos), list(quat), physicsClientId=cid)
+        idx = {pb.getJointInfo(body, k, physicsClientId=cid)[1].decode(): k
+               for k in range(pb.getNumJoints(body, physicsClientId=cid))}
+        return body, idx
 
     # -------------------------------------------------------------------------------- MuJoCo
 
@@ -296,6 +291,17 @@ class UrdfHand:
         pads = [self.welded(self.by_name[j]["child"]) for j in plan["pad_joints"]]
         default = f'<default class="urdfhand"><geom friction="{pad_friction:.9g} 0.005 0.0001" density="0" contype="1" conaffinity="2"/></default>'
         return "".join(assets), tree, eqs, acts, pads, default
+
+
+def write_obj(path, points):
+    """A convex point set as an OBJ of its hull's triangles."""
+    from scipy.spatial import ConvexHull
+    hull = ConvexHull(points)
+    with open(path, "w") as f:
+        for p in points:
+            f.write(f"v {p[0]:.9g} {p[1]:.9g} {p[2]:.9g}\n")
+        for t in hull.simplices:
+            f.write(f"f {t[0] + 1} {t[1] + 1} {t[2] + 1}\n")
 
 
 def stl_points(path):
