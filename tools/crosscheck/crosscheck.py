@@ -528,9 +528,6 @@ class Bullet:
         geared to its finger's driven joint, the driven joints position-controlled at the motor
         limit, the other joints' default motors off."""
         c, hand = self.cid, self.urdf_hand
-        if not hasattr(self, "hand_dir"):
-            import tempfile
-            self.hand_dir = tempfile.mkdtemp(prefix="crosscheck-hand-")
         self.hand, idx = hand.bullet_body(pb, c, pos, quat, BULLET_HULL_MARGIN_M, self.hand_dir)
         for link in range(-1, pb.getNumJoints(self.hand, physicsClientId=c)):
             pb.changeDynamics(self.hand, link, lateralFriction=FINGER_FRICTION, physicsClientId=c)
@@ -1002,6 +999,7 @@ def main():
     sim = Bullet()
     if URDF_HAND is not None:
         sim.urdf_hand = URDF_HAND
+        sim.hand_dir = os.path.join(out, "pybullet-hand")  # the copy of the description it loads
         urdf_hand.P.update({k: v for k, v in globals().items() if k.isupper()})
     trials = []
     unrested = []
