@@ -86,7 +86,8 @@ HULLS = "padded"
 # A hand from its URDF (`--hand`; tools/crosscheck/urdf_hand.py). Each moving joint carries
 # graspsim's armature (its model of a linkage's motor and gears, gripper::ARMATURE_KGM2) in
 # MuJoCo, whose position actuators there are soft enough for a 1/240 s step with that inertia
-# (the motor limit, not the gain, sets the grip: a blocked finger's target is far ahead of it).
+# (on the 2F-85 the motor limit, not the gain, sets the grip but on narrow objects; on the 2F-140
+# the gain does: docs/physics.md).
 URDF_HAND = None
 URDF_HAND_PLAN = None
 ARMATURE_KGM2 = 1e-4

@@ -93,6 +93,7 @@ class UrdfHand:
             raise ValueError(f"{urdf_path}: no link {palm_link}")
         self.root = palm_link
         self.by_name = {j["name"]: j for j in self.joints}
+        self._written = set()  # the PyBullet copies written (bullet_body)
 
     @staticmethod
     def _resolve(uri, search_dirs):
@@ -180,8 +181,18 @@ class UrdfHand:
         - a link without an inertial gets a gram (Bullet's default, a kilogram, would weigh the
           2F-140's pads down).
         Masses are the URDF's, the moments Bullet's own estimate from the shapes (its URDF
-        reader's default). Returns the body and each joint's index."""
-        import xml.etree.ElementTree as ETW
+        reader's default). The copy is written once per folder. Returns the body and each
+        joint's index."""
+        path = os.path.join(workdir, "hand.urdf")
+        if path not in self._written:
+            self._write_bullet_copy(workdir, path, margin)
+            self._written.add(path)
+        body = pb.loadURDF(path, list(pos), list(quat), physicsClientId=cid)
+        idx = {pb.getJointInfo(body, k, physicsClientId=cid)[1].decode(): k
+               for k in range(pb.getNumJoints(body, physicsClientId=cid))}
+        return body, idx
+
+    def _write_bullet_copy(self, workdir, path, margin):
         os.makedirs(workdir, exist_ok=True)
         keep, stack = {self.root}, [self.root]
         while stack:
@@ -190,7 +201,7 @@ class UrdfHand:
                 if j["parent"] == link:
                     keep.add(j["child"])
                     stack.append(j["child"])
-        root = ETW.parse(self.path).getroot()
+        root = ET.parse(self.path).getroot()
         for el in list(root):
             if el.tag == "link" and el.get("name") not in keep:
                 root.remove(el)
@@ -215,15 +226,10 @@ class UrdfHand:
                 m.set("filename", written[key])
                 m.attrib.pop("scale", None)
             if l.find("inertial") is None:
-                i = ETW.SubElement(l, "inertial")
-                ETW.SubElement(i, "mass", value="0.001")
-                ETW.SubElement(i, "inertia", ixx="1e-9", iyy="1e-9", izz="1e-9", ixy="0", ixz="0", iyz="0")
-        path = os.path.join(workdir, "hand.urdf")
-        ETW.ElementTree(root).write(path)
-        body = pb.loadURDF(path, list(pos), list(quat), physicsClientId=cid)
-        idx = {pb.getJointInfo(body, k, physicsClientId=cid)[1].decode(): k
-               for k in range(pb.getNumJoints(body, physicsClientId=cid))}
-        return body, idx
+                i = ET.SubElement(l, "inertial")
+                ET.SubElement(i, "mass", value="0.001")
+                ET.SubElement(i, "inertia", ixx="1e-9", iyy="1e-9", izz="1e-9", ixy="0", ixz="0", iyz="0")
+        ET.ElementTree(root).write(path)
 
     # -------------------------------------------------------------------------------- MuJoCo
 
