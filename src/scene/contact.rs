@@ -702,13 +702,7 @@ mod tests {
         // separating axes' 0.5 mm.
         let (hull, pos12) = bottle_part_and_pad_pose();
         let h = Vector::new(0.005, 0.01, 0.025);
-        let corners: Vec<Vector> = (0..8)
-            .map(|i| {
-                let sign = |bit: i32| if i & bit == 0 { -1.0 } else { 1.0 };
-                Vector::new(sign(1) * h.x, sign(2) * h.y, sign(4) * h.z)
-            })
-            .collect();
-        let pad = ConvexPolyhedron::from_convex_hull(&corners).unwrap();
+        let pad = crate::scene::sat::box_hull(h);
         let sat = crate::scene::sat::polyhedron_polyhedron(&hull, &pad, &pos12);
         let boxed = crate::scene::sat::polyhedron_cuboid(&hull, h, &pos12);
         assert!((sat.gap - boxed.gap).abs() < 1e-5, "{sat:?} {boxed:?}");

@@ -428,21 +428,25 @@ pub fn polyhedron_polyhedron(
     best
 }
 
+/// A box of half extents `half` as a hull (tests compare the two kinds of pair on it).
+#[cfg(test)]
+pub(crate) fn box_hull(half: Vector) -> ConvexPolyhedron {
+    let corners: Vec<Vector> = (0..8)
+        .map(|i| {
+            let sign = |bit: i32| if i & bit == 0 { -1.0 } else { 1.0 };
+            Vector::new(sign(1) * half.x, sign(2) * half.y, sign(4) * half.z)
+        })
+        .collect();
+    ConvexPolyhedron::from_convex_hull(&corners).unwrap()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rapier3d::math::Rotation;
 
     fn cube(h: Real) -> ConvexPolyhedron {
-        let mut pts = Vec::new();
-        for x in [-h, h] {
-            for y in [-h, h] {
-                for z in [-h, h] {
-                    pts.push(Vector::new(x, y, z));
-                }
-            }
-        }
-        ConvexPolyhedron::from_convex_hull(&pts).unwrap()
+        box_hull(Vector::splat(h))
     }
 
     #[test]
@@ -486,18 +490,6 @@ mod tests {
         let s = polyhedron_cuboid(&rotated, Vector::splat(0.01), &pos12);
         assert!((s.gap - gap).abs() < 1e-5, "{s:?}");
         assert!((s.axis - Vector::X).length() < 1e-4, "{s:?}");
-    }
-
-    fn boxed(half: Vector) -> ConvexPolyhedron {
-        let mut pts = Vec::new();
-        for x in [-half.x, half.x] {
-            for y in [-half.y, half.y] {
-                for z in [-half.z, half.z] {
-                    pts.push(Vector::new(x, y, z));
-                }
-            }
-        }
-        ConvexPolyhedron::from_convex_hull(&pts).unwrap()
     }
 
     #[test]
@@ -553,7 +545,7 @@ mod tests {
             let axis = v(&mut rng, 1.0).normalize_or(Vector::X);
             let angle = rng.random_range(-3.0..3.0);
             let pos12 = Pose::from_parts(v(&mut rng, 0.03), Rotation::from_axis_angle(axis, angle));
-            let (a, b) = (boxed(half_a), boxed(half_b));
+            let (a, b) = (box_hull(half_a), box_hull(half_b));
             let hulls = polyhedron_polyhedron(&a, &b, &pos12);
             let exact = polyhedron_cuboid(&a, half_b, &pos12);
             assert!(

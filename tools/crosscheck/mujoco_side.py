@@ -157,8 +157,8 @@ class Mujoco:
             palm_tree = m.body("palm").id
             in_hand = lambda b: b == palm_tree or (b != 0 and in_hand(m.body_parentid[b]))
             self.hand_geoms = {g for g in range(m.ngeom) if in_hand(m.geom_bodyid[g])}
-            self.finger_geoms = [{g for g in range(m.ngeom) if m.geom_bodyid[g] in {m.body(b).id for b in pad}}
-                                 for pad in pads]
+            pad_bodies = [{m.body(b).id for b in pad} for pad in pads]
+            self.finger_geoms = [{g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies} for bodies in pad_bodies]
             plan = P["URDF_HAND_PLAN"]
             self.finger_act = [m.actuator(j).id for j in plan["finger_joints"]]
         self.qadr = m.jnt_qposadr[m.joint("object").id]

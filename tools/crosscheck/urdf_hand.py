@@ -213,14 +213,14 @@ class UrdfHand:
         for l in root.findall("link"):
             for v in l.findall("visual"):
                 l.remove(v)
-            for c in l.findall("collision"):
+            # The collisions as __init__ read them (mesh files resolved, scales parsed), in order.
+            for c, parsed in zip(l.findall("collision"), self.links[l.get("name")]["collisions"]):
                 m = c.find("geometry/mesh")
                 if m is None:
                     continue
-                src = self._resolve(m.get("filename"), self.search_dirs)
-                key = (src, m.get("scale"))
+                key = (parsed["file"], tuple(parsed["scale"]))
                 if key not in written:
-                    pts = shrunk_hull(stl_points(src) * np.array(_vec(m.get("scale"), default=1.0)), margin)
+                    pts = shrunk_hull(stl_points(parsed["file"]) * np.array(parsed["scale"]), margin)
                     written[key] = os.path.join(workdir, f"hull{len(written)}.obj")
                     write_obj(written[key], pts)
                 m.set("filename", written[key])
