@@ -196,3 +196,69 @@ fn the_small_crosscheck_runs_the_real_2f85_in_both_references() {
         "{mj}"
     );
 }
+
+/// A cube stood exactly on a corner under its centre of mass: PyBullet's own settling calls that
+/// at rest (still by every velocity test), a balance no real cube keeps. The cross-check's
+/// resting poses must be rests: `Bullet.rest` tips it off the corner onto a face, and
+/// `balanced_on_a_point` tells a corner or an edge from a face (and leaves a ball alone).
+const BALANCED_CUBE: &str = r#"
+import json, math, sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import crosscheck as cc
+h = 0.02
+geo = {"id": "cube", "mass_kg": 0.2, "friction": 0.8, "center_of_mass_m": [0, 0, 0],
+       "principal_inertia_kgm2": [5.3e-5] * 3, "inertia_frame": [0, 0, 0, 1],
+       "parts": [{"kind": "hull", "points_m": [[x * h, y * h, z * h] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]}]}
+axis = np.cross([1, 1, 1], [0, 0, -1]) / math.sqrt(2)
+turn = math.acos(-1 / math.sqrt(3))
+on_corner = {"position_m": [0, 0, h * math.sqrt(3)], "orientation": [*(axis * math.sin(turn / 2)), math.cos(turn / 2)]}
+edge_turn = math.pi / 4
+on_edge = {"position_m": [0, 0, h * math.sqrt(2)], "orientation": [math.sin(edge_turn / 2), 0, 0, math.cos(edge_turn / 2)]}
+on_face = {"position_m": [0, 0, h], "orientation": [0, 0, 0, 1]}
+ball = {"parts": [{"kind": "ball", "center_m": [0, 0, 0], "radius_m": h}]}
+sim = cc.Bullet()
+sim.reset_world()
+sim.add_object(geo, on_corner)
+settled = sim.settle()
+plain = cc.balanced_on_a_point(geo, sim.body_pose())
+sim.reset_world()
+sim.add_object(geo, on_corner)
+rest, at_rest = sim.rest(geo)
+print(json.dumps({"corner": cc.balanced_on_a_point(geo, on_corner), "edge": cc.balanced_on_a_point(geo, on_edge),
+                  "face": cc.balanced_on_a_point(geo, on_face), "ball": cc.balanced_on_a_point(ball, on_face),
+                  "plain_settle_at_rest": settled, "plain_settle_balanced": plain,
+                  "rest": at_rest, "rest_balanced": cc.balanced_on_a_point(geo, rest),
+                  "rest_height_m": rest["position_m"][2]}))
+"#;
+
+#[test]
+fn the_crosscheck_tips_a_cube_balanced_on_a_corner_onto_a_face() {
+    let Some(python) = python_with_pybullet() else {
+        return;
+    };
+    let out = std::process::Command::new(&python)
+        .args(["-c", BALANCED_CUBE])
+        .arg(common::repo("tools/crosscheck"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(r["corner"], true, "{r}");
+    assert_eq!(r["edge"], true, "{r}");
+    assert_eq!(r["face"], false, "{r}");
+    assert_eq!(r["ball"], false, "{r}");
+    // What the check is for: PyBullet alone calls the corner a rest.
+    assert_eq!(r["plain_settle_at_rest"], true, "{r}");
+    assert_eq!(r["plain_settle_balanced"], true, "{r}");
+    assert_eq!(r["rest"], true, "{r}");
+    assert_eq!(r["rest_balanced"], false, "{r}");
+    // On a face: its centre half a side up, plus Bullet's ~1 mm margin.
+    let z = r["rest_height_m"].as_f64().unwrap();
+    assert!((0.0195..0.0225).contains(&z), "{r}");
+}

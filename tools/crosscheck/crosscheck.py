@@ -354,6 +354,44 @@ def shrunk_or_as_is(points, by):
     return inner if len(inner) >= 4 and np.all(np.isfinite(inner)) else points
 
 
+# A resting pose PyBullet reaches can be a balance no real object keeps: a blob dropped straight
+# lands on one vertex with its centre of mass exactly above it and stays there (measured: four of
+# set 0's blobs, their support one vertex, "at rest" by velocity), and a finger's first touch
+# then topples it in one simulator and not the other (MuJoCo called every grasp of three of them
+# an approach collision). Such an object is tilted about its support by this much and settled
+# again, about each horizontal axis in turn, until it rests on a face (or it is left out).
+BALANCE_TILT_DEG = 3.0
+SUPPORT_TOLERANCE_M = 0.0005
+# The product of the support's spreads along and across itself (a rectangle's is a quarter of its
+# area): below this, a point or a line.
+MIN_SUPPORT_SPREAD_M2 = 1e-6
+
+
+def balanced_on_a_point(geo, pose):
+    """Whether the object at `pose` stands on a hull's single vertex or edge: the hull vertices
+    within SUPPORT_TOLERANCE_M of its lowest point are a point or a line (MIN_SUPPORT_SPREAD_M2). Balls and
+    capsules at the bottom rest on a point by their nature and are not balanced."""
+    q, t = pose["orientation"], np.array(pose["position_m"])
+    hull, lows = [], []
+    for p in geo["parts"]:
+        if p["kind"] == "hull":
+            hull += [rotate(q, np.array(v)) + t for v in p["points_m"]]
+        else:
+            ends = [p["center_m"]] if p["kind"] == "ball" else [p["a_m"], p["b_m"]]
+            lows.append(min((rotate(q, np.array(e)) + t)[2] for e in ends) - p["radius_m"])
+    if not hull:
+        return False
+    hull = np.array(hull)
+    zmin = hull[:, 2].min()
+    if lows and min(lows) < zmin + SUPPORT_TOLERANCE_M:
+        return False
+    support = hull[hull[:, 2] < zmin + SUPPORT_TOLERANCE_M][:, :2]
+    if len(support) < 3:
+        return True
+    s = np.linalg.svd(support - support.mean(axis=0), compute_uv=False)
+    return float(s[0] * s[1]) / len(support) < MIN_SUPPORT_SPREAD_M2
+
+
 class Bullet:
     def __init__(self):
         self.cid = pb.connect(pb.DIRECT)
@@ -497,6 +535,46 @@ class Bullet:
         pos, q_inertial = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
         q = quat_mul(q_inertial, self.frame_inv)
         return {"position_m": (np.array(pos) - rotate(q, self.com)).tolist(), "orientation": list(q)}
+
+    def tilt(self, axis, degrees):
+        """Turns the resting object about a horizontal axis through its lowest point."""
+        pos, q = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
+        parts = range(-1, pb.getNumJoints(self.obj, physicsClientId=self.cid))
+        bottom = min(pb.getAABB(self.obj, k, physicsClientId=self.cid)[0][2] for k in parts)
+        pivot = np.array([pos[0], pos[1], bottom])
+        half = math.radians(degrees) / 2
+        r = [*(np.array(axis, dtype=float) * math.sin(half)), math.cos(half)]
+        new_pos = pivot + rotate(r, np.array(pos) - pivot)
+        pb.resetBasePositionAndOrientation(self.obj, new_pos.tolist(), quat_mul(r, q), physicsClientId=self.cid)
+        pb.resetBaseVelocity(self.obj, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+
+    def rest(self, geo):
+        """Settles the object just added to a resting pose it keeps: (that pose, whether there
+        is one). Balanced on a point (`balanced_on_a_point`), it is tilted off it and settled
+        again; at rest, it must stay within 2 mm for as long as a trial's approach takes."""
+        at_rest = self.settle()
+        rest = self.body_pose()
+        for axis in ([1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]):
+            if not balanced_on_a_point(geo, rest):
+                break
+            self.tilt(axis, BALANCE_TILT_DEG)
+            # Off its point it may roll a while before a face comes down, and the fall can leave
+            # it turning slowly about the vertical for ever (measured: 0.09 rad/s on one contact
+            # point; Bullet has no spinning friction unless asked): up to three settles, the
+            # velocity cleared between them.
+            for _ in range(3):
+                at_rest = self.settle()
+                if at_rest:
+                    break
+                pb.resetBaseVelocity(self.obj, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+            rest = self.body_pose()
+        at_rest = at_rest and not balanced_on_a_point(geo, rest)
+        for _ in range(round(1.5 / DT)):
+            pb.stepSimulation(physicsClientId=self.cid)
+        drift = np.linalg.norm(np.array(self.body_pose()["position_m"]) - np.array(rest["position_m"]))
+        # PyBullet's own settling may never end (its lying prisms start rolling by themselves and
+        # roll off the table): then there is no resting pose to compare at.
+        return rest, at_rest and drift <= 0.002 and rest["position_m"][2] >= -0.005
 
     def settle(self, max_s=5.0, quiet_s=0.25):
         quiet = 0
@@ -1020,15 +1098,8 @@ def main():
             geo = json.load(f)
         sim.reset_world()
         sim.add_object(geo, geo["initial_pose"])
-        at_rest = sim.settle()
-        rest = sim.body_pose()
-        # ... and stays there for as long as a trial's approach takes.
-        for _ in range(round(1.5 / DT)):
-            pb.stepSimulation(physicsClientId=sim.cid)
-        drift = np.linalg.norm(np.array(sim.body_pose()["position_m"]) - np.array(rest["position_m"]))
-        if not at_rest or drift > 0.002 or rest["position_m"][2] < -0.005:
-            # PyBullet's own settling never ended (its lying prisms start rolling by themselves and
-            # roll off the table): no resting pose to compare at.
+        rest, at_rest = sim.rest(geo)
+        if not at_rest:
             unrested.append(l["id"])
             continue
         t = dict(l)
