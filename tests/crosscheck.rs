@@ -5,10 +5,10 @@
 
 mod common;
 
-/// Agreement of the small set with PyBullet (84 grasps on 14 objects: 95.2 % when measured on
-/// physics revisions 3 and 4), less 5 points.
-const MIN_AGREEMENT_PCT: f64 = 90.2;
-/// graspsim against both references on the grasps where they agree (73 of the 84: 97.3 % when
+/// Agreement of the small set with PyBullet (84 grasps on 14 objects: 96.4 % when measured on
+/// physics revision 5 with resting poses checked; 95.2 % before), less 5 points.
+const MIN_AGREEMENT_PCT: f64 = 91.4;
+/// graspsim against both references on the grasps where they agree (74 of the 84: 97.3 % when
 /// measured), less 5 points.
 const MIN_CONSENSUS_AGREEMENT_PCT: f64 = 92.3;
 
@@ -100,9 +100,10 @@ fn the_small_crosscheck_agrees_with_pybullet() {
 }
 
 /// The small set with every object's mass and friction drawn and every other centre of mass
-/// moved (`--properties`: 102 grasps on 17 objects, 95.1 % against PyBullet when measured on physics
-/// revision 4 with the thin parts' PyBullet margin; 90.2 % on revision 3 without), less 5 points.
-const MIN_PROPERTIES_AGREEMENT_PCT: f64 = 90.1;
+/// moved (`--properties`: 102 grasps on 17 objects, 96.1 % against PyBullet when measured on physics
+/// revision 5 with resting poses checked; 95.1 % before, 90.2 % on revision 3 without the thin
+/// parts' PyBullet margin), less 5 points.
+const MIN_PROPERTIES_AGREEMENT_PCT: f64 = 91.1;
 
 #[test]
 fn the_small_crosscheck_across_properties_reports_each_stratum() {
@@ -145,12 +146,13 @@ fn the_small_crosscheck_across_properties_reports_each_stratum() {
 /// The small set with the real Robotiq 2F-85 (`--hand`): both references load its description
 /// themselves (gears, equalities for the mimics; PyBullet through its URDF reader, which keeps
 /// the joints' limits) and run the grasps graspsim ran. Measured with the physics and hand of
-/// this revision (5: two hulls meet at the separating axes' depth): 85.7 % against PyBullet,
-/// 94.3 % against both references where they agree, the references 83.3 % with each other
-/// (with PyBullet's fingers unlimited 79.8, 90.1 and 84.5 %); each less 5 points.
-const MIN_2F85_AGREEMENT_PCT: f64 = 80.7;
-const MIN_2F85_CONSENSUS_PCT: f64 = 89.3;
-const MIN_2F85_REFERENCES_PCT: f64 = 78.3;
+/// this revision (5: two hulls meet at the separating axes' depth; resting poses checked):
+/// 86.9 % against PyBullet, 94.4 % against both references where they agree, the references
+/// 84.5 % with each other (before the resting-pose check 85.7, 94.3 and 83.3 %; with PyBullet's
+/// fingers unlimited 79.8, 90.1 and 84.5 %); each less 5 points.
+const MIN_2F85_AGREEMENT_PCT: f64 = 81.9;
+const MIN_2F85_CONSENSUS_PCT: f64 = 89.4;
+const MIN_2F85_REFERENCES_PCT: f64 = 79.5;
 
 #[test]
 fn the_small_crosscheck_runs_the_real_2f85_in_both_references() {
