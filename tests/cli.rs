@@ -231,11 +231,7 @@ fn eval_scores_predictions_and_lists_missing_images() {
         d,
     );
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     assert!(
         text.contains("(1/3)") && text.contains("(2/3)") && text.contains("pcd0002r.png"),
         "{text}"
@@ -397,11 +393,7 @@ fn label_writes_a_dataset_and_its_ground_truth_and_rejects_bad_input() {
     let run = |args: Vec<String>| graspsim(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
     let out = run(label(&["--out", "o", "--update-ground-truth"]));
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     assert!(
         text.contains("1 of 1 scenes labelled") && text.contains("candidates 4"),
         "{text}"
@@ -696,11 +688,7 @@ fn bench_quick_reports_ordered_percentiles() {
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = report["rows"].as_array().unwrap();
     let value = |measure: &str, jobs: &str| {

@@ -48,12 +48,7 @@ fn small_crosscheck(python: &str, args: &[&str]) -> tempfile::TempDir {
         .args(args)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     dir
 }
 
@@ -244,11 +239,7 @@ fn the_crosscheck_tips_a_cube_balanced_on_a_corner_onto_a_face() {
         .arg(common::repo("tools/crosscheck"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let r: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
     assert_eq!(r["corner"], true, "{r}");

@@ -159,11 +159,7 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
         .current_dir(dir.path())
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     let report: report::Report =
         serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap())
             .unwrap();
@@ -463,11 +459,7 @@ fn four_shards_merged_equal_the_unsharded_run() {
     args.extend(paths.iter().map(String::as_str));
     args.extend(["--out", "merged"]);
     let out = common::graspsim(&args, d);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     assert_eq!(
         without_timings(read("merged/report.json")),
         without_timings(whole.clone())

@@ -33,6 +33,17 @@ pub fn graspsim(args: &[&str], dir: &Path) -> std::process::Output {
         .unwrap()
 }
 
+/// Panics with the process's output unless it exited with success.
+#[allow(dead_code)]
+pub fn assert_succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// Labels `suite` with `candidates` per scene into `dir/labels` and writes its ground truth to
 /// `dir/gt.json` (where the test suites' `ground_truth` points).
 #[allow(dead_code)]
