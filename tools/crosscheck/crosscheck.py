@@ -358,8 +358,8 @@ def shrunk_or_as_is(points, by):
 # lands on one vertex with its centre of mass exactly above it and stays there (measured: four of
 # set 0's blobs, their support one vertex, "at rest" by velocity), and a finger's first touch
 # then topples it in one simulator and not the other (MuJoCo called every grasp of three of them
-# an approach collision). Such an object is tilted about its support by this much and settled
-# again, about each horizontal axis in turn, until it rests on a face (or it is left out).
+# an approach collision). Such an object is tilted by this much and settled again, about each
+# horizontal axis in turn, until it rests on a face (or it is left out).
 BALANCE_TILT_DEG = 3.0
 SUPPORT_TOLERANCE_M = 0.0005
 # The product of the support's spreads along and across itself (a rectangle's is a quarter of its
@@ -537,7 +537,8 @@ class Bullet:
         return {"position_m": (np.array(pos) - rotate(q, self.com)).tolist(), "orientation": list(q)}
 
     def tilt(self, axis, degrees):
-        """Turns the resting object about a horizontal axis through its lowest point."""
+        """Turns the resting object about a horizontal axis through the table point under its
+        centre of mass (the bottom of its bounding box), so that it does not sink into the table."""
         pos, q = pb.getBasePositionAndOrientation(self.obj, physicsClientId=self.cid)
         parts = range(-1, pb.getNumJoints(self.obj, physicsClientId=self.cid))
         bottom = min(pb.getAABB(self.obj, k, physicsClientId=self.cid)[0][2] for k in parts)
