@@ -82,7 +82,10 @@ pub struct Inputs {
 /// 5: two polyhedra's manifolds checked against the separating axes like a polyhedron and a box
 ///    (`scene::sat::polyhedron_polyhedron`: EPA claimed hull pads 13–21 mm inside VHACD parts, and
 ///    objects in a pile pressed into each other).
-pub const PHYSICS_REVISION: u32 = 5;
+/// 6: settling tips an object that stands still on a point or an edge and settles on
+///    (`scene::World::settle`: a blob dropped square stood on one vertex, a lying faceted
+///    cylinder on the edge between two faces, and toppled at the trial's first touch).
+pub const PHYSICS_REVISION: u32 = 6;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {

@@ -25,23 +25,45 @@ use rapier3d::parry::shape::{
 };
 
 /// A convex polyhedron whose support faces keep their widest four vertices.
-struct WideFaces<'a>(&'a ConvexPolyhedron);
+struct WideFaces<'a> {
+    poly: &'a ConvexPolyhedron,
+    /// Whether an uneven face touches by the hull's own triangle ([`super::hull_faces`]): against
+    /// a box, where the face meets a plane.
+    own_triangles: bool,
+}
 
 impl SupportMap for WideFaces<'_> {
     fn local_support_point(&self, dir: Vector) -> Vector {
-        self.0.local_support_point(dir)
+        self.poly.local_support_point(dir)
     }
 }
 
 impl PolygonalFeatureMap for WideFaces<'_> {
     fn local_support_feature(&self, dir: Vector, out: &mut PolygonalFeature) {
-        let p = self.0;
+        let p = self.poly;
         let faces = p.faces();
         let (best, _) = faces
             .iter()
             .enumerate()
             .map(|(i, f)| (i, f.normal.dot(dir)))
             .fold((0, Real::MIN), |a, b| if b.1 > a.1 { b } else { a });
+        // An uneven face touches by the hull's own triangle that faces `dir`.
+        if self.own_triangles && super::hull_faces::is_uneven(p, best) {
+            if let Some(u) = super::hull_faces::uneven_faces(p) {
+                let t = u.facing(dir);
+                let (ids, _) = u.triangles[t];
+                // Ids past parry's own, so that contacts keep their identity from step to step.
+                let (ne, nf) = (p.edges().len() as u32, faces.len() as u32);
+                for (k, &v) in ids.iter().enumerate() {
+                    out.vertices[k] = p.points()[v as usize];
+                    out.vids[k] = PackedFeatureId::vertex(v);
+                    out.eids[k] = PackedFeatureId::edge(ne + 3 * t as u32 + k as u32);
+                }
+                out.fid = PackedFeatureId::face(nf + t as u32);
+                out.num_vertices = 3;
+                return;
+            }
+        }
         let face = &faces[best];
         let first = face.first_vertex_or_edge as usize;
         let n = face.num_vertices_or_edges as usize;
@@ -121,9 +143,16 @@ enum FeatureMap<'a> {
     Parry(&'a dyn PolygonalFeatureMap),
 }
 
-fn polygonal(shape: &dyn Shape) -> Option<(FeatureMap<'_>, Real)> {
-    if let Some(p) = shape.as_convex_polyhedron() {
-        return Some((FeatureMap::Wide(WideFaces(p)), 0.0));
+fn polygonal<'a>(shape: &'a dyn Shape, other: &dyn Shape) -> Option<(FeatureMap<'a>, Real)> {
+    if let Some(poly) = shape.as_convex_polyhedron() {
+        let own_triangles = other.shape_type() == ShapeType::Cuboid;
+        return Some((
+            FeatureMap::Wide(WideFaces {
+                poly,
+                own_triangles,
+            }),
+            0.0,
+        ));
     }
     match shape.shape_type() {
         ShapeType::Cuboid => shape
@@ -304,7 +333,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for ContactDisp
         let both_boxes =
             g1.shape_type() == ShapeType::Cuboid && g2.shape_type() == ShapeType::Cuboid;
         let before = (!manifold.points.is_empty()).then_some(manifold.local_n1);
-        match (polygonal(g1), polygonal(g2)) {
+        match (polygonal(g1, g2), polygonal(g2, g1)) {
             (Some((m1, r1)), Some((m2, r2))) if !both_boxes => contact_manifold_pfm_pfm(
                 pos12,
                 &m1,
@@ -438,7 +467,7 @@ fn exact_convex(
     if separation > prediction {
         return true;
     }
-    let (Some((m1, _)), Some((m2, _))) = (polygonal(g1), polygonal(g2)) else {
+    let (Some((m1, _)), Some((m2, _))) = (polygonal(g1, g2), polygonal(g2, g1)) else {
         return true;
     };
     let n2 = pos12.rotation.inverse() * -n1;

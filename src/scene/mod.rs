@@ -4,6 +4,7 @@
 pub mod clutter;
 pub mod contact;
 pub mod family;
+mod hull_faces;
 pub mod mass;
 pub mod mesh;
 pub mod object;

@@ -100,6 +100,10 @@ pub struct SettleReport {
     /// True when objects had to be damped to come to rest.
     #[serde(default)]
     pub assisted: bool,
+    /// Names of objects that came to a standstill on a point or an edge (a balance no real object
+    /// keeps) and, tipped off it, settled somewhere else.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tipped: Vec<String>,
 }
 
 /// A triangle-mesh copy of convex polyhedra for the camera. parry casts rays on a convex
@@ -309,6 +313,30 @@ pub fn integration_parameters(p: &PhysicsSpec) -> IntegrationParameters {
     }
 }
 
+/// Contact points this close count as touching for the balance check (as a trial's touch).
+const SUPPORT_GAP_M: Real = 0.0005;
+/// Touching contacts within this of one line count as a point or an edge to balance on.
+pub const BALANCE_LINE_M: Real = 0.0005;
+/// How far [`World::settle`] tips an object off a point or an edge it balances on.
+pub const BALANCE_TILT_DEG: Real = 3.0;
+/// An object tipped off a point that settles back within this of its old orientation (and 2 mm)
+/// was at rest there.
+const RETURNED_DEG: Real = 1.5;
+/// Tips per settle; an object still after the last stays where the tips left it.
+const MAX_BALANCE_TILTS: usize = 4;
+
+/// Whether a shape is or holds a ball, capsule, cylinder or cone (a round surface).
+fn has_round_part(shape: &dyn rapier3d::parry::shape::Shape) -> bool {
+    use rapier3d::parry::shape::ShapeType as T;
+    match shape.shape_type() {
+        T::Ball | T::Capsule | T::Cylinder | T::Cone | T::RoundCylinder | T::RoundCone => true,
+        T::Compound => shape
+            .as_compound()
+            .is_some_and(|c| c.shapes().iter().any(|(_, s)| has_round_part(s.as_ref()))),
+        _ => false,
+    }
+}
+
 impl World {
     /// An empty world with the suite's table and physics settings.
     pub fn with_table(table: &TableSpec, physics: &PhysicsSpec) -> World {
@@ -432,8 +460,17 @@ impl World {
         let start = self.time_s;
         let assist_step = (p.settle_assist_after_s / dt).ceil() as usize;
         let mut assisted = false;
-        for k in 0..max_steps {
-            if k == assist_step && quiet == 0 {
+        let mut tilts = 0;
+        // Each tipped object's pose before its first tip, and before the latest one.
+        let mut first_tipped: Vec<(usize, Pose)> = Vec::new();
+        let mut tipped_from: Vec<(usize, Pose)> = Vec::new();
+        let mut stable: Vec<usize> = Vec::new();
+        // A tip starts the clock again: the tipped object gets a whole settle of its own.
+        let mut round_start = 0;
+        let mut k = 0;
+        while k < round_start + max_steps {
+            k += 1;
+            if k == round_start + assist_step && quiet == 0 {
                 assisted = true;
                 self.set_object_damping(p.settle_assist_damping);
             }
@@ -464,13 +501,46 @@ impl World {
                 0
             };
             if quiet >= quiet_steps {
-                at_rest = true;
-                break;
+                // Still is not at rest when an object stands on a point or an edge: dropped
+                // square, a blob lands on one vertex with its centre of mass above it, and a
+                // topple that has not yet started looks like rest. Tipped off it, it settles on.
+                // One that came back to where it stood before the tip rests there (a round blob
+                // on a small facet rolls back), and one still after the last tip stays where the
+                // tips left it (propped by a neighbour: a balance would not hold two poses).
+                for (i, before) in std::mem::take(&mut tipped_from) {
+                    if Self::same_pose(&self.object_pose(i), &before) {
+                        stable.push(i);
+                    }
+                }
+                let balanced: Vec<_> = self
+                    .balanced_objects()
+                    .into_iter()
+                    .filter(|(i, ..)| !stable.contains(i))
+                    .collect();
+                if balanced.is_empty() || tilts >= MAX_BALANCE_TILTS {
+                    at_rest = true;
+                    break;
+                }
+                for &(i, axis, pivot) in &balanced {
+                    tipped_from.push((i, self.object_pose(i)));
+                    if !first_tipped.iter().any(|&(j, _)| j == i) {
+                        first_tipped.push((i, self.object_pose(i)));
+                    }
+                    self.tilt_object(i, axis, pivot, tilts);
+                }
+                tilts += 1;
+                quiet = 0;
+                round_start = k;
             }
         }
         if assisted {
             self.set_object_damping(0.0);
         }
+        let tipped = first_tipped
+            .iter()
+            .filter(|(i, was)| !Self::same_pose(&self.object_pose(*i), was))
+            .map(|&(i, _)| self.objects[i].name.clone())
+            .collect();
         // Let a settled world start every later stage from zero velocity.
         for o in &self.objects {
             if let Some(b) = self.physics.bodies.get_mut(o.body) {
@@ -494,7 +564,100 @@ impl World {
                 .collect(),
             moving: if at_rest { Vec::new() } else { moving_names },
             assisted,
+            tipped,
         }
+    }
+
+    /// Whether an object stands within [`RETURNED_DEG`] and 2 mm of where it stood.
+    fn same_pose(now: &Pose, was: &Pose) -> bool {
+        now.rotation.angle_between(was.rotation) < RETURNED_DEG.to_radians()
+            && (now.translation - was.translation).length() < 0.002
+    }
+
+    /// Objects whose touching contacts (within [`SUPPORT_GAP_M`]) all lie on one line (a point or
+    /// an edge, within [`BALANCE_LINE_M`]), with the axis to tip each about and the point to tip
+    /// it at. Touching, not load-bearing: the solver may load two diagonal corners of a face. Balls and
+    /// capsules rest on a point or a line by their nature and are left alone.
+    pub fn balanced_objects(&self) -> Vec<(usize, Vector, Vector)> {
+        let pw = &self.physics;
+        let mut out = Vec::new();
+        for (i, o) in self.objects.iter().enumerate() {
+            let body = &pw.bodies[o.body];
+            if body
+                .colliders()
+                .iter()
+                .any(|&c| has_round_part(pw.colliders[c].shape()))
+            {
+                continue;
+            }
+            let mut points = Vec::new();
+            for &c in body.colliders() {
+                for pair in pw.narrow_phase.contact_pairs_with(c) {
+                    let c1 = &pw.colliders[pair.collider1];
+                    for m in pair.manifolds() {
+                        for sc in m.data.solver_contacts.iter() {
+                            let Some(p) = m.points.get(sc.contact_indices()[0] as usize) else {
+                                continue;
+                            };
+                            if p.dist <= SUPPORT_GAP_M {
+                                points.push(c1.position().transform_point(p.local_p1));
+                            }
+                        }
+                    }
+                }
+            }
+            if points.is_empty() {
+                continue;
+            }
+            // The two points farthest apart span the support; the rest must lie on their line.
+            let (mut from, mut to) = (points[0], points[0]);
+            for (k, p) in points.iter().enumerate() {
+                for q in &points[k + 1..] {
+                    if (*q - *p).length() > (to - from).length() {
+                        (from, to) = (*p, *q);
+                    }
+                }
+            }
+            let span = to - from;
+            let axis = if span.length() < BALANCE_LINE_M {
+                // On a point it falls about any level axis.
+                Vector::X
+            } else {
+                let u = span.normalize();
+                let off_line = points
+                    .iter()
+                    .map(|p| (*p - from).cross(u).length())
+                    .fold(0.0, Real::max);
+                let level = Vector::new(u.x, u.y, 0.0);
+                if off_line >= BALANCE_LINE_M || level.length() < 0.1 {
+                    continue;
+                }
+                // Along an edge it falls about the edge.
+                level.normalize()
+            };
+            let lowest = points
+                .iter()
+                .fold(points[0], |a, p| if p.z < a.z { *p } else { a });
+            out.push((i, axis, lowest));
+        }
+        out
+    }
+
+    /// Tips an object by [`BALANCE_TILT_DEG`] about a level `axis` through `pivot`, the
+    /// direction alternating with `round` so that a second try goes the other way.
+    fn tilt_object(&mut self, i: usize, axis: Vector, pivot: Vector, round: usize) {
+        let sign = if round % 2 == 0 { 1.0 } else { -1.0 };
+        let turn =
+            rapier3d::math::Rotation::from_axis_angle(axis, sign * BALANCE_TILT_DEG.to_radians());
+        let body = &mut self.physics.bodies[self.objects[i].body];
+        let pose = *body.position();
+        let moved = Pose::from_parts(
+            pivot + turn * (pose.translation - pivot),
+            turn * pose.rotation,
+        );
+        body.set_position(moved, true);
+        body.set_linvel(Vector::ZERO, true);
+        body.set_angvel(Vector::ZERO, true);
     }
 
     fn set_object_damping(&mut self, d: f32) {
