@@ -97,6 +97,12 @@ impl BenchInputs {
             Gripper::load(&suite.gripper_path(), &[], &cache).map_err(|x| e(x.to_string()))?;
         let model = Model::load(&root.join("models/graspingnet.safetensors"))
             .map_err(|x| e(x.to_string()))?;
+        // The run rows judge against the suites' ground truth: a stale one is said here, with the
+        // command that relabels it, not met half-way through the table.
+        for s in [&suite, &pile] {
+            let g = Gripper::load(&s.gripper_path(), &[], &cache).map_err(|x| e(x.to_string()))?;
+            crate::label::truth::GroundTruth::load(s, &g).map_err(|x| e(x.to_string()))?;
+        }
         Ok(BenchInputs {
             suite,
             pile,

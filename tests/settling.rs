@@ -88,3 +88,29 @@ fn a_cube_dropped_on_its_corner_is_tipped_off_it_onto_a_face() {
     assert!(vertical > 0.999, "not on a face: {pose:?}");
     assert!((pose.translation.z - 0.02).abs() < 0.0005, "{pose:?}");
 }
+
+#[test]
+fn a_pear_made_of_vhacd_hulls_comes_to_rest_in_every_placement() {
+    // The bundled pear mesh, decomposed into convex parts: upright at three headings, lying on
+    // its side at two, and dropped leaning 60°.
+    let placements = [
+        "yaw_deg = 0.0",
+        "yaw_deg = 120.0",
+        "yaw_deg = 240.0",
+        "roll_deg = 90.0",
+        "roll_deg = 90.0\nyaw_deg = 75.0",
+        "pitch_deg = 60.0\nz_m = 0.06",
+    ];
+    let pear = format!("{}/scenes/objects/pear.obj", env!("CARGO_MANIFEST_DIR"));
+    let mut toml = String::from("name = \"pear\"\n");
+    for (k, p) in placements.iter().enumerate() {
+        toml += &format!(
+            "[[scenes]]\nname = \"pear-{k}\"\n[[scenes.objects]]\nshape = \"mesh\"\n\
+             path = \"{pear}\"\ncollision = \"vhacd\"\n{p}\n"
+        );
+    }
+    for (k, p) in placements.iter().enumerate() {
+        let (_, r) = settle(&toml, k);
+        assert!(r.at_rest && r.fell_off.is_empty(), "placed {p}: {r:?}");
+    }
+}

@@ -210,7 +210,8 @@ impl Scene {
             .collect()
     }
 
-    /// How settling went: `at_rest`, `time_s`, `moving`, `assisted` (damped to rest), and the
+    /// How settling went: `at_rest`, `time_s`, `moving`, `assisted` (damped to rest), `tipped`
+    /// (objects found still on a point or an edge and tipped off it; absent when none), and the
     /// objects that fell off or blew up (a scene with either is an error instead).
     #[getter]
     fn settle_report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
