@@ -854,7 +854,8 @@ mod tests {
         let mut ours = ContactManifold::new();
         ours.local_n1 = Vector::new(-0.08387566, 0.89128673, -0.44561517);
         let mut theirs = ours.clone();
-        let (Some((m1, r1)), Some((m2, r2))) = (polygonal(&hull), polygonal(&pad)) else {
+        let (Some((m1, r1)), Some((m2, r2))) = (polygonal(&hull, &pad), polygonal(&pad, &hull))
+        else {
             panic!("both are polygonal");
         };
         contact_manifold_pfm_pfm(&pos12, &m1, r1, None, &m2, r2, None, 0.002, &mut theirs);

@@ -125,3 +125,59 @@ pub fn uneven_faces(poly: &ConvexPolyhedron) -> Option<Arc<UnevenFaces>> {
     );
     faces
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shallow_cone_is_one_uneven_face_and_its_tip_faces_down() {
+        // A 20 mm rim at z = 0 over a tip 0.6 mm below it, off the middle, and a flat top.
+        let mut pts = vec![Vector::new(0.004, -0.003, -0.0006)];
+        for i in 0..24 {
+            let a = i as f32 / 24.0 * std::f32::consts::TAU;
+            for z in [0.0, 0.01] {
+                pts.push(Vector::new(0.02 * a.cos(), 0.02 * a.sin(), z));
+            }
+        }
+        let poly = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+        let bottom = (0..poly.faces().len())
+            .max_by(|&a, &b| {
+                let d = |f: usize| -poly.faces()[f].normal.z;
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        assert!(is_uneven(&poly, bottom), "parry's cone face counted flat");
+        let u = uneven_faces(&poly).expect("triangles kept");
+        let (ids, n) = u.triangles[u.facing(-Vector::Z)];
+        let tip = poly.points().iter().position(|p| p.z < -0.0005).unwrap() as u32;
+        assert!(ids.contains(&tip), "{ids:?} misses the tip {tip}");
+        assert!(n.z < -0.99, "{n:?}");
+        // The flat top is flat.
+        let top = (0..poly.faces().len())
+            .max_by(|&a, &b| {
+                poly.faces()[a]
+                    .normal
+                    .z
+                    .total_cmp(&poly.faces()[b].normal.z)
+            })
+            .unwrap();
+        assert!(!is_uneven(&poly, top));
+    }
+
+    #[test]
+    fn a_box_has_no_uneven_face() {
+        let pts: Vec<Vector> = (0..8)
+            .map(|i| {
+                Vector::new(
+                    [-1.0, 1.0][i & 1],
+                    [-1.0, 1.0][(i >> 1) & 1],
+                    [-1.0, 1.0][i >> 2],
+                ) * 0.02
+            })
+            .collect();
+        let poly = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+        assert_eq!(poly.faces().len(), 6);
+        assert!((0..6).all(|f| !is_uneven(&poly, f)));
+    }
+}

@@ -449,7 +449,8 @@ impl World {
     }
 
     /// Steps until every object has been slower than the thresholds for `settle_quiet_s`, or
-    /// `settle_max_s` has passed.
+    /// `settle_max_s` has passed; an object still on a point or an edge then is tipped off it
+    /// and the settle starts again (up to [`MAX_BALANCE_TILTS`] times).
     pub fn settle(&mut self, p: &PhysicsSpec) -> SettleReport {
         let dt = self.physics.integration_parameters.dt;
         let max_steps = (p.settle_max_s / dt).ceil() as usize;
