@@ -6,7 +6,9 @@
 //! through a quarter of its rim: measured on a standing cylinder, four of the five table contacts
 //! sat on one 30° arc, and the cylinder rocked and walked 53 mm in 2 s where PyBullet keeps it
 //! still. The same faces under a finger pad put the grip on one corner. [`ContactDispatcher`]
-//! hands parry's own manifold code the four vertices that span the largest area instead.
+//! hands parry's own manifold code the four vertices that span the largest area instead, and,
+//! against a box, a face parry merged that is not flat as the hull's own triangle facing the box
+//! ([`super::hull_faces`]: a blob rocked for ever on the one vertex such a face hid).
 
 use rapier3d::geometry::{ContactData, ContactManifoldData};
 use rapier3d::math::{Pose, Real, Vector};
