@@ -1,8 +1,8 @@
 //! Settles one scene as `run` prepares it and prints its objects' poses and which of them touch
 //! (to compare two physics revisions' piles object for object); given a world grasp, carries it
 //! out with the suite's gripper and prints, step by step, what the hand touches and how far each
-//! object has moved (the touch sums every manifold point, so it can read above the trial's own
-//! touch force): which object ends a descent as an approach collision, and why.
+//! object has moved, as the trial's approach check reads them: which object ends a descent as an
+//! approach collision, and why.
 //!
 //! `cargo run --release --example trace_scene -- SUITE SCENE [x_m,y_m,yaw_deg,opening_m]`
 //! (docs/run.md's trace of the pile figures).
@@ -68,22 +68,14 @@ fn main() -> anyhow::Result<()> {
         &suite.spec.trial,
         &mut |w, h| {
             step += 1;
-            let pw = &w.physics;
+            let touch = graspsim::trial::robot_touch_forces(w, h);
             let mut line = String::new();
             for (i, o) in w.objects.iter().enumerate() {
                 let moved = (w.object_pose(i).translation - initial[i]).length();
-                let force: f32 = h
-                    .bodies()
-                    .flat_map(|b| pw.bodies[b].colliders())
-                    .flat_map(|&ca| {
-                        pw.bodies[o.body]
-                            .colliders()
-                            .iter()
-                            .filter_map(move |&cb| pw.narrow_phase.contact_pair(ca, cb))
-                    })
-                    .map(|p| p.total_impulse_magnitude())
-                    .sum::<f32>()
-                    / pw.integration_parameters.dt;
+                let force = touch
+                    .iter()
+                    .find(|&&(j, _)| j == i)
+                    .map_or(0.0, |&(_, f)| f);
                 if moved > 0.0005 || force > 0.0 {
                     line += &format!(
                         " {}: moved {:.1} mm, touch {force:.2} N",
@@ -93,7 +85,7 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             if line != last {
-                let palm_z = pw.bodies[h.palm].translation().z;
+                let palm_z = w.physics.bodies[h.palm].translation().z;
                 println!("step {step} palm z {palm_z:.4}{line}");
                 last = line;
             }

@@ -566,8 +566,9 @@ fn body_touch_force(world: &World, a: RigidBodyHandle, b: RigidBodyHandle) -> f3
         / dt
 }
 
-/// Touching contact force of the gripper (palm and fingers) on each object.
-fn robot_touch_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {
+/// Touching contact force of the gripper (palm and fingers) on each object touched: `(object
+/// index, N)`, as the approach check reads it.
+pub fn robot_touch_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {
     let mut out = Vec::new();
     for (i, o) in world.objects.iter().enumerate() {
         let f: f32 = h.bodies().map(|b| body_touch_force(world, b, o.body)).sum();
