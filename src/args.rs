@@ -85,7 +85,8 @@ pub struct Baseline {
 
 #[derive(Subcommand)]
 pub enum Command {
-    /// List a suite's scenes and their objects.
+    /// List a suite's scenes and their objects, each loaded as a world takes it, with what its
+    /// files state that could not be used (warnings; errors with --strict).
     Scenes(ScenesArgs),
     /// Settle one scene and write rgb.png, depth.png, mask.png and camera.json.
     Render(RenderArgs),
@@ -121,6 +122,11 @@ pub enum Command {
 #[derive(Args)]
 pub struct ScenesArgs {
     pub suite: PathBuf,
+    /// Make every warning about what a file states (a missing material library or texture, a
+    /// tensor no rigid body has, a likely placeholder tensor) an error, as the suite key
+    /// `strict = true` does.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 #[derive(Args)]

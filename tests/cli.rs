@@ -133,7 +133,13 @@ fn bad_meshes_and_urdfs_get_clear_errors() {
     .enumerate()
     {
         let name = format!("s{i}.toml");
-        std::fs::write(d.join(&name), suite(shape, path)).unwrap();
+        let mut text = suite(shape, path);
+        if path == "rod.urdf" {
+            // A tensor no rigid body has is refused when the suite asks for the file's as written
+            // (by default the geometry's moments stand in, with a warning: `real_files` below).
+            text += "inertia = \"as_written\"\n";
+        }
+        std::fs::write(d.join(&name), text).unwrap();
         fails_with(&["render", &name], d, &needles);
         // `scenes` loads every object as `render` and `label` would: found before any work.
         fails_with(&["scenes", &name], d, &needles);

@@ -125,6 +125,97 @@ fn the_bundled_panda_style_and_robotiq_style_hands_hold_a_5_cm_cube_and_not_a_12
 }
 
 #[test]
+fn a_pr2_style_hand_reads_its_pads_on_the_fingertip_links_and_holds_a_5_cm_cube() {
+    // Revolute jaws whose fingertips are links fixed to them (tests/fixtures/pr2_style_jaw.urdf):
+    // the arms' hinge ends, 16 mm apart, were read as the pads, so the hand looked 16 mm wide
+    // and a 5 cm cube was an approach collision.
+    let g = hand(&repo("tests/fixtures/pr2_style_jaw.toml"));
+    for f in &g.fingers {
+        assert!(f.pad_link.ends_with("_tip"), "pads on {:?}", f.pad_link);
+        assert_eq!(f.pad_shapes.len(), 2);
+    }
+    // The tip boxes' inner faces, by hand: 101 mm splayed at q = -0.1, about 5 mm closed.
+    let closed = g.opening_at([g.closed_q(0), g.closed_q(1)]);
+    assert!(
+        (g.max_opening_m - 0.101).abs() < 0.003 && closed < 0.01,
+        "{} .. {closed}",
+        g.max_opening_m
+    );
+    // The pads close on an arc about 11 cm from the hinge, and by virtual
+    // work press about the lever's 3 N·m / 0.11 m on a 5 cm object.
+    let (rise, _) = g.pad_rise_and_turn();
+    // (The point that touches moves 7 mm along the arc and 19 mm more as the 2 cm tip box turns
+    // from meeting with its top corner, splayed, to its bottom one, closed.)
+    assert!(rise.abs() < 0.03, "pads move {rise} m along the approach");
+    let f50 = g.pad_force_n(g.closure_at(0.05));
+    assert!(f50 > 20.0 && f50 < 40.0, "{f50} N at 50 mm");
+    let text = g.describe();
+    assert!(
+        text.contains("pads: 2 shape(s) on link \"left_tip\""),
+        "{text}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    holds_the_small_cube_not_the_large(&g, dir.path());
+}
+
+#[test]
+fn a_hand_whose_mesh_names_a_missing_material_library_loads() {
+    // PyBullet's Franka hand names `hand.obj.mtl`, which nobody ships: our Panda-style hand with
+    // the same stale line loads, holds the cube, and says what it could not read.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let meshes = d.join("meshes/collision");
+    std::fs::create_dir_all(&meshes).unwrap();
+    for f in ["hand.obj", "finger.obj"] {
+        let obj = std::fs::read_to_string(repo(&format!("robots/meshes/collision/{f}"))).unwrap();
+        std::fs::write(
+            meshes.join(f),
+            format!("mtllib {f}.mtl\nusemtl steel\n{obj}"),
+        )
+        .unwrap();
+    }
+    for f in ["panda_hand.toml", "panda_hand.urdf"] {
+        std::fs::copy(repo(&format!("robots/{f}")), d.join(f)).unwrap();
+    }
+    let g = hand(&d.join("panda_hand.toml"));
+    assert_eq!(g.warnings.len(), 2, "{:?}", g.warnings);
+    assert!(
+        g.warnings
+            .iter()
+            .any(|w| w.contains("hand.obj") && w.contains("mtllib")),
+        "{:?}",
+        g.warnings
+    );
+    assert!(g.describe().contains("warning: mesh"), "{}", g.describe());
+    holds_the_small_cube_not_the_large(&g, d);
+}
+
+#[test]
+fn a_pad_force_past_ten_times_the_lever_is_no_figure() {
+    // Jaws that splay until they stand square to the closing axis: there the pads stop closing
+    // as the hinge turns, and virtual work divides by nearly nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let urdf = std::fs::read_to_string(repo("tests/fixtures/pr2_style_jaw.urdf"))
+        .unwrap()
+        .replace("lower=\"-0.1\"", "lower=\"-1.2\"");
+    std::fs::write(d.join("pr2_style_jaw.urdf"), urdf).unwrap();
+    std::fs::copy(
+        repo("tests/fixtures/pr2_style_jaw.toml"),
+        d.join("splayed.toml"),
+    )
+    .unwrap();
+    let g = hand(&d.join("splayed.toml"));
+    let text = g.describe();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("pad force"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(line.contains("near a singular pose"), "{line}");
+    assert!(g.pad_force_n(0.0) > 10.0 * g.pad_force_rating_n(), "{line}");
+}
+
+#[test]
 fn the_real_robotiq_2f85_opens_85_mm_and_its_linkage_keeps_the_pads_parallel() {
     opens_and_keeps_the_pads_parallel(&hand(&repo("robots/robotiq_2f85_ros.toml")), 0.085);
 }

@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+mod common;
+
 use graspsim::render::{self, Camera, CameraFile, Frame};
 use graspsim::scene::{MeshCache, Suite, World};
 
@@ -443,6 +445,148 @@ fn a_urdf_inertial_origin_moves_the_settled_pose_as_pybullet_says() {
     }
 }
 
+/// A 5 × 5 × 5 cm box URDF of 0.1 kg stating `inertia`.
+fn box_urdf_stating(dir: &Path, name: &str, inertia: &str, size: [f32; 3], mass: f32) -> String {
+    let [x, y, z] = size;
+    std::fs::write(
+        dir.join(format!("{name}.urdf")),
+        format!(
+            r#"<robot name="{name}"><link name="{name}">
+  <inertial><mass value="{mass}"/><inertia {inertia} ixy="0" ixz="0" iyz="0"/></inertial>
+  <collision><geometry><box size="{x} {y} {z}"/></geometry></collision>
+</link></robot>"#
+        ),
+    )
+    .unwrap();
+    format!(
+        "\n[[scenes]]\nname = \"{name}\"\n[[scenes.objects]]\nshape = \"urdf\"\npath = \"{name}.urdf\"\n"
+    )
+}
+
+fn sorted_moments(world: &World) -> [f32; 3] {
+    let body = &world.physics.bodies[world.objects[0].body];
+    let mut m = body
+        .mass_properties()
+        .local_mprops
+        .principal_inertia()
+        .to_array();
+    m.sort_by(f32::total_cmp);
+    m
+}
+
+#[test]
+fn a_tensor_no_rigid_body_has_takes_the_geometrys_moments_with_a_warning_unless_asked() {
+    // PyBullet's random objects all state `ixx 1, iyy 1, izz 0`; PyBullet ignores a file's tensor
+    // unless asked, and so does graspsim's default where the tensor is impossible.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let impossible = r#"ixx="1" iyy="1" izz="0""#;
+    let mut toml = String::from("name = \"tensors\"\n");
+    toml += &box_urdf_stating(d, "cube", impossible, [0.05; 3], 0.1);
+    // The 0.8 mm plate graspsim simulated before the tensor check came in.
+    toml += &box_urdf_stating(d, "plate", impossible, [0.016, 0.016, 0.0008], 0.002);
+    let suite = suite_from(d, &toml);
+    let cache = MeshCache::default();
+    for k in 0..2 {
+        let w = checked_warnings(&suite, k, &cache);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("principal moments must all be positive")
+                && w[0].contains("geometry's moments")
+                && w[0].contains("as_written"),
+            "{w:?}"
+        );
+    }
+    let (world, _) = settle_and_render(&suite, 0, &cache);
+    // A 5 cm cube of 0.1 kg: m (a² + a²) / 12 on every axis, at the stated mass.
+    let want = 0.1 * 2.0 * 0.05f32.powi(2) / 12.0;
+    for m in sorted_moments(&world) {
+        assert!((m / want - 1.0).abs() < 1e-3, "{m} against {want}");
+    }
+    assert!((world.objects[0].mass_kg - 0.1).abs() < 1e-6);
+    let (plate, _) = settle_and_render(&suite, 1, &cache);
+    let up = plate.object_pose(0).rotation * rapier3d::math::Vector::Z;
+    assert!(up.z.abs() > 0.999, "the plate is not flat: {up:?}");
+    // Asked for as written: refused as before, naming the file and the tensor.
+    let as_written = suite_from(d, &toml.replacen("\n", "\ninertia = \"as_written\"\n", 1));
+    let err = World::build(&as_written, &as_written.scenes[0], &cache)
+        .err()
+        .expect("as_written refuses the tensor")
+        .to_string();
+    assert!(
+        err.contains("cube.urdf") && err.contains("principal moments must all be positive"),
+        "{err}"
+    );
+    // `from_geometry` on the object says so: no warning, the same moments.
+    let from_geometry = suite_from(
+        d,
+        &toml.replacen(
+            "path = \"cube.urdf\"\n",
+            "path = \"cube.urdf\"\ninertia = \"from_geometry\"\n",
+            1,
+        ),
+    );
+    assert!(checked_warnings(&from_geometry, 0, &cache).is_empty());
+    let (world, _) = settle_and_render(&from_geometry, 0, &cache);
+    assert!((sorted_moments(&world)[0] / want - 1.0).abs() < 1e-3);
+}
+
+#[test]
+fn a_placeholder_tensor_is_flagged_and_kept_unless_the_suite_says_from_geometry() {
+    // The same 1e-3 kg·m² on every axis whatever the object: a 66 g banana-sized box's own
+    // moments are 1.8e-5 to 1.9e-4, so the statement is 5 to 57 times too large.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut toml = String::from("name = \"placeholder\"\n");
+    let placeholder = r#"ixx="1e-3" iyy="1e-3" izz="1e-3""#;
+    toml += &box_urdf_stating(d, "banana", placeholder, [0.18, 0.04, 0.04], 0.066);
+    // A tensor close to the geometry's (the 5 cm cube's 4.2e-5) is not flagged.
+    toml += &box_urdf_stating(
+        d,
+        "real",
+        r#"ixx="4e-5" iyy="4.5e-5" izz="4e-5""#,
+        [0.05; 3],
+        0.1,
+    );
+    let suite = suite_from(d, &toml);
+    let cache = MeshCache::default();
+    let w = checked_warnings(&suite, 0, &cache);
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("banana.urdf")
+            && w[0].contains("placeholder")
+            && w[0].contains("from_geometry"),
+        "{w:?}"
+    );
+    assert!(checked_warnings(&suite, 1, &cache).is_empty());
+    // Taken as written (it is a rigid body's) ...
+    let (world, _) = settle_and_render(&suite, 0, &cache);
+    for m in sorted_moments(&world) {
+        assert!((m / 1e-3 - 1.0).abs() < 1e-3, "{m}");
+    }
+    // ... unless the suite says otherwise.
+    let fixed = suite_from(
+        d,
+        &toml.replacen("\n", "\ninertia = \"from_geometry\"\n", 1),
+    );
+    assert!(checked_warnings(&fixed, 0, &cache).is_empty());
+    let (world, _) = settle_and_render(&fixed, 0, &cache);
+    let m = sorted_moments(&world);
+    let smallest = 0.066 * 2.0 * 0.04f32.powi(2) / 12.0;
+    assert!((m[0] / smallest - 1.0).abs() < 1e-3, "{m:?}");
+    // `graspsim scenes` shows the flag; strict makes it an error.
+    let path = d.join("suite.toml");
+    std::fs::write(&path, &toml).unwrap();
+    let out = common::graspsim(&["scenes", "suite.toml"], d);
+    let listing = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && listing.contains("placeholder"),
+        "{listing}"
+    );
+    let out = common::graspsim(&["scenes", "suite.toml", "--strict"], d);
+    assert_eq!(out.status.code(), Some(1));
+}
+
 #[test]
 fn thin_parts_down_to_half_a_millimetre_settle_flat() {
     // (name, shape lines, thickness): a 16 × 16 × 0.8 mm plate, a card (dropped flat and, from
@@ -620,11 +764,238 @@ fn textured_and_multi_material_objs_render_as_they_look() {
             assert!(c[2] > c[0] + 60, "right half pixel {c:?}");
         }
     }
-    // A texture the MTL names that is not there: an error naming it.
+    // A texture the MTL names that is not there (a checkout without its large files): the object
+    // loads in its material's Kd, with one warning naming the texture; `strict` makes it an error.
     std::fs::remove_file(dir.path().join("checker.png")).unwrap();
-    let err = World::build(&suite, &suite.scenes[0], &cache)
+    let warnings = checked_warnings(&suite, 0, &cache);
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].contains("checker.png") && warnings[0].contains("Kd"),
+        "{warnings:?}"
+    );
+    let plain = top(0);
+    let white = plain
+        .iter()
+        .filter(|(c, _)| c.iter().all(|v| *v > 150))
+        .count();
+    assert!(white > plain.len() * 9 / 10, "{white} of {}", plain.len());
+    let strict = suite_from(dir.path(), &toml.replacen("\n", "\nstrict = true\n", 1));
+    let err = World::build(&strict, &strict.scenes[0], &cache)
         .err()
         .unwrap()
         .to_string();
-    assert!(err.contains("checker.png"), "{err}");
+    assert!(
+        err.contains("checker.png") && err.contains("strict"),
+        "{err}"
+    );
+}
+
+/// The warnings an object's files raise, as `graspsim scenes` lists them.
+fn checked_warnings(suite: &Suite, scene: usize, cache: &MeshCache) -> Vec<String> {
+    let s = &suite.scenes[scene];
+    graspsim::scene::world::CheckedObject::new(suite, s, &s.objects[0], cache)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .warnings
+}
+
+#[test]
+fn an_obj_naming_a_missing_material_library_loads_in_its_colour_with_one_warning() {
+    // Exporters leave stale `mtllib` lines (PyBullet's Franka hand names `hand.obj.mtl`, which
+    // nobody ships): a collision mesh's look does not matter, and a visual one takes its colour.
+    let dir = tempfile::tempdir().unwrap();
+    write_box_obj(dir.path(), "stale", true);
+    std::fs::remove_file(dir.path().join("stale.mtl")).unwrap();
+    let toml = "name = \"stale\"\n[[scenes]]\nname = \"s\"\n[[scenes.objects]]\nshape = \"mesh\"\n\
+                path = \"stale.obj\"\ncollision = \"hull\"\ncolor = [0.1, 0.7, 0.2]\n";
+    let suite = suite_from(dir.path(), toml);
+    let cache = MeshCache::default();
+    let warnings = checked_warnings(&suite, 0, &cache);
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].contains("stale.obj") && warnings[0].contains("mtllib"),
+        "{warnings:?}"
+    );
+    let (world, frame) = settle_and_render(&suite, 0, &cache);
+    let t = world.object_pose(0).translation;
+    let [u, v] = frame.camera.world_to_pixel(t.x, t.y);
+    let c = frame.rgb.get_pixel(u.round() as u32, v.round() as u32).0;
+    assert!(c[1] > c[0] + 60 && c[1] > c[2] + 60, "{c:?}");
+    // `graspsim scenes` lists it; `--strict` refuses the suite, naming the file.
+    let path = dir.path().join("suite.toml");
+    let out = common::graspsim(&["scenes", path.to_str().unwrap()], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let listing = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        listing.contains("warning:") && listing.contains("stale.obj"),
+        "{listing}"
+    );
+    let out = common::graspsim(&["scenes", path.to_str().unwrap(), "--strict"], dir.path());
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("stale.obj") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_colour_the_suite_states_wins_over_the_material_the_file_carries() {
+    // A scanner's export in Blender's default grey (Kd 0.8) given a blue `color`: blue, as the
+    // order of defaults says (suite over file over graspsim's defaults); without `color` the
+    // file's materials show.
+    let dir = tempfile::tempdir().unwrap();
+    write_box_obj(dir.path(), "halves", true);
+    std::fs::write(
+        dir.path().join("halves.mtl"),
+        "newmtl first\nKd 0.8 0.8 0.8\nnewmtl second\nKd 0.8 0.8 0.8\n",
+    )
+    .unwrap();
+    let object =
+        "[[scenes.objects]]\nshape = \"mesh\"\npath = \"halves.obj\"\ncollision = \"hull\"\n";
+    let toml = format!(
+        "name = \"colours\"\n[[scenes]]\nname = \"stated\"\n{object}color = [0.2, 0.3, 0.8]\n\
+         [[scenes]]\nname = \"file\"\n{object}"
+    );
+    let suite = suite_from(dir.path(), &toml);
+    let cache = MeshCache::default();
+    let middle = |k: usize| {
+        let (world, frame) = settle_and_render(&suite, k, &cache);
+        let t = world.object_pose(0).translation;
+        let [u, v] = frame.camera.world_to_pixel(t.x + 0.01, t.y);
+        frame
+            .rgb
+            .get_pixel(u.round() as u32, v.round() as u32)
+            .0
+            .map(i32::from)
+    };
+    let stated = middle(0);
+    assert!(stated[2] > stated[0] + 60, "stated colour: {stated:?}");
+    let file = middle(1);
+    assert!(
+        (file[2] - file[0]).abs() < 30 && file[0] > 120,
+        "the file's grey: {file:?}"
+    );
+}
+
+/// The eight corners and twelve triangles of a 4 cm cube (corner at the origin).
+fn cube_mesh() -> (Vec<[f32; 3]>, Vec<[usize; 3]>) {
+    let a = 0.04;
+    let v = vec![
+        [0.0, 0.0, 0.0],
+        [a, 0.0, 0.0],
+        [a, a, 0.0],
+        [0.0, a, 0.0],
+        [0.0, 0.0, a],
+        [a, 0.0, a],
+        [a, a, a],
+        [0.0, a, a],
+    ];
+    let f = vec![
+        [0, 2, 1],
+        [0, 3, 2],
+        [4, 5, 6],
+        [4, 6, 7],
+        [0, 1, 5],
+        [0, 5, 4],
+        [1, 2, 6],
+        [1, 6, 5],
+        [2, 3, 7],
+        [2, 7, 6],
+        [3, 0, 4],
+        [3, 4, 7],
+    ];
+    (v, f)
+}
+
+#[test]
+fn files_other_simulators_load_load_here_with_a_stated_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (v, mut f) = cube_mesh();
+    // A binary STL with zero-area triangles (two corners the same, all three the same), as
+    // exporters write for slivers: they carry no surface and are ignored.
+    f.extend([[0, 0, 1], [2, 2, 2]]);
+    let mut stl = vec![0u8; 80];
+    stl.extend((f.len() as u32).to_le_bytes());
+    for t in &f {
+        stl.extend([0f32; 3].iter().flat_map(|c| c.to_le_bytes()));
+        for &i in t {
+            stl.extend(v[i].iter().flat_map(|c| c.to_le_bytes()));
+        }
+        stl.extend([0u8; 2]);
+    }
+    std::fs::write(d.join("slivers.stl"), stl).unwrap();
+    // An OBJ with relative (negative) indices and no normals.
+    let mut obj = String::from("o cube\n");
+    for p in &v {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    for t in &cube_mesh().1 {
+        obj += &format!(
+            "f {} {} {}\n",
+            t[0] as i32 - 8,
+            t[1] as i32 - 8,
+            t[2] as i32 - 8
+        );
+    }
+    std::fs::write(d.join("relative.obj"), obj).unwrap();
+    // An articulated URDF (a box with a capsule lid on a continuous hinge), its colour a
+    // `<material>` named at the top: the box alone, with a warning naming what was left out.
+    std::fs::write(
+        d.join("lidded.urdf"),
+        r#"<robot name="lidded"><material name="red"><color rgba="0.9 0.1 0.1 1"/></material>
+<link name="base"><visual><geometry><box size="0.05 0.05 0.05"/></geometry><material name="red"/></visual>
+<collision><geometry><box size="0.05 0.05 0.05"/></geometry></collision></link>
+<link name="lid"><collision><geometry><capsule radius="0.01" length="0.05"/></geometry></collision></link>
+<joint name="hinge" type="continuous"><parent link="base"/><child link="lid"/><origin xyz="0 0 0.04"/><axis xyz="1 0 0"/></joint>
+</robot>"#,
+    )
+    .unwrap();
+    // A capsule link: URDF's capsule is along z, `length` its straight part.
+    std::fs::write(
+        d.join("capsule.urdf"),
+        r#"<robot name="c"><link name="c"><collision><geometry><capsule radius="0.015" length="0.06"/></geometry></collision></link></robot>"#,
+    )
+    .unwrap();
+    let mut toml = String::from("name = \"readings\"\n");
+    for (shape, path) in [
+        ("mesh", "slivers.stl"),
+        ("mesh", "relative.obj"),
+        ("urdf", "lidded.urdf"),
+        ("urdf", "capsule.urdf"),
+    ] {
+        toml += &format!(
+            "[[scenes]]\nname = \"{path}\"\n[[scenes.objects]]\nshape = \"{shape}\"\npath = \"{path}\"\n"
+        );
+        if shape == "mesh" {
+            toml += "collision = \"hull\"\n";
+        }
+    }
+    toml += "roll_deg = 90.0\n";
+    let suite = suite_from(d, &toml);
+    let cache = MeshCache::default();
+    for k in 0..2 {
+        assert!(checked_warnings(&suite, k, &cache).is_empty());
+        let (world, _) = settle_and_render(&suite, k, &cache);
+        // The 4 cm cube at 500 kg/m³: 32 g.
+        assert!((world.objects[0].mass_kg - 0.032).abs() < 1e-4, "scene {k}");
+    }
+    let w = checked_warnings(&suite, 2, &cache);
+    assert!(
+        w.len() == 1 && w[0].contains("\"lid\"") && w[0].contains("hinge"),
+        "{w:?}"
+    );
+    let (world, frame) = settle_and_render(&suite, 2, &cache);
+    let t = world.object_pose(0).translation;
+    assert!(t.z < 0.03, "the lid was built in: {t:?}");
+    let [u, px_v] = frame.camera.world_to_pixel(t.x, t.y);
+    let c = frame.rgb.get_pixel(u.round() as u32, px_v.round() as u32).0;
+    assert!(c[0] > c[1] + 80, "the named material's red: {c:?}");
+    let (world, _) = settle_and_render(&suite, 3, &cache);
+    // Laid on its side: its radius up.
+    assert!((world.object_pose(0).translation.z - 0.015).abs() < 0.002);
 }

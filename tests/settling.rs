@@ -114,3 +114,32 @@ fn a_pear_made_of_vhacd_hulls_comes_to_rest_in_every_placement() {
         assert!(r.at_rest && r.fell_off.is_empty(), "placed {p}: {r:?}");
     }
 }
+
+#[test]
+fn a_bent_object_of_six_convex_parts_comes_to_rest_in_every_placement() {
+    // A banana-like object of our own (tests/fixtures/bent_parts.obj): 18 cm along a bent axis,
+    // six convex parts, 92 vertices, 66 g. A scanned banana decomposed by VHACD was still
+    // moving at the settle limit in all of three placements.
+    let fixture =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bent_parts.obj");
+    let placements = [
+        "yaw_deg = 0.0",
+        "yaw_deg = 70.0",
+        "yaw_deg = 160.0",
+        "roll_deg = 90.0",
+        "roll_deg = -90.0\nyaw_deg = 30.0",
+        "roll_deg = 180.0",
+    ];
+    let mut toml = String::from("name = \"bent\"\n");
+    for (k, p) in placements.iter().enumerate() {
+        toml += &format!(
+            "[[scenes]]\nname = \"bent-{k}\"\n[[scenes.objects]]\nshape = \"mesh\"\n\
+             path = {:?}\ncollision = \"parts\"\nmass_kg = 0.066\nfriction = 0.5\n{p}\n",
+            fixture.display().to_string()
+        );
+    }
+    for (k, p) in placements.iter().enumerate() {
+        let (_, r) = settle(&toml, k);
+        assert!(r.at_rest && r.fell_off.is_empty(), "placed {p}: {r:?}");
+    }
+}

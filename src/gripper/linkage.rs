@@ -107,7 +107,12 @@ pub fn pad_body(f: &FingerSpec) -> usize {
 /// The pad body's pose in the palm frame at finger joint value `q`, and its shapes.
 pub fn pad_at(f: &FingerSpec, q: f32) -> (Pose, &[(Pose, SharedShape)]) {
     let i = pad_body(f);
-    (body_poses(f, q)[i], body_shapes(f)[i])
+    let shapes = if i == 0 {
+        f.pad_shapes.as_slice()
+    } else {
+        body_shapes(f)[i]
+    };
+    (body_poses(f, q)[i], shapes)
 }
 
 /// Whether body `a` hangs directly from body `b` (or the other way).

@@ -125,6 +125,12 @@ pub struct FingerSpec {
     pub open_q: f32,
     pub closed_q: f32,
     pub shapes: Vec<(Pose, SharedShape)>,
+    /// The shapes of `shapes` that grip (what the opening is measured between): all of them
+    /// for a finger of one shape; a fingertip link's where one is fixed to the jaw; a hinged
+    /// jaw's outermost where it has an arm and a pad.
+    pub pad_shapes: Vec<(Pose, SharedShape)>,
+    /// The link `pad_shapes` belong to.
+    pub pad_link: String,
     pub mass_kg: f32,
     /// `q = multiplier × q₀ + offset` of finger 0's joint, where this finger's joint `<mimic>`s
     /// it (revolute hands follow it exactly; parallel jaws by fraction of travel, as before).
@@ -175,6 +181,9 @@ pub struct Gripper {
     pub friction: f32,
     /// The files it was loaded from besides its config: the URDF and the meshes it names.
     pub files: Vec<PathBuf>,
+    /// What its files state that could not be used (a mesh's missing material library), each
+    /// naming the file and what was used instead.
+    pub warnings: Vec<String>,
 }
 
 /// A gripper's bodies and joints inside one world.
@@ -265,6 +274,9 @@ impl Gripper {
                 &robot, &urdf_path, &packages,
             ))
             .collect();
+        for w in &g.warnings {
+            crate::util::warn_once(w);
+        }
         Ok(g)
     }
 
@@ -411,58 +423,64 @@ impl Gripper {
         // One rigid body's shapes from `root` through fixed joints, and the linkage joints met
         // on the way (with their origins in `root`'s frame), where further bodies hang.
         type Boundary<'a> = Vec<(&'a urdf_rs::Joint, Pose)>;
-        let collect_group =
-            |root: &str| -> Result<(Vec<(Pose, SharedShape)>, Boundary), GripperError> {
-                let mut shapes = Vec::new();
-                let mut boundary = Vec::new();
-                let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
-                // A malformed URDF may loop; every link is taken once.
-                let mut seen: HashSet<String> = HashSet::new();
-                while let Some((name, pose)) = stack.pop() {
-                    if !seen.insert(name.clone()) {
+        let load_warnings = std::cell::RefCell::new(Vec::<String>::new());
+        let collect_group = |root: &str| -> Result<
+            (Vec<(Pose, SharedShape)>, Boundary, LinkShapes),
+            GripperError,
+        > {
+            let mut shapes = Vec::new();
+            let mut boundary = Vec::new();
+            let mut by_link = LinkShapes::new();
+            let mut stack = vec![(root.to_string(), Pose::IDENTITY)];
+            // A malformed URDF may loop; every link is taken once.
+            let mut seen: HashSet<String> = HashSet::new();
+            while let Some((name, pose)) = stack.pop() {
+                if !seen.insert(name.clone()) {
+                    continue;
+                }
+                let link = links.get(name.as_str()).ok_or_else(|| {
+                    config_err(
+                        config_path,
+                        format!(
+                            "{}: a joint names link {name:?}, which it does not define",
+                            urdf_path.display()
+                        ),
+                    )
+                })?;
+                let first = shapes.len();
+                for c in &link.collision {
+                    let (parts, mesh) =
+                        geometry_shapes(&c.geometry, urdf_path, packages, mesh_collision, cache)?;
+                    if let Some(m) = mesh {
+                        load_warnings.borrow_mut().extend(m.warnings);
+                    }
+                    let p = pose * urdf_pose(&c.origin);
+                    shapes.extend(parts.into_iter().map(|s| (p, s)));
+                }
+                if shapes.len() > first {
+                    by_link.push((name.clone(), first..shapes.len()));
+                }
+                for j in children.get(name.as_str()).into_iter().flatten() {
+                    if linkage.contains_key(j.name.as_str()) {
+                        boundary.push((*j, pose * urdf_pose(&j.origin)));
                         continue;
                     }
-                    let link = links.get(name.as_str()).ok_or_else(|| {
-                        config_err(
-                            config_path,
-                            format!(
-                                "{}: a joint names link {name:?}, which it does not define",
-                                urdf_path.display()
-                            ),
-                        )
-                    })?;
-                    for c in &link.collision {
-                        let (parts, _) = geometry_shapes(
-                            &c.geometry,
-                            urdf_path,
-                            packages,
-                            mesh_collision,
-                            cache,
-                        )?;
-                        let p = pose * urdf_pose(&c.origin);
-                        shapes.extend(parts.into_iter().map(|s| (p, s)));
-                    }
-                    for j in children.get(name.as_str()).into_iter().flatten() {
-                        if linkage.contains_key(j.name.as_str()) {
-                            boundary.push((*j, pose * urdf_pose(&j.origin)));
-                            continue;
-                        }
-                        if !finger_set.contains(j.name.as_str())
-                            && links.contains_key(j.child.link.as_str())
-                        {
-                            if j.joint_type != urdf_rs::JointType::Fixed {
-                                tracing::warn!(
+                    if !finger_set.contains(j.name.as_str())
+                        && links.contains_key(j.child.link.as_str())
+                    {
+                        if j.joint_type != urdf_rs::JointType::Fixed {
+                            tracing::warn!(
                                 "joint {:?} below the palm is not a finger joint: held fixed at 0",
                                 j.name
                             );
-                            }
-                            stack.push((j.child.link.clone(), pose * urdf_pose(&j.origin)));
                         }
+                        stack.push((j.child.link.clone(), pose * urdf_pose(&j.origin)));
                     }
                 }
-                Ok((shapes, boundary))
-            };
-        let (palm_shapes, palm_boundary) = collect_group(&config.palm_link)?;
+            }
+            Ok((shapes, boundary, by_link))
+        };
+        let (palm_shapes, palm_boundary, _) = collect_group(&config.palm_link)?;
         // Where each finger joint sits relative to the palm: walk up from its parent link.
         let parent_of: HashMap<&str, &urdf_rs::Joint> = robot
             .joints
@@ -532,8 +550,9 @@ impl Gripper {
                     format!("finger joint {name:?} has no travel (limits {lo}..{hi}): zero stroke"),
                 ));
             }
-            let (mut shapes, boundary) = collect_group(&j.child.link)?;
+            let (mut shapes, boundary, by_link) = collect_group(&j.child.link)?;
             finger_boundaries.push(boundary);
+            let (pad_link, pads) = pad_shape_indices(&shapes, &by_link, motion, axis.normalize());
             // Shapes are in the child link's frame; the finger body sits at the joint origin.
             if shapes.is_empty() {
                 return Err(config_err(
@@ -545,6 +564,7 @@ impl Gripper {
             for (p, _) in shapes.iter_mut() {
                 *p = Pose::from_rotation(rot_back) * *p;
             }
+            let pad_shapes = pads.iter().map(|&k| shapes[k].clone()).collect();
             let mass = links[j.child.link.as_str()].inertial.mass.value as f32;
             let mimic = match &j.mimic {
                 Some(m) if m.joint == finger_names[0] => {
@@ -575,6 +595,8 @@ impl Gripper {
                 open_q: lo,
                 closed_q: hi,
                 shapes,
+                pad_shapes,
+                pad_link,
                 mass_kg: if mass.is_finite() && mass > 0.0 {
                     mass
                 } else {
@@ -627,7 +649,7 @@ impl Gripper {
                 origin.translation,
                 origin.rotation * Rotation::from_rotation_arc(Vector::X, axis.normalize()),
             );
-            let (mut shapes, boundary) = collect_group(&j.child.link)?;
+            let (mut shapes, boundary, _) = collect_group(&j.child.link)?;
             let rot_back = Pose::from_rotation(frame.rotation.inverse() * origin.rotation);
             for (p, _) in shapes.iter_mut() {
                 *p = rot_back * *p;
@@ -727,6 +749,13 @@ impl Gripper {
             max_opening_m: 0.0,
             friction: 1.0,
             files: Vec::new(),
+            warnings: {
+                // Once a file: both fingers load the same mesh.
+                let mut seen = HashSet::new();
+                let mut w = load_warnings.into_inner();
+                w.retain(|m| seen.insert(m.clone()));
+                w
+            },
         };
         if let Some(mu) = g.config.pad_friction {
             if !(mu.is_finite() && mu >= 0.0) {
@@ -1195,6 +1224,25 @@ impl Gripper {
         self.max_force_n / (0.5 * dw.abs() / dq).max(1e-6)
     }
 
+    /// What a hinge's motor limit gives at finger 0's pads by the lever alone (the limit over the
+    /// pads' distance from the hinge): the scale a virtual-work figure is checked against. A
+    /// slider's limit is its pad force.
+    pub fn pad_force_rating_n(&self) -> f32 {
+        let f = &self.fingers[0];
+        if f.motion == FingerMotion::Prismatic || !f.links.is_empty() {
+            return self.max_force_n;
+        }
+        let centre = f
+            .pad_shapes
+            .iter()
+            .map(|(p, s)| s.compute_aabb(p).center())
+            .sum::<Vector>()
+            / f.pad_shapes.len().max(1) as f32;
+        // The body frame's x is the hinge's axis.
+        let arm = Vector::new(0.0, centre.y, centre.z).length();
+        self.max_force_n / arm.max(1e-3)
+    }
+
     /// The closure (0 open, 1 closed) a grasp opened `opening_m` starts from: a slider's in
     /// proportion to the stroke, a hinge's where its pads are that far apart.
     pub fn closure_for(&self, opening_m: f32) -> f32 {
@@ -1300,6 +1348,51 @@ impl Gripper {
 }
 
 /// Every link at or below `link` in the URDF's tree (each once, however malformed the tree).
+/// The shapes of one rigid body, link by link: each link's name and range in the body's shapes.
+type LinkShapes = Vec<(String, std::ops::Range<usize>)>;
+
+/// How far apart in reach (from a hinge's axis) a jaw's shapes may be and both count as pads.
+const PAD_BAND_M: f32 = 0.01;
+
+/// Which of a one-body finger's `shapes` (in its child link's frame, the joint at the origin
+/// moving along or about `axis`) grip, and their link. A fingertip link fixed to the jaw
+/// (PR2-style hands) holds the pads: of the body's links, the one whose shapes reach farthest
+/// from the joint. On a hinged jaw of an arm and a pad, the pads are the shapes reaching within
+/// [`PAD_BAND_M`] of the farthest: the arm's hinge end would otherwise be taken for the inner
+/// face once the jaws splay.
+fn pad_shape_indices(
+    shapes: &[(Pose, SharedShape)],
+    by_link: &LinkShapes,
+    motion: FingerMotion,
+    axis: Vector,
+) -> (String, Vec<usize>) {
+    let reach = |k: usize| {
+        let (p, s) = &shapes[k];
+        let c = s.compute_aabb(p).center();
+        match motion {
+            FingerMotion::Revolute => (c - axis * c.dot(axis)).length(),
+            FingerMotion::Prismatic => c.length(),
+        }
+    };
+    let mean_reach =
+        |r: &std::ops::Range<usize>| r.clone().map(reach).sum::<f32>() / r.len().max(1) as f32;
+    let (link, tip) = by_link
+        .iter()
+        .max_by(|a, b| mean_reach(&a.1).total_cmp(&mean_reach(&b.1)))
+        .cloned()
+        .unwrap_or_default();
+    let ks: Vec<usize> = tip.collect();
+    let ks = if motion == FingerMotion::Revolute && by_link.len() == 1 && ks.len() > 1 {
+        let far = ks.iter().map(|&k| reach(k)).fold(0.0, f32::max);
+        ks.into_iter()
+            .filter(|&k| reach(k) >= far - PAD_BAND_M)
+            .collect()
+    } else {
+        ks
+    };
+    (link, ks)
+}
+
 fn links_below<'a>(robot: &'a urdf_rs::Robot, link: &'a str) -> HashSet<&'a str> {
     let mut all = HashSet::new();
     let mut stack = vec![link];

@@ -5,8 +5,12 @@ use image::RgbImage;
 use rapier3d::math::{Pose, Vector};
 use rapier3d::prelude::SharedShape;
 
-use super::{FingerMotion, Gripper};
+use super::{linkage, FingerMotion, Gripper};
 use crate::draw;
+
+/// How many times the lever's force a virtual-work pad force may be before it is called a
+/// singular pose's artefact rather than a figure.
+const PAD_FORCE_SANITY: f32 = 10.0;
 
 impl Gripper {
     /// The conventions and figures read from the config and the URDF.
@@ -71,14 +75,40 @@ impl Gripper {
             rise.abs() * 1000.0,
             turn.to_degrees()
         );
+        for (i, f) in self.fingers.iter().enumerate() {
+            let (link, n) = match linkage::pad_body(f) {
+                0 => (f.pad_link.as_str(), f.pad_shapes.len()),
+                b => (f.links[b - 1].joint.as_str(), f.links[b - 1].shapes.len()),
+            };
+            let whose = if linkage::pad_body(f) == 0 {
+                "link"
+            } else {
+                "the body of joint"
+            };
+            s += &format!("finger {i}'s pads: {n} shape(s) on {whose} {link:?}\n");
+        }
         if self.fingers[0].motion == FingerMotion::Revolute {
+            let rating = self.pad_force_rating_n();
+            // Near a pose where the pads stop closing (a jaw square to the closing axis) virtual
+            // work divides by nearly nothing: a figure far past the lever's is no figure.
+            let figure = |closure: f32| {
+                let f = self.pad_force_n(closure);
+                if f > PAD_FORCE_SANITY * rating {
+                    "— (near a singular pose)".to_string()
+                } else {
+                    format!("{f:.0} N")
+                }
+            };
             s += &format!(
-                "pad force at the motor limit: {:.0} N open, {:.0} N at 50 mm, {:.0} N at 20 mm \
-                 (by virtual work)\n",
-                self.pad_force_n(0.0),
-                self.pad_force_n(self.closure_at(0.05)),
-                self.pad_force_n(self.closure_at(0.02)),
+                "pad force at the motor limit: {} open, {} at 50 mm, {} at 20 mm (by virtual \
+                 work; {rating:.0} N by the lever alone)\n",
+                figure(0.0),
+                figure(self.closure_at(0.05)),
+                figure(self.closure_at(0.02)),
             );
+        }
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
         }
         if self.fingers.iter().any(|f| !f.links.is_empty()) {
             for (i, f) in self.fingers.iter().enumerate() {

@@ -40,11 +40,16 @@ impl Prepared {
     pub fn settle_line(&self) -> String {
         let s = &self.settle;
         format!(
-            "{} object(s) settled in {:.2} s{}{}{}{}",
+            "{} object(s) settled in {:.2} s{}{}{}{}{}",
             self.world.objects.len(),
             s.time_s,
             if s.at_rest { "" } else { " (still moving)" },
             if s.assisted { " (damped)" } else { "" },
+            if s.unclustered {
+                " (contacts solved part by part)"
+            } else {
+                ""
+            },
             if s.tipped.is_empty() {
                 String::new()
             } else {

@@ -186,7 +186,9 @@ impl World {
                 })
                 .collect()
         };
-        self.settle(p);
+        // The arrangement's own settles keep rapier's clustering whatever happens: a scene's last
+        // settle decides whether it settles again part by part (`World::settle`).
+        self.settle_round(p);
         for _ in 0..PILE_REDROPS {
             let out = outside(self);
             if out.is_empty() {
@@ -205,7 +207,7 @@ impl World {
                     .fold(0.0, f32::max);
                 self.drop_onto(b, top, bodies, p);
             }
-            self.settle(p);
+            self.settle_round(p);
         }
         let gone = outside(self);
         let out: Vec<usize> = self

@@ -50,6 +50,9 @@ pub struct TriMeshData {
     pub part_starts: Vec<usize>,
     /// How it looks, where the file says (an OBJ's MTL materials).
     pub surface: Option<Surface>,
+    /// What the file states that could not be used and what was used instead (a material
+    /// library or texture that is named but missing), each naming the file.
+    pub warnings: Vec<String>,
 }
 
 /// A mesh's look from its OBJ materials: each triangle's material, and texture coordinates per
@@ -179,31 +182,46 @@ fn load_obj(path: &Path) -> Result<TriMeshData, SceneError> {
     };
     let (models, materials) =
         tobj::load_obj(path, &opts).map_err(|e| mesh_err(path, format!("cannot read OBJ: {e}")))?;
-    let materials = materials.map_err(|e| {
-        mesh_err(
-            path,
-            format!("cannot read its material library (mtllib): {e}"),
-        )
-    })?;
+    // A collision mesh's look does not matter and exporters leave stale `mtllib` lines: a
+    // material library or texture that cannot be read is a warning, and the object its own colour.
+    let mut warnings = Vec::new();
+    let materials = materials.unwrap_or_else(|e| {
+        warnings.push(format!(
+            "mesh {}: its material library (mtllib) cannot be read ({e}); it takes the object's \
+             colour instead",
+            path.display()
+        ));
+        Vec::new()
+    });
     let dir = path.parent().unwrap_or(Path::new("."));
     let materials = materials
         .iter()
         .map(|m| {
             let texture = match m.diffuse_texture.as_deref() {
-                Some(name) => Some(std::sync::Arc::new(load_texture(path, &dir.join(name))?)),
+                Some(name) => match load_texture(path, &dir.join(name)) {
+                    Ok(t) => Some(std::sync::Arc::new(t)),
+                    Err(e) => {
+                        warnings.push(format!(
+                            "{e}; material {:?} takes its diffuse colour (Kd) instead",
+                            m.name
+                        ));
+                        None
+                    }
+                },
                 None => None,
             };
-            Ok(SurfaceMaterial {
+            SurfaceMaterial {
                 diffuse: m.diffuse.unwrap_or([0.8; 3]).map(|c| c.clamp(0.0, 1.0)),
                 texture,
-            })
+            }
         })
-        .collect::<Result<Vec<_>, SceneError>>()?;
+        .collect::<Vec<_>>();
     let mut data = TriMeshData {
         vertices: Vec::new(),
         indices: Vec::new(),
         part_starts: Vec::new(),
         surface: None,
+        warnings,
     };
     let mut triangle_material = Vec::new();
     let mut uv = Vec::new();
@@ -274,6 +292,7 @@ fn load_stl(path: &Path) -> Result<TriMeshData, SceneError> {
             .collect(),
         part_starts: vec![0],
         surface: None,
+        warnings: Vec::new(),
     })
 }
 

@@ -88,6 +88,8 @@ pub struct ObjectDef {
     pub friction: f32,
     /// The centre of mass's offset from where the shape puts it, in the object's frame.
     pub com_offset_m: [f32; 3],
+    /// Where an object URDF's moments come from.
+    pub inertia: InertiaSource,
 }
 
 /// The physical make-up of an object in its own frame.
@@ -100,18 +102,46 @@ pub struct ObjectGeometry {
     pub color: Option<[f32; 3]>,
     /// What the file states of its mass (an object URDF's `<inertial>`).
     pub inertial: Option<DeclaredInertial>,
+    /// What its files state that could not be used, and what was used instead.
+    pub warnings: Vec<String>,
 }
 
 /// An object file's own statement of its mass properties, in the object's frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DeclaredInertial {
     pub mass_kg: f32,
     /// The centre of mass (the inertial `<origin>`'s xyz).
     pub com_m: Vector,
-    /// The whole statement when it has a tensor (the stated one turned by the origin's rpy,
-    /// diagonalised when the file was read); `None` where the file states none (all six entries
-    /// zero): the geometry's moments about `com_m`.
-    pub mass_properties: Option<rapier3d::parry::mass_properties::MassProperties>,
+    pub tensor: StatedTensor,
+    /// The file it was read from, for messages.
+    pub path: PathBuf,
+}
+
+/// The inertia tensor an `<inertial>` states.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StatedTensor {
+    /// All six entries zero: none stated (the geometry's moments about the centre of mass).
+    None,
+    /// A rigid body's tensor, turned by the origin's rpy and diagonalised when the file was read.
+    Valid(rapier3d::parry::mass_properties::MassProperties),
+    /// A tensor no rigid body has (PyBullet's random objects state `ixx 1, iyy 1, izz 0`): what
+    /// is wrong with it, naming its entries.
+    Impossible(String),
+}
+
+/// Where an object URDF's moments of inertia come from (suite or object key `inertia`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InertiaSource {
+    /// The stated tensor where a rigid body could have it, else the geometry's moments about the
+    /// stated centre of mass, with a warning: what PyBullet does unless asked otherwise.
+    #[default]
+    Auto,
+    /// The stated tensor; one no rigid body has is an error.
+    AsWritten,
+    /// The geometry's moments at the stated mass about the stated centre of mass, whatever the
+    /// file states.
+    FromGeometry,
 }
 
 fn positive(v: f32, field: &str) -> Result<f32, String> {
@@ -279,6 +309,7 @@ impl ObjectDef {
             mass,
             friction,
             com_offset_m,
+            inertia: spec.inertia.unwrap_or_default(),
         })
     }
 
@@ -296,6 +327,7 @@ impl ObjectDef {
             surface: None,
             color: None,
             inertial: None,
+            warnings: Vec::new(),
         };
         Ok(match &self.shape {
             Shape::Box { size_m } => plain(SharedShape::cuboid(
@@ -334,6 +366,7 @@ impl ObjectDef {
                 surface: None,
                 color: None,
                 inertial: None,
+                warnings: Vec::new(),
             },
             Shape::Mesh {
                 path,
@@ -349,6 +382,7 @@ impl ObjectDef {
                     surface: m.surface.clone().map(std::sync::Arc::new),
                     color: None,
                     inertial: None,
+                    warnings: m.warnings.clone(),
                 }
             }
             Shape::Urdf { path, collision } => urdf_object::load(path, *collision, cache)?,

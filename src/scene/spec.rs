@@ -35,6 +35,13 @@ pub struct SuiteSpec {
     /// overrides it); none when absent.
     #[serde(default)]
     pub uncertainty: Option<UncertaintySpec>,
+    /// Every object's `inertia` where it states none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<super::object::InertiaSource>,
+    /// What a file states that graspsim cannot use (a missing material library or texture, a
+    /// tensor no rigid body has, a likely placeholder tensor) is an error, not a warning.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub strict: bool,
     #[serde(default)]
     pub scenes: Vec<SceneSpec>,
 }
@@ -673,6 +680,10 @@ pub struct ObjectSpec {
     /// bottle's liquid low, a hammer's head), metres.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub com_offset_m: Option<[f32; 3]>,
+    /// urdf: where its moments of inertia come from (`as_written`, `from_geometry`; default the
+    /// stated tensor where a rigid body could have it, else the geometry's, with a warning).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<super::object::InertiaSource>,
 }
 
 /// A suite's `[uncertainty]`: a preset and any of its figures overridden, how many samples a

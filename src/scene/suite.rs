@@ -356,8 +356,13 @@ impl Suite {
             }
             let mut objects = Vec::with_capacity(specs.len());
             for (oi, (o, fam)) in specs.iter().enumerate() {
-                let def = ObjectDef::from_spec(o, &dir, &format!("object-{oi}"), fam.as_deref())
-                    .map_err(|m| invalid(format!("{ctx}, object {oi}"), m.0))?;
+                let mut def =
+                    ObjectDef::from_spec(o, &dir, &format!("object-{oi}"), fam.as_deref())
+                        .map_err(|m| invalid(format!("{ctx}, object {oi}"), m.0))?;
+                // The object's own key over the suite's.
+                if o.inertia.is_none() {
+                    def.inertia = spec.inertia.unwrap_or_default();
+                }
                 objects.push(def);
             }
             scenes.push(Scene {
@@ -564,6 +569,9 @@ pub fn describe(suite: &Suite, cache: &super::MeshCache) -> Result<String, Scene
                 o.position_m[1],
                 o.rpy_deg[2]
             ));
+            for w in &checked.warnings {
+                s.push_str(&format!("          warning: {w}\n"));
+            }
         }
     }
     Ok(s)

@@ -9,7 +9,7 @@ use rapier3d_urdf::urdf_rs;
 
 use super::mass;
 use super::mesh::{self, MeshCache, MeshCollision};
-use super::object::{cylinder_hull, rpy_rotation, DeclaredInertial, ObjectGeometry};
+use super::object::{cylinder_hull, rpy_rotation, DeclaredInertial, ObjectGeometry, StatedTensor};
 use super::SceneError;
 
 fn urdf_err(path: &Path, message: impl Into<String>) -> SceneError {
@@ -169,6 +169,7 @@ pub fn load(
         indices: Vec::new(),
         part_starts: Vec::new(),
         surface: None,
+        warnings: Vec::new(),
     };
     let all_meshes = link
         .collision
@@ -179,6 +180,7 @@ pub fn load(
         let (shapes, mesh_data) = geometry_shapes(&c.geometry, path, &[], collision_mode, cache)?;
         collision.extend(shapes.into_iter().map(|s| (pose, s)));
         if let Some(m) = mesh_data {
+            visual.warnings.extend(m.warnings.iter().cloned());
             let base = visual.vertices.len() as u32;
             visual.part_starts.push(visual.indices.len());
             visual
@@ -221,6 +223,28 @@ pub fn load(
         }
     }
     let surface = visual.surface.clone().map(std::sync::Arc::new);
+    let mut visual_warnings = std::mem::take(&mut visual.warnings);
+    // An articulated description (a box with a lid on a hinge) loads as its first part alone.
+    let left_out: Vec<String> = robot
+        .links
+        .iter()
+        .filter(|l| l.name != link.name && !l.collision.is_empty())
+        .map(
+            |l| match robot.joints.iter().find(|j| j.child.link == l.name) {
+                Some(j) => format!("{:?} (joint {:?}, {:?})", l.name, j.name, j.joint_type),
+                None => format!("{:?}", l.name),
+            },
+        )
+        .collect();
+    if !left_out.is_empty() {
+        visual_warnings.push(format!(
+            "URDF {}: graspsim takes an object as one rigid body, its first link with collision \
+             geometry ({:?}); left out: {}",
+            path.display(),
+            link.name,
+            left_out.join(", ")
+        ));
+    }
     let visual = if visual.indices.is_empty() {
         None
     } else if !all_meshes {
@@ -236,6 +260,7 @@ pub fn load(
         visual,
         color,
         inertial,
+        warnings: visual_warnings,
     })
 }
 
@@ -268,8 +293,8 @@ fn declared_inertial(
             "<inertia> has an entry that is not a number",
         ));
     }
-    let mass_properties = if entries.iter().all(|v| *v == 0.0) {
-        None
+    let tensor = if entries.iter().all(|v| *v == 0.0) {
+        StatedTensor::None
     } else {
         let [ixx, ixy, ixz, iyy, iyz, izz] = entries.map(|v| v as f32);
         let stated = Matrix::from_cols(
@@ -278,17 +303,19 @@ fn declared_inertial(
             Vector::new(ixz, iyz, izz),
         );
         let r = Matrix::from_quat(origin.rotation);
-        let tensor = r * stated * r.transpose();
-        // Refused here, with the file's name, rather than when a world is built.
-        Some(
-            mass::with_inertia_tensor(origin.translation, mass as f32, tensor).map_err(|e| {
-                urdf_err(path, format!("<inertia> (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): {e}"))
-            })?,
-        )
+        match mass::with_inertia_tensor(origin.translation, mass as f32, r * stated * r.transpose())
+        {
+            Ok(mp) => StatedTensor::Valid(mp),
+            // Whether that is an error is the suite's `inertia` key's to say.
+            Err(e) => StatedTensor::Impossible(format!(
+                "<inertia> (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): {e}"
+            )),
+        }
     };
     Ok(Some(DeclaredInertial {
         mass_kg: mass as f32,
         com_m: origin.translation,
-        mass_properties,
+        tensor,
+        path: path.to_path_buf(),
     }))
 }

@@ -5,7 +5,9 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::mesh::MeshCache;
-use super::object::{DeclaredInertial, MassSpec, DEFAULT_DENSITY_KGPM3};
+use super::object::{
+    DeclaredInertial, InertiaSource, MassSpec, StatedTensor, DEFAULT_DENSITY_KGPM3,
+};
 use super::spec::{PhysicsSpec, TableSpec};
 use super::suite::{Scene, Suite};
 use super::SceneError;
@@ -104,6 +106,10 @@ pub struct SettleReport {
     /// keeps) and, tipped off it, settled somewhere else.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tipped: Vec<String>,
+    /// True when the scene was still moving at the limit with rapier's contact clustering and
+    /// settled again (and runs its trials) without it ([`World::settle`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub unclustered: bool,
 }
 
 /// A triangle-mesh copy of convex polyhedra for the camera. parry casts rays on a convex
@@ -141,6 +147,50 @@ pub struct CheckedObject {
     pub mass_properties: MassProperties,
     /// The collision shape's extent along the object's own axes.
     pub size_m: Vector,
+    /// What its files state that could not be used and what was used instead, each naming the
+    /// file; errors where the suite is `strict`.
+    pub warnings: Vec<String>,
+}
+
+/// How far a stated tensor's principal moments may lie from its geometry's at the same mass
+/// before it is called a likely placeholder: a real object's hand-measured or CAD tensor is
+/// within a factor of two or so of its hull's; 1e-3 kg·m² on a 66 g banana is twenty times.
+pub const PLACEHOLDER_TENSOR_RATIO: f32 = 10.0;
+
+/// A warning where a stated tensor lies more than [`PLACEHOLDER_TENSOR_RATIO`] from `geometric`
+/// on some principal axis (both sorted: the axes of a placeholder mean nothing).
+fn placeholder_warning(
+    d: &DeclaredInertial,
+    stated: &MassProperties,
+    geometric: &MassProperties,
+) -> Option<String> {
+    let sorted = |mp: &MassProperties| {
+        let mut m = mp.principal_inertia().to_array();
+        m.sort_by(f32::total_cmp);
+        m
+    };
+    let (a, b) = (sorted(stated), sorted(geometric));
+    let off = a
+        .iter()
+        .zip(&b)
+        .map(|(s, g)| (s / g).max(g / s))
+        .fold(1.0, f32::max);
+    (off > PLACEHOLDER_TENSOR_RATIO).then(|| {
+        format!(
+            "URDF {}: its <inertia> (principal moments {:.2e}, {:.2e}, {:.2e} kg·m²) is {off:.0}× \
+             away from its geometry's at {:.3} kg ({:.2e}, {:.2e}, {:.2e}): likely a placeholder; \
+             set inertia = \"from_geometry\" to use the geometry's, or \"as_written\" to keep it \
+             without this warning",
+            d.path.display(),
+            a[0],
+            a[1],
+            a[2],
+            d.mass_kg,
+            b[0],
+            b[1],
+            b[2]
+        )
+    })
 }
 
 impl CheckedObject {
@@ -184,24 +234,49 @@ impl CheckedObject {
                 "it is {large:.3} m across: objects may be at most {MAX_OBJECT_EXTENT_M} m"
             )));
         }
+        let mut warnings = geom.warnings.clone();
         // Not rapier's `mass`/`density`: they put a small hull's principal axes wrong.
-        let declared = |d: &DeclaredInertial| {
-            d.mass_properties.unwrap_or_else(|| {
+        let mut declared = |d: &DeclaredInertial| -> Result<MassProperties, SceneError> {
+            let from_geometry = || {
                 let mut mp = super::mass::with_mass(&*shape, d.mass_kg);
                 mp.local_com = d.com_m;
                 mp
+            };
+            Ok(match (&d.tensor, def.inertia) {
+                (StatedTensor::None, _) | (_, InertiaSource::FromGeometry) => from_geometry(),
+                (StatedTensor::Valid(mp), source) => {
+                    if source == InertiaSource::Auto {
+                        warnings.extend(placeholder_warning(d, mp, &from_geometry()));
+                    }
+                    *mp
+                }
+                (StatedTensor::Impossible(why), InertiaSource::AsWritten) => {
+                    return Err(SceneError::Urdf {
+                        path: d.path.clone(),
+                        message: why.clone(),
+                    })
+                }
+                (StatedTensor::Impossible(why), InertiaSource::Auto) => {
+                    warnings.push(format!(
+                        "URDF {}: {why}; it takes the geometry's moments at the stated mass \
+                         about the stated centre of mass instead, as PyBullet does (set \
+                         inertia = \"as_written\" to refuse it, \"from_geometry\" to say so)",
+                        d.path.display()
+                    ));
+                    from_geometry()
+                }
             })
         };
         let mut mass_properties = match (def.mass, &geom.inertial) {
             // The suite's mass with the file's distribution: moments scale with the mass.
             (MassSpec::Mass(m), Some(d)) => {
-                let mut mp = declared(d);
+                let mut mp = declared(d)?;
                 mp.set_mass(m, true);
                 mp
             }
             (MassSpec::Mass(m), None) => super::mass::with_mass(&*shape, m),
             (MassSpec::Density(d), _) => super::mass::with_density(&*shape, d),
-            (MassSpec::Unstated, Some(d)) => declared(d),
+            (MassSpec::Unstated, Some(d)) => declared(d)?,
             (MassSpec::Unstated, None) => super::mass::with_density(&*shape, DEFAULT_DENSITY_KGPM3),
         };
         // The same principal moments about a centre of mass moved inside the shape (a weight
@@ -221,11 +296,20 @@ impl CheckedObject {
                  (a shape with no volume has none; set mass_kg)"
             )));
         }
+        if suite.spec.strict {
+            if let Some(w) = warnings.first() {
+                return Err(invalid(format!(
+                    "{w} (the suite sets strict = true, which makes this an error; without it \
+                     the object loads with this warning)"
+                )));
+            }
+        }
         Ok(CheckedObject {
             geom,
             shape,
             mass_properties,
             size_m: extent,
+            warnings,
         })
     }
 }
@@ -379,8 +463,12 @@ impl World {
                 geom,
                 shape,
                 mass_properties: mprops,
+                warnings,
                 ..
             } = CheckedObject::new(suite, scene, def, cache)?;
+            for w in &warnings {
+                crate::util::warn_once(w);
+            }
             let rot = def.rotation();
             let z = match def.z_m {
                 Some(z) => z,
@@ -433,7 +521,13 @@ impl World {
                     .unwrap_or(PALETTE[i % PALETTE.len()]),
                 mask_id,
                 mass_kg: mass,
-                surface: geom.surface.clone(),
+                // What the suite states wins over what the file carries: a `color` given for a
+                // mesh whose material is an exporter's default grey is the colour it renders in.
+                surface: if def.color.is_some() {
+                    None
+                } else {
+                    geom.surface.clone()
+                },
             });
         }
         if let Some(c) = &scene.clutter {
@@ -450,8 +544,37 @@ impl World {
 
     /// Steps until every object has been slower than the thresholds for `settle_quiet_s`, or
     /// `settle_max_s` has passed; an object still on a point or an edge then is tipped off it
-    /// and the settle starts again (up to [`MAX_BALANCE_TILTS`] times).
+    /// and the settle starts again (up to [`MAX_BALANCE_TILTS`] times). A scene still moving at
+    /// the limit settles once more without contact clustering, and its world keeps it off.
     pub fn settle(&mut self, p: &PhysicsSpec) -> SettleReport {
+        let first = self.settle_round(p);
+        if first.at_rest || !self.physics.integration_parameters.contact_clustering {
+            return first;
+        }
+        // rapier merges a pair's manifolds whose normals agree within 5° into one and solves four
+        // of its points: the deepest, the farthest from it and the two farthest off their line,
+        // counting points up to the prediction distance above the table. An object of several
+        // convex parts along a bent axis (a banana's VHACD pieces) touches the table at six or
+        // more points along 18 cm; the four chosen include some that do not touch, the touching
+        // ones left out sink until they are the deepest, and the choice flips for ever (measured
+        // on tests/fixtures/bent_parts.obj: 0.5–2 rad/s at the 5 s limit, damping or not). Solved
+        // part by part the same object rests within a second. Only such a scene is changed:
+        // every other keeps rapier's clustering, and its physics, as it was.
+        self.physics.integration_parameters.contact_clustering = false;
+        let mut second = self.settle_round(p);
+        second.time_s += first.time_s;
+        second.assisted |= first.assisted;
+        for name in first.tipped {
+            if !second.tipped.contains(&name) {
+                second.tipped.push(name);
+            }
+        }
+        second.unclustered = true;
+        second
+    }
+
+    /// One settle with the world's contact settings as they are.
+    pub(super) fn settle_round(&mut self, p: &PhysicsSpec) -> SettleReport {
         let dt = self.physics.integration_parameters.dt;
         let max_steps = (p.settle_max_s / dt).ceil() as usize;
         let quiet_steps = (p.settle_quiet_s / dt).ceil().max(1.0) as usize;
@@ -566,6 +689,7 @@ impl World {
             moving: if at_rest { Vec::new() } else { moving_names },
             assisted,
             tipped,
+            unclustered: false,
         }
     }
 
