@@ -260,7 +260,7 @@ pub struct LabelArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Candidate grasps executed per scene.
-    #[arg(long, default_value_t = 96)]
+    #[arg(long, default_value_t = graspsim::label::DEFAULT_CANDIDATES)]
     pub candidates: usize,
     /// Seed of the candidate draw (default: the suite's seed).
     #[arg(long)]
@@ -516,12 +516,22 @@ impl Jobs {
 impl GripperArgs {
     /// `--gripper`, else the suite's, else the bundled one.
     pub fn load(&self, suite: Option<&Suite>, cache: &MeshCache) -> Result<Gripper> {
-        let default = suite.map_or_else(
-            || PathBuf::from("robots/parallel_jaw.toml"),
-            Suite::gripper_path,
-        );
+        let default = suite.map_or_else(graspsim::scene::suite::default_gripper_path, |s| {
+            s.gripper_path()
+        });
         let path = self.gripper.as_ref().unwrap_or(&default);
-        Ok(Gripper::load(path, &self.package_path, cache)?)
+        let loaded = Gripper::load(path, &self.package_path, cache);
+        if self.gripper.is_none() && suite.is_none_or(|s| s.spec.gripper.is_none()) {
+            // Say which hand was meant and how to choose another.
+            return loaded.with_context(|| {
+                format!(
+                    "the default hand, {}, could not be loaded: give --gripper HAND.toml (or \
+                     `gripper` in the suite)",
+                    path.display()
+                )
+            });
+        }
+        Ok(loaded?)
     }
 }
 

@@ -623,6 +623,15 @@ fn trials_with_a_bad_line_names_the_line_and_writes_nothing() {
             "unknown family",
         ),
         ("not json", "in.jsonl:2"),
+        // Grasps no hand can make: fingertips under the table top, a grasp off the table.
+        (
+            r#"{"id":"x","object":{"shape":"box","size_m":[0.05,0.05,0.05]},"grasps":[{"x_m":0,"y_m":0,"yaw_deg":0,"opening_m":0.07,"fingertip_z_m":-0.5}]}"#,
+            "below the table top",
+        ),
+        (
+            r#"{"id":"x","object":{"shape":"box","size_m":[0.05,0.05,0.05]},"grasps":[{"x_m":5,"y_m":0,"yaw_deg":0,"opening_m":0.07}]}"#,
+            "off the table",
+        ),
     ] {
         std::fs::write(dir.path().join("in.jsonl"), format!("{good}\n{bad}\n")).unwrap();
         fails_with(

@@ -15,7 +15,7 @@ const MIN_CONSENSUS_AGREEMENT_PCT: f64 = 92.3;
 /// The Python that `GRASPSIM_PYTHON` names, when it has pybullet (on CI it must).
 fn python_with_pybullet() -> Option<String> {
     let Ok(python) = std::env::var("GRASPSIM_PYTHON") else {
-        eprintln!("GRASPSIM_PYTHON not set: the PyBullet cross-check is left to .ci/run");
+        common::skipped("GRASPSIM_PYTHON not set: the PyBullet cross-check is left to .ci/run");
         return None;
     };
     let has_pybullet = std::process::Command::new(&python)
@@ -27,7 +27,9 @@ fn python_with_pybullet() -> Option<String> {
             std::env::var_os("CI").is_none(),
             "CI's Python ({python}) lacks pybullet: .ci/run installs it"
         );
-        eprintln!("{python} has no pybullet: cross-check skipped");
+        common::skipped(&format!(
+            "{python} has no pybullet: the cross-check is left to .ci/run"
+        ));
         return None;
     }
     Some(python)

@@ -43,7 +43,7 @@ fn the_python_example_detector_runs_from_run_and_its_grasps_hold() {
             std::env::var("CI").is_err(),
             "CI must provide a Python with numpy (GRASPSIM_PYTHON)"
         );
-        eprintln!("no Python with numpy: the example detector is left to CI");
+        common::skipped("no Python with numpy: the example detector is left to CI");
         return;
     };
     runs_and_holds(&format!(

@@ -43,7 +43,9 @@ fn the_python_package_passes_its_tests() {
                 "CI must install the Python package and pytest into GRASPSIM_PYTHON's venv \
                  (.ci/run: pip install ./python pytest)"
             );
-            eprintln!("no Python with the graspsim package and pytest: its tests are left to CI");
+            common::skipped(
+                "no Python with the graspsim package and pytest: its tests are left to CI",
+            );
             return;
         }
     };

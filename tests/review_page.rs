@@ -32,7 +32,9 @@ fn browser() -> Option<(String, PathBuf, PathBuf)> {
                 "CI lacks Python with selenium, chromium or chromedriver ({missing:?}): .ci/run \
                  installs them"
             );
-            eprintln!("no selenium/chromium/chromedriver here: the browser check is left to CI");
+            common::skipped(
+                "no selenium/chromium/chromedriver here: the browser check is left to CI",
+            );
             None
         }
     }

@@ -285,7 +285,7 @@ fn a_recorded_run_decodes_on_every_channel_and_agrees_with_its_report() {
             );
             assert!(text.contains("messages decoded by Python mcap"), "{text}");
         }
-        Err(_) => eprintln!("GRASPSIM_PYTHON not set: the Python reader is left to .ci/run"),
+        Err(_) => common::skipped("GRASPSIM_PYTHON not set: the Python reader is left to .ci/run"),
     }
 
     // /trial says what report.json says, trial by trial, in the same order.

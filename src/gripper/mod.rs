@@ -770,6 +770,23 @@ impl Gripper {
             return Err(config_err(config_path, "solver_iterations must be ≥ 1"));
         }
         g.canonicalise();
+        // The canonical palm frame approaches along −z: a TCP above the palm's lowest face is
+        // inside or behind the palm, and a grasp aimed there drives the palm into the object.
+        let palm_face = g
+            .palm_shapes
+            .iter()
+            .map(|(p, s)| s.compute_aabb(p).mins.z)
+            .fold(f32::MAX, f32::min);
+        if g.tcp.z > palm_face + 1e-4 {
+            g.warnings.push(format!(
+                "{}: tcp_m {:?} lies {:.1} mm behind the palm's face along the approach: the TCP \
+                 is the point between the pads a grasp aims at, in front of the palm (tcp_m is in \
+                 the palm link's frame, metres)",
+                config_path.display(),
+                g.config.tcp_m,
+                (g.tcp.z - palm_face) * 1000.0
+            ));
+        }
         g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
         if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {
             return Err(config_err(

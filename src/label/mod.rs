@@ -57,6 +57,9 @@ pub enum LabelError {
     Mismatch { path: PathBuf, message: String },
 }
 
+/// Candidate grasps `label` executes per scene unless told otherwise.
+pub const DEFAULT_CANDIDATES: usize = 96;
+
 /// What decides the labels besides the suite; a folder is resumed only with the same settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LabelSettings {

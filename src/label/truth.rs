@@ -85,7 +85,10 @@ pub struct Inputs {
 /// 6: settling tips an object that stands still on a point or an edge and settles on
 ///    (`scene::World::settle`: a blob dropped square stood on one vertex, a lying faceted
 ///    cylinder on the edge between two faces, and toppled at the trial's first touch).
-pub const PHYSICS_REVISION: u32 = 6;
+/// 7: a scene still moving at the settle limit settles again without rapier's contact clustering,
+///    and keeps it off for its trials (`scene::World::settle`: a bent object of convex parts
+///    rocked for ever on four of its table contacts; every scene that came to rest is unchanged).
+pub const PHYSICS_REVISION: u32 = 7;
 
 impl Inputs {
     pub fn of(suite: &Suite, gripper: &Gripper) -> Inputs {
@@ -168,13 +171,44 @@ pub struct GroundTruth {
     pub scenes: Vec<SceneTruth>,
 }
 
-/// The command that regenerates a suite's ground truth.
-pub fn regenerate_command(suite: &Suite) -> String {
-    format!(
-        "graspsim label {} --out logs/label/{} --update-ground-truth",
+/// The command that regenerates a suite's ground truth for `gripper`, with every flag that made
+/// `labelled` (the settings of the ground truth there is, where it could be read) differ from
+/// `label`'s defaults: run as given, it makes the ground truth the run asked for.
+pub fn regenerate_command(
+    suite: &Suite,
+    gripper: &Gripper,
+    labelled: Option<&LabelSettings>,
+) -> String {
+    let mut c = format!(
+        "graspsim label {} --out logs/label/{}",
         suite.path.display(),
         suite.spec.name
-    )
+    );
+    let same_file = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    if !same_file(&gripper.config_path, &suite.gripper_path()) {
+        c += &format!(" --gripper {}", gripper.config_path.display());
+    }
+    if let Some(s) = labelled {
+        if s.candidates != super::DEFAULT_CANDIDATES {
+            c += &format!(" --candidates {}", s.candidates);
+        }
+        if s.seed != suite.spec.seed {
+            c += &format!(" --seed {}", s.seed);
+        }
+        if let Some(sa) = &s.sampling {
+            c += &format!(" --samples {}", sa.samples);
+            if let Some(p) = &sa.preset {
+                c += &format!(" --uncertainty {p}");
+            }
+            if sa.robust_threshold != crate::trial::uncertainty::ROBUST_THRESHOLD {
+                c += &format!(" --robust-threshold {}", sa.robust_threshold);
+            }
+        }
+    }
+    c + " --update-ground-truth"
 }
 
 /// Where the suite keeps its ground truth.
@@ -246,12 +280,16 @@ impl GroundTruth {
     /// present.
     pub fn load(suite: &Suite, gripper: &Gripper) -> Result<GroundTruth, TruthError> {
         let path = path(suite)?;
-        let command = regenerate_command(suite);
         let text = std::fs::read_to_string(&path).map_err(|source| TruthError::Read {
             path: path.clone(),
             source,
-            command: command.clone(),
+            command: regenerate_command(suite, gripper, None),
         })?;
+        // The settings it was labelled with, where they can be read, for the command's flags.
+        let labelled = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| serde_json::from_value::<LabelSettings>(v.get("settings")?.clone()).ok());
+        let command = regenerate_command(suite, gripper, labelled.as_ref());
         let stale = |message: String| TruthError::Stale {
             path: path.clone(),
             message,

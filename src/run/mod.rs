@@ -907,27 +907,44 @@ pub struct Tried {
     pub fault: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recording: Option<PathBuf>,
+    /// What was tried differs from what was given, and why (an opening past the stroke).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
-/// The world grasp of a given one (a rectangle through the scene's camera), checked.
+/// The world grasp of a given one (a rectangle through the scene's camera), checked against the
+/// table and the hand ([`crate::trial::check_grasp`]): an opening past the stroke is tried at
+/// the hand's widest, and the note says so.
 fn given_pose(
     prepared: &Prepared,
     given: GivenGrasp,
-) -> Result<(Option<Grasp>, GraspPose), RunError> {
+    suite: &Suite,
+    gripper: &Gripper,
+) -> Result<(Option<Grasp>, GraspPose, Option<String>), RunError> {
     let (rectangle, pose) = match given {
         GivenGrasp::Rectangle(g) => (Some(g), prepared.frame.grasp_pose(&g)),
         GivenGrasp::World(p) => (None, p),
     };
-    if [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m]
-        .iter()
-        .any(|v| !v.is_finite())
-        || pose.opening_m <= 0.0
-    {
+    let [x, y, yaw, opening] = [pose.x_m, pose.y_m, pose.yaw_deg, pose.opening_m];
+    if [x, y, yaw, opening].iter().any(|v| !v.is_finite()) || opening <= 0.0 {
+        let what = match rectangle {
+            Some(g) => format!(
+                "the rectangle u = {}, v = {}, θ = {}°, h = {}, w = {} px (w is the opening)",
+                g.x, g.y, g.theta_deg, g.h, g.w
+            ),
+            None => format!("x = {x} m, y = {y} m, yaw = {yaw}°, opening = {opening} m"),
+        };
         return Err(RunError::BadGrasp(format!(
-            "the grasp needs finite numbers and a positive opening, got {pose:?}"
+            "the grasp needs finite numbers and a positive opening, got {what}"
         )));
     }
-    Ok((rectangle, pose))
+    let note =
+        crate::trial::check_grasp(&pose, &suite.spec.table, gripper).map_err(RunError::BadGrasp)?;
+    let mut pose = pose;
+    if note.is_some() {
+        pose.opening_m = gripper.max_opening_m;
+    }
+    Ok((rectangle, pose, note))
 }
 
 /// `try`: one given grasp on one scene, down the same path as `run` (same preparation and settle
@@ -966,7 +983,7 @@ pub fn try_prepared(
     given: GivenGrasp,
     record: Option<(&Path, &str)>,
 ) -> Result<Tried, RunError> {
-    let (rectangle, pose) = given_pose(prepared, given)?;
+    let (rectangle, pose, note) = given_pose(prepared, given, suite, gripper)?;
     let protocol = &suite.spec.trial;
     let fault = prepared.not_at_rest();
     let (outcome, recording) = match record {
@@ -1013,5 +1030,6 @@ pub fn try_prepared(
         outcome,
         fault,
         recording,
+        note,
     })
 }

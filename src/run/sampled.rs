@@ -41,6 +41,9 @@ pub struct Sampled {
     /// Sample 0's figures (closing width, forces, lift).
     pub nominal: crate::trial::Outcome,
     pub trials: Vec<Sample>,
+    /// What was tried differs from what was given, and why (an opening past the stroke).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// Tries `given` `sampling.samples` times (in parallel on the current rayon pool; the result
@@ -66,7 +69,7 @@ pub fn try_samples_prepared(
     given: GivenGrasp,
     sampling: &Sampling,
 ) -> Result<Sampled, RunError> {
-    let (_, pose) = given_pose(prepared, given)?;
+    let (_, pose, note) = given_pose(prepared, given, suite, gripper)?;
     let fault = prepared.not_at_rest();
     let nominal = pipeline::execute(prepared, gripper, &pose, &suite.spec.trial);
     let nominal_success = fault.is_none() && nominal.success && !nominal.reason.is_fault();
@@ -106,5 +109,6 @@ pub fn try_samples_prepared(
         fault,
         nominal,
         trials,
+        note,
     })
 }

@@ -416,14 +416,13 @@ impl Suite {
         })
     }
 
-    /// The gripper config: the suite's, else the bundled parallel jaw (relative to the working
-    /// folder, as the README's commands run from the repository root).
+    /// The gripper config: the suite's, else the bundled parallel jaw ([`default_gripper_path`]).
     pub fn gripper_path(&self) -> PathBuf {
         self.spec
             .gripper
             .as_deref()
             .map(|g| self.resolve(g))
-            .unwrap_or_else(|| PathBuf::from("robots/parallel_jaw.toml"))
+            .unwrap_or_else(default_gripper_path)
     }
 
     /// Resolves a path written in the suite.
@@ -516,6 +515,27 @@ fn validate_settings(s: &SuiteSpec) -> Result<(), (String, String)> {
         ));
     }
     Ok(())
+}
+
+/// The bundled hand, `robots/parallel_jaw.toml` of graspsim's own checkout, wherever graspsim is
+/// run from: the first folder above the running binary that holds it (`target/release/graspsim`
+/// finds the checkout's), else the checkout it was built from (`cargo install --path .` puts the
+/// binary elsewhere); never the current folder's. Where neither has it, the relative path, so
+/// that the error names the file.
+pub fn default_gripper_path() -> PathBuf {
+    const BUNDLED: &str = "robots/parallel_jaw.toml";
+    let beside_binary = std::env::current_exe().ok().and_then(|exe| {
+        exe.ancestors()
+            .skip(1)
+            .map(|d| d.join(BUNDLED))
+            .find(|p| p.is_file())
+    });
+    beside_binary
+        .or_else(|| {
+            let built_from = Path::new(env!("CARGO_MANIFEST_DIR")).join(BUNDLED);
+            built_from.is_file().then_some(built_from)
+        })
+        .unwrap_or_else(|| PathBuf::from(BUNDLED))
 }
 
 /// A human-readable listing of a suite's scenes and objects.

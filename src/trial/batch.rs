@@ -136,6 +136,9 @@ pub struct BatchResult {
     /// Where the hand was put and how it was driven, in its URDF's terms.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hand: Option<HandPlacement>,
+    /// What was run differs from what was given, and why (an opening past the stroke).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// A trial's hand in the terms of its URDF, so that another simulator loading the same
@@ -391,13 +394,30 @@ pub fn run_line(
     gripper: &Gripper,
     cache: &MeshCache,
 ) -> Result<Vec<BatchResult>, BatchError> {
-    let (settled, settle) = settle_line(batch, line, settings, cache)?;
     let b = &batch.lines[line];
+    // Every grasp checked against the table and the hand before any runs: an opening past the
+    // stroke is run at the hand's widest and says so.
+    let mut grasps = Vec::with_capacity(b.grasps.len());
+    for (k, g) in b.grasps.iter().enumerate() {
+        let note = super::check_grasp(&g.pose(), &settings.table, gripper).map_err(|m| {
+            BatchError::Line {
+                path: batch.path.clone(),
+                line: line + 1,
+                message: format!("grasp {k}: {m}"),
+            }
+        })?;
+        let mut g = g.clone();
+        if note.is_some() {
+            g.opening_m = gripper.max_opening_m;
+        }
+        grasps.push((g, note));
+    }
+    let (settled, settle) = settle_line(batch, line, settings, cache)?;
     let sampling = batch.sampling_for(line);
-    Ok(b.grasps
-        .iter()
+    Ok(grasps
+        .into_iter()
         .enumerate()
-        .map(|(k, g)| {
+        .map(|(k, (g, note))| {
             // Timed from the copy of the settled world, as the cross-check times PyBullet from
             // restoring its saved state.
             let started = Instant::now();
@@ -433,6 +453,7 @@ pub fn run_line(
                 settle: settle.clone(),
                 robustness,
                 hand: Some(hand),
+                note,
             }
         })
         .collect())

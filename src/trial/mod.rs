@@ -217,6 +217,56 @@ pub fn run_observed(
     outcome
 }
 
+/// The highest a grasp's fingertips may be put above the table top: objects are at most 1 m.
+pub const MAX_FINGERTIP_Z_M: f32 = 1.0;
+
+/// Whether `hand` can make grasp `g` on `table` (centred at the origin, its top at z = 0): an
+/// error naming the limit for a grasp off the table top or fingertips below it (or more than
+/// [`MAX_FINGERTIP_Z_M`] above); for an opening wider than the hand opens, the note that it is
+/// tried at the hand's widest (as the fingers would be).
+pub fn check_grasp(
+    g: &GraspPose,
+    table: &crate::scene::TableSpec,
+    hand: &Gripper,
+) -> Result<Option<String>, String> {
+    let [hx, hy] = table.size_m.map(|s| s / 2.0);
+    if !(g.x_m.abs() <= hx && g.y_m.abs() <= hy) {
+        let short = |v: f32| {
+            if v.abs() < 1e4 {
+                format!("{v}")
+            } else {
+                format!("{v:e}")
+            }
+        };
+        return Err(format!(
+            "the grasp at ({}, {}) m is off the table: its top spans x and y within ±{hx} × ±{hy} m \
+             ([table] size_m)",
+            short(g.x_m),
+            short(g.y_m)
+        ));
+    }
+    if let Some(z) = g.fingertip_z_m {
+        if !(0.0..=MAX_FINGERTIP_Z_M).contains(&z) {
+            return Err(format!(
+                "fingertip_z_m {z} m puts the fingertips {}: it must lie in 0–{MAX_FINGERTIP_Z_M} \
+                 m above the table top (z = 0)",
+                if z < 0.0 {
+                    "below the table top"
+                } else {
+                    "far above the table"
+                }
+            ));
+        }
+    }
+    Ok((g.opening_m > hand.max_opening_m + 1e-5).then(|| {
+        format!(
+            "opening_m {} m is wider than the hand opens ({:.1} mm): tried at its widest",
+            g.opening_m,
+            hand.max_opening_m * 1000.0
+        )
+    }))
+}
+
 /// The TCP's height at the grasp: from the highest surface the jaws will sweep, as a depth
 /// image of the grasp rectangle would give it (the centre alone sees the floor of a mug, and the
 /// fingers would come down on its rim); over bare table the fingertips go down to the table

@@ -120,3 +120,16 @@ pub fn run_untimed(
     })
     .collect()
 }
+
+/// Says on the terminal, past the test harness's capture (a direct write to stderr, which
+/// libtest does not capture, unlike `eprintln!`), that a test or part of it did not run and why:
+/// `cargo test` would otherwise print `ok` for it and keep the reason for `--nocapture`.
+#[allow(dead_code)]
+pub fn skipped(why: &str) {
+    use std::io::Write;
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("a test")
+        .to_string();
+    let _ = writeln!(std::io::stderr(), "SKIPPED (in part) {test}: {why}");
+}
