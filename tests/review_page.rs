@@ -168,6 +168,16 @@ fn the_review_page_shows_every_scene_filters_them_and_lists_a_planted_regression
     );
     assert!(seen["change"].as_f64().unwrap() < 0.0, "{seen}");
     assert!(seen["strips_loaded"].as_u64().unwrap() >= 64, "{seen}");
+    // From the address: `#outcome=not-held` filters as the menu does, with no notice; an unknown
+    // choice and an unknown filter are named in a notice, and nothing is filtered by them.
+    assert_eq!(seen["linked"]["visible"], failed.len(), "{seen}");
+    assert!(seen["linked"]["notice"].is_null(), "{seen}");
+    assert_eq!(seen["bogus"]["visible"], 64, "{seen}");
+    let notice = seen["bogus"]["notice"].as_str().unwrap_or_default();
+    assert!(
+        notice.contains("outcome=bogus") && notice.contains("colour=red"),
+        "{seen}"
+    );
 
     let img = image::open(&shot).unwrap().to_rgb8();
     assert!(

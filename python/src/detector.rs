@@ -140,6 +140,15 @@ fn exception_line(py: Python<'_>, e: &PyErr) -> String {
 
 /// What a callable returned, as rectangles (at most `k`).
 fn answered(value: &Bound<'_, PyAny>, k: usize) -> Result<Vec<Grasp>, String> {
+    // An N × 5 (or 6) numpy array, the natural numpy answer: its rows as lists.
+    let as_list;
+    let value =
+        if value.hasattr("tolist").unwrap_or(false) && value.hasattr("shape").unwrap_or(false) {
+            as_list = value.call_method0("tolist").map_err(|e| e.to_string())?;
+            &as_list
+        } else {
+            value
+        };
     let list = value.cast::<PyList>().ok();
     let items: Vec<Bound<'_, PyAny>> = match list {
         Some(l) => l.iter().collect(),

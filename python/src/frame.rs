@@ -121,6 +121,18 @@ impl Rectangle {
     }
 }
 
+/// Keys a 6-DoF grasp pose is written with: refused by name rather than as unknown fields.
+const SIX_DOF_KEYS: [&str; 8] = [
+    "pitch_deg",
+    "roll_deg",
+    "approach",
+    "orientation",
+    "orientation_xyzw",
+    "quaternion",
+    "rotation",
+    "pose",
+];
+
 /// What an object looks like to a person reading an error: its repr, cut short.
 pub fn short_repr(value: &Bound<'_, PyAny>) -> String {
     let r = value
@@ -333,7 +345,17 @@ pub fn camera_dict<'py>(py: Python<'py>, c: &Camera) -> PyResult<Bound<'py, PyAn
 /// A world grasp from Python: a dict with `x_m`, `y_m`, `yaw_deg`, `opening_m` (and optionally
 /// `fingertip_z_m`), or a tuple `(x_m, y_m, yaw_deg, opening_m)`.
 pub fn world_grasp(value: &Bound<'_, PyAny>) -> PyResult<GraspPose> {
-    if value.is_instance_of::<PyDict>() {
+    if let Ok(d) = value.cast::<PyDict>() {
+        // A slanted grasp tried as a top-down one would be silently wrong.
+        for key in SIX_DOF_KEYS {
+            if d.contains(key)? {
+                return Err(refuse(format!(
+                    "a world grasp: {key:?} describes a 6-DoF pose, and graspsim tries top-down \
+                     grasps only (x_m, y_m, yaw_deg, opening_m[, fingertip_z_m]), the hand coming \
+                     straight down"
+                )));
+            }
+        }
         return crate::from_python(value, "a world grasp");
     }
     let v: Vec<f32> = value.extract().map_err(|_| {

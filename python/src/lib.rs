@@ -72,12 +72,31 @@ pub(crate) fn from_python<T: serde::de::DeserializeOwned>(
     value: &Bound<'_, PyAny>,
     what: &str,
 ) -> PyResult<T> {
-    let text: String = value
-        .py()
+    let py = value.py();
+    let kwargs = pyo3::types::PyDict::new(py);
+    kwargs.set_item("allow_nan", false)?;
+    let text: String = match py
         .import("json")?
-        .call_method1("dumps", (value,))?
-        .extract()?;
-    serde_json::from_str(&text).map_err(|e| refuse(format!("{what}: {e}")))
+        .call_method("dumps", (value,), Some(&kwargs))
+    {
+        Ok(t) => t.extract()?,
+        Err(e) if e.is_instance_of::<pyo3::exceptions::PyValueError>(py) => {
+            return Err(refuse(format!(
+                "{what}: {} holds NaN or infinity, which is no number graspsim can use",
+                frame::short_repr(value)
+            )))
+        }
+        Err(e) => return Err(e),
+    };
+    // serde's message without its position in the JSON text, which the caller never wrote.
+    serde_json::from_str(&text).map_err(|e| {
+        let message = e.to_string();
+        let message = match message.rfind(" at line ") {
+            Some(i) => message[..i].to_string(),
+            None => message,
+        };
+        refuse(format!("{what}: {message}"))
+    })
 }
 
 /// A rayon pool of `jobs` workers (None: one per core), as the CLI's `--jobs`.

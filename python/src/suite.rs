@@ -236,10 +236,16 @@ impl Scene {
         py: Python<'_>,
         grasp: &Bound<'_, PyAny>,
         gripper: Option<PathBuf>,
-        samples: usize,
+        samples: i64,
         uncertainty: Option<String>,
         robust_threshold: Option<f32>,
     ) -> PyResult<Outcome> {
+        // Taken as a Python int and checked here: a negative one would be pyo3's bare
+        // OverflowError, and 0 is no number of trials.
+        let samples = usize::try_from(samples)
+            .ok()
+            .filter(|n| *n >= 1)
+            .ok_or_else(|| refuse(format!("samples must be at least 1, got {samples}")))?;
         let given = given_grasp(grasp)?;
         let gripper = match gripper {
             Some(p) => load_gripper(&self.suite, Some(&p))?,

@@ -70,6 +70,14 @@ def test_a_detector_that_raises_or_answers_garbage_stops_the_run_naming_the_scen
         with pytest.raises(graspsim.Error, match="scene cube") as e:
             graspsim.run(small_suite, detector=detector, out=tmp_path / "bad", jobs=1, record=False)
         assert expected in str(e.value)
+    # The natural numpy answer, an N × 5 array, is taken as its rows.
+    rows = graspsim.run(
+        small_suite,
+        detector=lambda frame: np.array([numpy_detector.detect(frame)[0][:5]], dtype=np.float64),
+        out=tmp_path / "array",
+        record=False,
+    )
+    assert len(rows["scenes"]) == 3
     # A detector that finds nothing is a failed scene, not an error, as on the command line.
     empty = graspsim.run(small_suite, detector=lambda frame: [], out=tmp_path / "empty", record=False)
     assert [s["success"] for s in empty["scenes"]] == [False, False, False]

@@ -102,6 +102,30 @@ def test_a_grasp_is_tried_on_a_fresh_copy_each_time(scene):
             scene.try_grasp(bad)
 
 
+def test_nothing_a_grasp_says_is_dropped_or_taken_past_the_hand(scene):
+    top_down = {"x_m": 0.0, "y_m": 0.0, "yaw_deg": 20.0, "opening_m": 0.07}
+    # A 6-DoF grasp is refused by name, not tried as the top-down one it contains.
+    slanted = dict(top_down, pitch_deg=90, roll_deg=45, approach=[1, 0, 0], orientation_xyzw=[0.7, 0, 0, 0.7])
+    with pytest.raises(graspsim.Error, match="6-DoF"):
+        scene.try_grasp(slanted)
+    # An unknown key is an error naming it, in Python's terms (no JSON positions).
+    with pytest.raises(graspsim.Error, match="opening_mm") as e:
+        scene.try_grasp(dict(top_down, opening_mm=70))
+    assert "line 1" not in str(e.value)
+    with pytest.raises(graspsim.Error, match="NaN"):
+        scene.try_grasp(dict(top_down, x_m=float("nan")))
+    # Off the table, or samples that are no count of trials.
+    with pytest.raises(graspsim.Error, match="off the table"):
+        scene.try_grasp((1e6, 0, 90, 0.05))
+    for n in (-3, 0):
+        with pytest.raises(graspsim.Error, match="samples must be at least 1"):
+            scene.try_grasp(top_down, samples=n)
+    # Wider than the hand: tried at its widest, and said so.
+    wide = scene.try_grasp(dict(top_down, opening_m=0.5)).to_dict()
+    assert wide["grasp"]["opening_m"] == pytest.approx(0.08)
+    assert "wider than the hand opens" in wide["note"]
+
+
 def test_samples_under_uncertainty_give_a_probability(scene):
     best = graspsim.detect(scene.render(), detector="antipodal")[0]
     o = scene.try_grasp(best, samples=8, uncertainty="typical")

@@ -53,7 +53,11 @@ fn read_line_limited(r: &mut impl BufRead, limit: u64) -> std::io::Result<Option
 pub fn parse_answer(line: &str, k: usize) -> Result<Vec<Grasp>, String> {
     let parsed: Answer = serde_json::from_str(line).map_err(|e| {
         let shown: String = line.chars().take(120).collect();
-        let hint = if line.trim_start().starts_with('{') {
+        let non_finite = ["NaN", "Infinity"].iter().any(|w| line.contains(w));
+        let hint = if non_finite {
+            " (it holds NaN or Infinity, which JSON has no numbers for: Python's json.dumps writes \
+             them for float('nan') and float('inf'); answer finite numbers)"
+        } else if line.trim_start().starts_with('{') {
             ""
         } else {
             " (its own logging belongs on standard error: stdout carries only answers)"

@@ -181,6 +181,7 @@ pub fn band_extent(
 /// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
 /// the jaws open before closing.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct GraspPose {
     pub x_m: f32,
     pub y_m: f32,

@@ -343,6 +343,16 @@ impl Report {
             "detect ms",
             "trial ms"
         );
+        let all = self.overall();
+        // Without any ground truth the rectangle's columns are empty, not 0.
+        let no_truth = all.unjudged == all.scenes;
+        let judged = |n: usize| {
+            if no_truth {
+                "-".to_string()
+            } else {
+                n.to_string()
+            }
+        };
         for r in &self.rows {
             s += &format!(
                 "{:<14} {:>6} {:>9.1} {:>9} {:>6} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9.1} {:>9.1}\n",
@@ -351,18 +361,17 @@ impl Report {
                 r.physical_success_pct,
                 r.rectangle_accuracy_pct
                     .map_or("-".into(), |p| format!("{p:.1}")),
-                r.both_pass,
-                r.both_fail,
-                r.rectangle_only,
-                r.physics_only,
-                r.without_ground_truth,
+                judged(r.both_pass),
+                judged(r.both_fail),
+                judged(r.rectangle_only),
+                judged(r.physics_only),
+                judged(r.without_ground_truth),
                 r.faults,
                 r.mean_detect_ms,
                 r.mean_trial_ms
             );
         }
-        let all = self.overall();
-        if all.unjudged == all.scenes {
+        if no_truth {
             s += "no ground truth: physical success only (the rectangle columns and no-gt are empty)\n";
         } else {
             s += &format!(
@@ -435,7 +444,7 @@ impl Report {
                     r.family,
                     r.scenes,
                     r.physical_success_pct,
-                    r.graspable,
+                    judged(r.graspable),
                     r.graspable_success_pct
                         .map_or("-".into(), |p| format!("{p:.1}"))
                 );
@@ -444,10 +453,9 @@ impl Report {
         for x in &self.scenes {
             for f in &x.faulted_grasps {
                 s += &format!(
-                    "simulation fault in {}, grasp {}: {:?} (counted as that grasp failing)\n",
-                    x.scene,
-                    f.rank + 1,
-                    f.reason
+                    "simulation fault in {}, the grasp of rank {} (0: the detector's best): {:?} \
+                     (counted as that grasp failing)\n",
+                    x.scene, f.rank, f.reason
                 );
             }
         }

@@ -201,7 +201,8 @@ fn summary_section(h: &mut String, report: &Report) {
     h.push_str(
         "<table class=\"rows\"><thead><tr><th>family</th><th>scenes</th><th>physical</th>\
          <th>of graspable</th><th>rectangle</th><th>rect-only</th><th>phys-only</th>\
-         <th>faults</th>",
+         <th title=\"scenes whose simulation faulted\">faults</th>\
+         <th title=\"executed grasps that ended in a simulation fault\">faulted grasps</th>",
     );
     if clearing {
         h.push_str("<th>cleared</th><th>grasp success</th>");
@@ -221,7 +222,7 @@ fn summary_section(h: &mut String, report: &Report) {
         let _ = write!(
             h,
             "<tr data-family=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td><td>{}</td>",
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td>",
             attr(&r.family),
             text(&r.family),
             r.scenes,
@@ -230,7 +231,8 @@ fn summary_section(h: &mut String, report: &Report) {
             pct(r.rectangle_accuracy_pct),
             r.rectangle_only,
             r.physics_only,
-            r.faults + r.faulted_grasps,
+            r.faults,
+            r.faulted_grasps,
         );
         if clearing {
             let _ = write!(
@@ -488,7 +490,8 @@ fn scenes_section(
          <option value=\"force\">grip force</option><option value=\"iou\">IoU</option>\
          <option value=\"trial\">trial time</option><option value=\"p\">p success, lowest first</option></select></label>\
          <label><input type=\"checkbox\" id=\"f-gt\" checked> ground truth</label>\
-         <span id=\"shown\">{n} of {n} shown</span></form>\n<div id=\"cards\">\n",
+         <span id=\"shown\">{n} of {n} shown</span></form>\n\
+         <p id=\"notice\" class=\"notice\" hidden></p>\n<div id=\"cards\">\n",
         n = report.scenes.len()
     );
     let before: BTreeMap<&str, &SceneResult> = baseline
@@ -673,6 +676,7 @@ polygon{fill:none;stroke-width:1.2;vector-effect:non-scaling-stroke}
 polygon.gt{stroke:#3bc2ff;stroke-width:1;opacity:.8}polygon.exec.held{stroke:#25e060;stroke-width:2.5}
 polygon.exec.failed{stroke:#ff3030;stroke-width:2.5}
 body.hide-gt polygon.gt{display:none}
+.notice{background:#fff4d6;border:1px solid #e0b84c;padding:6px 10px;margin:6px 0}
 dl{display:grid;grid-template-columns:auto 1fr;gap:1px 10px;margin:6px 0;font-size:12px}dt{color:#666}dd{margin:0}
 img.strip{width:100%;display:block;margin-top:4px;border-top:1px solid #eee}
 .regressions{display:flex;flex-wrap:wrap;gap:12px}.regression{display:flex;gap:8px;background:#fff;border:1px solid #e3b4b4;padding:6px}
@@ -719,8 +723,19 @@ const SCRIPT: &str = r#"
   $('f-sort').addEventListener('change', sort);
   $('f-gt').addEventListener('change', () => document.body.classList.toggle('hide-gt', !$('f-gt').checked));
   // A link may carry filters: report.html#outcome=failed&family=box
+  // One that names no filter, or no choice of one, is said, not silently dropped.
   const q = new URLSearchParams(location.hash.slice(1));
-  for (const [k, v] of q) { const el = $('f-' + k); if (el) el.value = v; }
+  const ignored = [];
+  for (const [k, v] of q) {
+    const el = $('f-' + k);
+    const known = el && el.tagName === 'SELECT' && [...el.options].some((o) => o.value === v);
+    if (known) el.value = v; else ignored.push(k + '=' + v);
+  }
+  if (ignored.length) {
+    $('notice').textContent = 'Ignored in the address: ' + ignored.join(', ') +
+      ' (not a filter, or not one of its choices); showing every scene it does not filter.';
+    $('notice').hidden = false;
+  }
   sort();
   apply();
   document.body.dataset.ready = 'true';

@@ -55,6 +55,16 @@ def main():
             "i => i.complete && i.naturalWidth > 0).length")
         driver.execute_script("window.scrollTo(0, 0)")
         driver.save_screenshot(screenshot)
+        # Filters from the address: a known one applies, an unknown choice is said, not dropped.
+        for fragment, key in [("outcome=not-held", "linked"), ("outcome=bogus&colour=red", "bogus")]:
+            driver.get("about:blank")
+            driver.get("file://" + os.path.abspath(page) + "#" + fragment)
+            WebDriverWait(driver, 30).until(
+                lambda d: d.execute_script("return document.body.dataset.ready") == "true")
+            cards = driver.find_elements(By.CSS_SELECTOR, "#cards article.card")
+            notice = driver.find_element(By.ID, "notice")
+            out[key] = {"visible": len(visible()),
+                        "notice": notice.text if notice.is_displayed() else None}
         print(json.dumps(out))
     finally:
         driver.quit()
