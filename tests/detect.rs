@@ -97,6 +97,18 @@ fn the_external_protocol_answers_fails_clearly_and_never_hangs() {
         "{e}"
     );
 
+    // Python's json.dumps writes float('nan') as NaN, which JSON has no number for: said so.
+    let nan = script(
+        dir.path(),
+        "nan.sh",
+        "read -r line; echo '{\"grasps\": [{\"x\": NaN, \"y\": 1, \"theta_deg\": 0, \"h\": 20, \"w\": 40}]}'\nsleep 5\n",
+    );
+    let e = External::new(&nan, Duration::from_secs(10))
+        .detect(&input(&img), 5, 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("NaN or Infinity"), "{e}");
+
     let dies = script(dir.path(), "dies.sh", "read -r line; exit 4\n");
     let e = External::new(&dies, Duration::from_secs(10))
         .detect(&input(&img), 5, 0)

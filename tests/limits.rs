@@ -184,3 +184,26 @@ fn a_tcp_behind_the_palm_is_a_warning() {
     .unwrap();
     assert!(bundled.warnings.is_empty(), "{:?}", bundled.warnings);
 }
+
+#[test]
+fn a_grasp_that_pushes_the_object_from_between_the_pads_is_pushed_away_not_slipped() {
+    // A candidate `label` tried on `default`: the fingers close past a standing cylinder, one
+    // pad pushing it aside, and meet (0.1 mm apart), the cylinder against one pad, nothing lifted.
+    let out = graspsim(
+        &[
+            "try",
+            "scenes/default.toml",
+            "--scene",
+            "cylinders-000",
+            "--grasp",
+            "97.06377,76.26193,11.837425,19.999998,80.0",
+        ],
+        &repo("."),
+    );
+    common::assert_succeeded(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let o = &v["outcome"];
+    assert_eq!(o["reason"], "pushed_away", "{v}");
+    assert!(o["closing_width_m"].as_f64().unwrap() < 0.002, "{v}");
+    assert!(o["lift_m"].as_f64().unwrap().abs() < 0.001, "{v}");
+}

@@ -25,8 +25,12 @@ pub enum Reason {
     ApproachCollision,
     /// Closed on nothing.
     Empty,
-    /// Gripped, but the object was not carried up.
+    /// Gripped between both pads, but the object was not carried up.
     Slipped,
+    /// Closed with the object against one pad only: the fingers pushed it (or turned it) out
+    /// from between them as they closed, and it was not carried up. BURG's toolkit calls it a
+    /// collision with the target; `slipped` is kept for objects both pads held.
+    PushedAway,
     /// Non-finite state or a body moving impossibly fast: the simulation blew up.
     Unstable,
     /// An object sank through the table.
@@ -202,6 +206,7 @@ pub fn run_observed(
         grasp: *grasp,
         palm_rot,
         outcome,
+        between_pads: false,
     };
     let ended = trial.phases(pre_z, grasp_z, &initial);
     let Trial {
@@ -311,6 +316,8 @@ struct Trial<'a, 'o> {
     grasp: GraspPose,
     palm_rot: Rotation,
     outcome: Outcome,
+    /// Whether both pads touched the gripped object once the hand had closed.
+    between_pads: bool,
 }
 
 type Phase<T = ()> = Result<T, Reason>;
@@ -410,6 +417,7 @@ impl Trial<'_, '_> {
         // Non-finite states never get here: every step's fault check ends the trial.
         let obj = gripped_object(self.world, &self.h).ok_or(Reason::Empty)?;
         self.outcome.object = Some(self.world.objects[obj].name.clone());
+        self.between_pads = touching_both_pads(self.world, &self.h, obj);
         Ok(obj)
     }
 
@@ -457,16 +465,13 @@ impl Trial<'_, '_> {
         let o = &mut self.outcome;
         o.slip_mm = (rel_end.translation - rel_start.translation).length() * 1000.0;
         o.lift_m = world.object_pose(obj).translation.z - z_before;
-        let touching_both = self
-            .h
-            .pads
-            .iter()
-            .all(|&f| body_contact_force(world, f, world.objects[obj].body) > 0.0);
-        o.success = o.lift_m >= spec.success_lift_m && touching_both;
+        o.success = o.lift_m >= spec.success_lift_m && touching_both_pads(world, &self.h, obj);
         o.reason = if o.success {
             Reason::Held
-        } else {
+        } else if self.between_pads {
             Reason::Slipped
+        } else {
+            Reason::PushedAway
         };
         Ok(())
     }
@@ -630,6 +635,13 @@ pub fn robot_touch_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)
 }
 
 /// The object touching the most fingers (ties: the larger force), if any finger touches one.
+/// Whether every pad touches object `obj`.
+fn touching_both_pads(world: &World, h: &GripperHandles, obj: usize) -> bool {
+    h.pads
+        .iter()
+        .all(|&f| body_contact_force(world, f, world.objects[obj].body) > 0.0)
+}
+
 fn gripped_object(world: &World, h: &GripperHandles) -> Option<usize> {
     let mut best: Option<(usize, usize, f32)> = None;
     for (i, o) in world.objects.iter().enumerate() {
