@@ -350,14 +350,14 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
             rows[0]["rank"].as_u64(),
             rows[0]["no_ground_truth"].as_bool()
         ),
-        (Some(1), Some(true)),
+        (Some(0), Some(true)),
         "{rows}"
     );
     assert!(
         table
             .lines()
             .nth(1)
-            .is_some_and(|l| l.split_whitespace().nth(3) == Some("1")),
+            .is_some_and(|l| l.split_whitespace().nth(3) == Some("0")),
         "{table}"
     );
     let try_fails = |flag: &str, value: &str, gripper: &str, needles: &[&str]| {

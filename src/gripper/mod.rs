@@ -423,11 +423,9 @@ impl Gripper {
         // One rigid body's shapes from `root` through fixed joints, and the linkage joints met
         // on the way (with their origins in `root`'s frame), where further bodies hang.
         type Boundary<'a> = Vec<(&'a urdf_rs::Joint, Pose)>;
+        type Group<'a> = (Vec<(Pose, SharedShape)>, Boundary<'a>, LinkShapes);
         let load_warnings = std::cell::RefCell::new(Vec::<String>::new());
-        let collect_group = |root: &str| -> Result<
-            (Vec<(Pose, SharedShape)>, Boundary, LinkShapes),
-            GripperError,
-        > {
+        let collect_group = |root: &str| -> Result<Group, GripperError> {
             let mut shapes = Vec::new();
             let mut boundary = Vec::new();
             let mut by_link = LinkShapes::new();

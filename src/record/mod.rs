@@ -629,7 +629,7 @@ fn annotations(
                 x: g.x as f64,
                 y: g.y as f64,
             }),
-            text: format!("{}", rank + 1),
+            text: format!("{rank}"),
             font_size: 10.0,
             text_color: Some(world::fg_color(c)),
             background_color: Some(world::fg_color([0.0, 0.0, 0.0, 0.5])),

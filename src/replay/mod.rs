@@ -37,7 +37,8 @@ pub struct TrialRow {
     pub trial: usize,
     pub scene: String,
     pub detector: String,
-    /// 1-based, as in the table: 1 is the detector's best rectangle.
+    /// The executed grasp's rank, numbered as `report.json` and the run's summary number it: 0 is
+    /// the detector's best rectangle.
     pub rank: usize,
     /// The attempt's place in a clearing round (1 first), for rounds.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -76,7 +77,7 @@ pub fn list(rec: &Recording) -> Result<Vec<TrialRow>, ReplayError> {
             trial: i + 1,
             scene: r.scene,
             detector: r.detector,
-            rank: r.rank + 1,
+            rank: r.rank,
             attempt: r.attempt.map(|a| a + 1),
             no_ground_truth: r.grasp.is_some() && r.rectangle.is_none(),
             success: r.outcome.success,
@@ -335,9 +336,9 @@ pub fn export(rec: &Recording, n: usize, dir: &Path) -> Result<Exported, ReplayE
             24,
         );
         let label = format!(
-            "{}  grasp {}  t = {:.2} s   side | top",
+            "{}  rank {}  t = {:.2} s   side | top",
             sp.record.scene,
-            sp.record.rank + 1,
+            sp.record.rank,
             (*t - t0) as f64 * 1e-9
         );
         draw::text(&mut frame, 4, 6, &label, draw::BLACK, 1);
@@ -925,7 +926,7 @@ mod tests {
             trial: 1,
             scene: scene.into(),
             detector: detector.into(),
-            rank: 1,
+            rank: 0,
             attempt: None,
             no_ground_truth: !judged,
             success: true,
