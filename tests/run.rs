@@ -589,6 +589,17 @@ fn a_suite_without_ground_truth_runs_on_physics_alone() {
         text.contains("no ground truth: physical success only"),
         "{text}"
     );
+    // The columns the note calls empty are empty ("-"), not 0, in the terminal and on the page.
+    let all = text
+        .lines()
+        .find(|l| l.starts_with("all "))
+        .unwrap_or_else(|| panic!("{text}"));
+    let cells: Vec<&str> = all.split_whitespace().collect();
+    assert_eq!(&cells[3..9], ["-"; 6], "{all}");
+    let page = std::fs::read_to_string(d.join("o/report.html")).unwrap();
+    let row = &page[page.find("<tr data-family=\"all\">").unwrap()..];
+    let row = &row[..row.find("</tr>").unwrap()];
+    assert_eq!(row.matches("<td>–</td>").count(), 4, "{row}");
     assert!(
         err.contains("graspsim label s.toml") && err.contains("--update-ground-truth"),
         "{err}"

@@ -218,6 +218,15 @@ fn summary_section(h: &mut String, report: &Report) {
         );
     }
     h.push_str("<th>detect ms</th><th>trial ms</th></tr></thead><tbody>\n");
+    // Without any ground truth the rectangle's counts are empty, as the terminal prints them.
+    let no_truth = report.rows.last().is_some_and(|a| a.unjudged == a.scenes);
+    let judged = |n: usize| {
+        if no_truth {
+            "–".to_string()
+        } else {
+            n.to_string()
+        }
+    };
     for r in &rows {
         let _ = write!(
             h,
@@ -229,8 +238,8 @@ fn summary_section(h: &mut String, report: &Report) {
             pct(Some(r.physical_success_pct)),
             pct(r.graspable_success_pct),
             pct(r.rectangle_accuracy_pct),
-            r.rectangle_only,
-            r.physics_only,
+            judged(r.rectangle_only),
+            judged(r.physics_only),
             r.faults,
             r.faulted_grasps,
         );
