@@ -100,7 +100,10 @@ class Scene:
         robust_threshold: Optional[float] = None,
     ) -> Outcome:
         """One grasp on a fresh copy of the settled scene; with samples > 1 also under
-        uncertainty (none | calibrated | typical | harsh)."""
+        uncertainty (none | calibrated | typical | harsh). A world grasp is a dict x_m, y_m,
+        yaw_deg, opening_m[, fingertip_z_m] (any other key, 6-DoF ones included, raises
+        graspsim.Error) or 4 numbers; one off the table raises, one wider than the hand opens
+        is tried at its widest and `to_dict()["note"]` says so."""
 
 class Suite:
     """A suite of scenes read from its TOML file."""
