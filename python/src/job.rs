@@ -65,7 +65,7 @@ pub fn run<'py>(
     baseline: Option<&Bound<'py, PyAny>>,
     model: Option<PathBuf>,
     gripper: Option<PathBuf>,
-    samples: Option<usize>,
+    samples: Option<i64>,
     uncertainty: Option<String>,
     robust_threshold: Option<f32>,
     shard: Option<String>,
@@ -133,7 +133,12 @@ pub fn run<'py>(
             every_scene: clear,
             settings: graspsim::pipeline::clear::ClearSettings { max_failures },
         },
-        sampling: sampling(&suite, samples, uncertainty.as_deref(), robust_threshold)?,
+        sampling: sampling(
+            &suite,
+            crate::suite::sample_count(samples)?,
+            uncertainty.as_deref(),
+            robust_threshold,
+        )?,
         gripper: (*gripper).clone(),
         suite,
         baseline,
@@ -243,7 +248,7 @@ pub fn trials<'py>(
     suite: Option<&Bound<'py, PyAny>>,
     gripper: Option<PathBuf>,
     jobs: Option<usize>,
-    samples: Option<usize>,
+    samples: Option<i64>,
     uncertainty: Option<String>,
     robust_threshold: Option<f32>,
 ) -> PyResult<Bound<'py, PyAny>> {
@@ -263,9 +268,7 @@ pub fn trials<'py>(
         Batch::load(&path).map_err(error)?
     };
     let suite = suite.map(Suite::from_python).transpose()?;
-    if samples == Some(0) {
-        return Err(refuse("samples must be at least 1"));
-    }
+    let samples = crate::suite::sample_count(samples)?;
     b.sampling = graspsim::trial::uncertainty::Sampling::choose(
         suite.as_ref().and_then(|s| s.spec.uncertainty.as_ref()),
         samples,

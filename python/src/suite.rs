@@ -30,6 +30,19 @@ pub fn load_gripper(suite: &graspsim::scene::Suite, path: Option<&Path>) -> PyRe
         .map_err(error)
 }
 
+/// A `samples` argument, taken as a Python int and checked here: a negative one would be pyo3's
+/// bare OverflowError, and 0 is no number of trials.
+pub fn sample_count(samples: Option<i64>) -> PyResult<Option<usize>> {
+    samples
+        .map(|n| {
+            usize::try_from(n)
+                .ok()
+                .filter(|k| *k >= 1)
+                .ok_or_else(|| refuse(format!("samples must be at least 1, got {n}")))
+        })
+        .transpose()
+}
+
 /// The `--samples`/`--uncertainty` choice over the suite's `[uncertainty]`; none for one trial.
 pub fn sampling(
     suite: &graspsim::scene::Suite,
@@ -240,12 +253,7 @@ impl Scene {
         uncertainty: Option<String>,
         robust_threshold: Option<f32>,
     ) -> PyResult<Outcome> {
-        // Taken as a Python int and checked here: a negative one would be pyo3's bare
-        // OverflowError, and 0 is no number of trials.
-        let samples = usize::try_from(samples)
-            .ok()
-            .filter(|n| *n >= 1)
-            .ok_or_else(|| refuse(format!("samples must be at least 1, got {samples}")))?;
+        let samples = sample_count(Some(samples))?.unwrap_or(1);
         let given = given_grasp(grasp)?;
         let gripper = match gripper {
             Some(p) => load_gripper(&self.suite, Some(&p))?,

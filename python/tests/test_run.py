@@ -188,3 +188,11 @@ def test_ctrl_c_stops_a_run_after_the_scenes_in_hand_leaving_its_report_and_reco
     assert report["interrupted"] and 0 < len(report["scenes"]) < 64
     rec = graspsim.Recording(tmp_path / "r" / "run.mcap")
     assert rec.complete and rec.scenes == [s["scene"] for s in report["scenes"]]
+
+
+def test_a_count_of_samples_below_one_is_an_error_everywhere(small_suite, tmp_path):
+    for n in (-3, 0):
+        with pytest.raises(graspsim.Error, match="samples must be at least 1"):
+            graspsim.run(small_suite, detector="antipodal", samples=n, out=tmp_path / "x", record=False)
+        with pytest.raises(graspsim.Error, match="samples must be at least 1"):
+            graspsim.trials([], samples=n)
