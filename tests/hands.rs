@@ -213,6 +213,18 @@ fn a_pad_force_past_ten_times_the_lever_is_no_figure() {
         .unwrap_or_else(|| panic!("{text}"));
     assert!(line.contains("near a singular pose"), "{line}");
     assert!(g.pad_force_n(0.0) > 10.0 * g.pad_force_rating_n(), "{line}");
+    // Hands away from such a pose keep their figures: the hinge, the linkages (the 2F-85's lever
+    // from knuckle to pad: 35 N for its 2.5 N·m, against 47 N by virtual work at 50 mm).
+    for config in ["pivot_jaw", "robotiq_2f85_ros", "robotiq_2f140_ros"] {
+        let g = hand(&repo(&format!("robots/{config}.toml")));
+        let text = g.describe();
+        assert!(!text.contains("singular"), "{config}: {text}");
+        let (f, lever) = (g.pad_force_n(g.closure_at(0.05)), g.pad_force_rating_n());
+        assert!(
+            f > 0.5 * lever && f < 2.0 * lever,
+            "{config}: {f} N against {lever} N"
+        );
+    }
 }
 
 #[test]

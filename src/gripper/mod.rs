@@ -1244,17 +1244,19 @@ impl Gripper {
     /// slider's limit is its pad force.
     pub fn pad_force_rating_n(&self) -> f32 {
         let f = &self.fingers[0];
-        if f.motion == FingerMotion::Prismatic || !f.links.is_empty() {
+        if f.motion == FingerMotion::Prismatic {
             return self.max_force_n;
         }
-        let centre = f
-            .pad_shapes
+        // The pads (a linkage's fingertip body's) at open, in the palm frame.
+        let (body, shapes) = linkage::pad_at(f, self.open_q(0));
+        let centre = shapes
             .iter()
-            .map(|(p, s)| s.compute_aabb(p).center())
+            .map(|(p, s)| s.compute_aabb(&(body * *p)).center())
             .sum::<Vector>()
-            / f.pad_shapes.len().max(1) as f32;
-        // The body frame's x is the hinge's axis.
-        let arm = Vector::new(0.0, centre.y, centre.z).length();
+            / shapes.len().max(1) as f32;
+        // The driven joint's frame has the hinge's axis as its x.
+        let local = f.frame.inverse() * centre;
+        let arm = Vector::new(0.0, local.y, local.z).length();
         self.max_force_n / arm.max(1e-3)
     }
 
