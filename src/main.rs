@@ -77,11 +77,7 @@ fn main() -> ExitCode {
 fn dispatch(cmd: Command) -> Result<ExitCode> {
     let cache = MeshCache::from_env();
     match cmd {
-        Command::Scenes(a) => {
-            let mut suite = Suite::load(&a.suite)?;
-            suite.spec.strict |= a.strict;
-            out!("{}", describe(&suite, &cache)?)
-        }
+        Command::Scenes(a) => out!("{}", describe(&Suite::load(&a.suite)?, &cache, a.strict)?),
         Command::Render(a) => {
             let suite = Suite::load(&a.suite)?;
             let scene = suite.scene(a.scene.as_deref().unwrap_or("0"))?;

@@ -747,13 +747,7 @@ impl Gripper {
             max_opening_m: 0.0,
             friction: 1.0,
             files: Vec::new(),
-            warnings: {
-                // Once a file: both fingers load the same mesh.
-                let mut seen = HashSet::new();
-                let mut w = load_warnings.into_inner();
-                w.retain(|m| seen.insert(m.clone()));
-                w
-            },
+            warnings: load_warnings.into_inner(),
         };
         if let Some(mu) = g.config.pad_friction {
             if !(mu.is_finite() && mu >= 0.0) {
@@ -768,23 +762,10 @@ impl Gripper {
             return Err(config_err(config_path, "solver_iterations must be ≥ 1"));
         }
         g.canonicalise();
-        // The canonical palm frame approaches along −z: a TCP above the palm's lowest face is
-        // inside or behind the palm, and a grasp aimed there drives the palm into the object.
-        let palm_face = g
-            .palm_shapes
-            .iter()
-            .map(|(p, s)| s.compute_aabb(p).mins.z)
-            .fold(f32::MAX, f32::min);
-        if g.tcp.z > palm_face + 1e-4 {
-            g.warnings.push(format!(
-                "{}: tcp_m {:?} lies {:.1} mm behind the palm's face along the approach: the TCP \
-                 is the point between the pads a grasp aims at, in front of the palm (tcp_m is in \
-                 the palm link's frame, metres)",
-                config_path.display(),
-                g.config.tcp_m,
-                (g.tcp.z - palm_face) * 1000.0
-            ));
-        }
+        g.warnings.extend(g.tcp_behind_palm());
+        // Once a file: both fingers load the same mesh.
+        let mut seen = HashSet::new();
+        g.warnings.retain(|m| seen.insert(m.clone()));
         g.max_opening_m = g.opening_at([g.open_q(0), g.open_q(1)]);
         if g.max_opening_m <= 0.0 || !g.max_opening_m.is_finite() {
             return Err(config_err(
@@ -805,6 +786,27 @@ impl Gripper {
             ));
         }
         Ok(g)
+    }
+
+    /// A warning where the TCP lies behind the palm's face: the canonical palm frame approaches
+    /// along −z, so a TCP above the palm's lowest face is inside or behind the palm, and a grasp
+    /// aimed there drives the palm into the object.
+    fn tcp_behind_palm(&self) -> Option<String> {
+        let palm_face = self
+            .palm_shapes
+            .iter()
+            .map(|(p, s)| s.compute_aabb(p).mins.z)
+            .fold(f32::MAX, f32::min);
+        (self.tcp.z > palm_face + 1e-4).then(|| {
+            format!(
+                "{}: tcp_m {:?} lies {:.1} mm behind the palm's face along the approach: the TCP \
+                 is the point between the pads a grasp aims at, in front of the palm (tcp_m is in \
+                 the palm link's frame, metres)",
+                self.config_path.display(),
+                self.config.tcp_m,
+                (self.tcp.z - palm_face) * 1000.0
+            )
+        })
     }
 
     /// Re-expresses the palm's shapes, the finger frames and the TCP in the canonical palm frame.

@@ -285,18 +285,22 @@ impl GroundTruth {
             source,
             command: regenerate_command(suite, gripper, None),
         })?;
-        // The settings it was labelled with, where they can be read, for the command's flags.
-        let labelled = serde_json::from_str::<serde_json::Value>(&text)
-            .ok()
-            .and_then(|v| serde_json::from_value::<LabelSettings>(v.get("settings")?.clone()).ok());
+        let parsed = serde_json::from_str::<GroundTruth>(&text);
+        // The settings it was labelled with, for the command's flags; from a file that does not
+        // parse whole, where they still can be read.
+        let labelled = match &parsed {
+            Ok(gt) => Some(gt.settings.clone()),
+            Err(_) => serde_json::from_str::<serde_json::Value>(&text)
+                .ok()
+                .and_then(|v| serde_json::from_value(v.get("settings")?.clone()).ok()),
+        };
         let command = regenerate_command(suite, gripper, labelled.as_ref());
         let stale = |message: String| TruthError::Stale {
             path: path.clone(),
             message,
             command: command.clone(),
         };
-        let gt: GroundTruth =
-            serde_json::from_str(&text).map_err(|e| stale(format!("malformed ({e})")))?;
+        let gt = parsed.map_err(|e| stale(format!("malformed ({e})")))?;
         if let Some(why) = gt.inputs.difference(&Inputs::of(suite, gripper)) {
             return Err(stale(why));
         }

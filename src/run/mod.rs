@@ -921,7 +921,7 @@ fn given_pose(
     suite: &Suite,
     gripper: &Gripper,
 ) -> Result<(Option<Grasp>, GraspPose, Option<String>), RunError> {
-    let (rectangle, pose) = match given {
+    let (rectangle, mut pose) = match given {
         GivenGrasp::Rectangle(g) => (Some(g), prepared.frame.grasp_pose(&g)),
         GivenGrasp::World(p) => (None, p),
     };
@@ -940,7 +940,6 @@ fn given_pose(
     }
     let note =
         crate::trial::check_grasp(&pose, &suite.spec.table, gripper).map_err(RunError::BadGrasp)?;
-    let mut pose = pose;
     if note.is_some() {
         pose.opening_m = gripper.max_opening_m;
     }

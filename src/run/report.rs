@@ -344,15 +344,7 @@ impl Report {
             "trial ms"
         );
         let all = self.overall();
-        // Without any ground truth the rectangle's columns are empty, not 0.
-        let no_truth = all.unjudged == all.scenes;
-        let judged = |n: usize| {
-            if no_truth {
-                "-".to_string()
-            } else {
-                n.to_string()
-            }
-        };
+        let judged = |n: usize| self.judged(n).map_or("-".to_string(), |n| n.to_string());
         for r in &self.rows {
             s += &format!(
                 "{:<14} {:>6} {:>9.1} {:>9} {:>6} {:>6} {:>9} {:>9} {:>6} {:>6} {:>9.1} {:>9.1}\n",
@@ -371,7 +363,7 @@ impl Report {
                 r.mean_trial_ms
             );
         }
-        if no_truth {
+        if self.judged(0).is_none() {
             s += "no ground truth: physical success only (the rectangle columns and no-gt are empty)\n";
         } else {
             s += &format!(
@@ -518,6 +510,13 @@ impl Report {
 
     pub fn overall(&self) -> &Row {
         self.rows.last().expect("the all row")
+    }
+
+    /// A count of the rectangle's (or the ground truth's) where the run had ground truth to judge
+    /// by; `None`, shown empty, where no scene had any.
+    pub fn judged(&self, n: usize) -> Option<usize> {
+        let all = self.overall();
+        (all.unjudged < all.scenes).then_some(n)
     }
 
     /// The p a robust grasp reaches in this report.

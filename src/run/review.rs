@@ -218,15 +218,7 @@ fn summary_section(h: &mut String, report: &Report) {
         );
     }
     h.push_str("<th>detect ms</th><th>trial ms</th></tr></thead><tbody>\n");
-    // Without any ground truth the rectangle's counts are empty, as the terminal prints them.
-    let no_truth = report.rows.last().is_some_and(|a| a.unjudged == a.scenes);
-    let judged = |n: usize| {
-        if no_truth {
-            "–".to_string()
-        } else {
-            n.to_string()
-        }
-    };
+    let judged = |n: usize| report.judged(n).map_or("–".to_string(), |n| n.to_string());
     for r in &rows {
         let _ = write!(
             h,

@@ -172,14 +172,18 @@ fn need<T: Clone>(v: &Option<T>, field: &str, shape: &str) -> Result<T, String> 
 pub struct SpecError(pub String);
 
 impl ObjectDef {
-    /// Validates `spec`; relative paths resolve against `base_dir`.
+    /// Validates `spec`; relative paths resolve against `base_dir`; `inertia` is the suite's key,
+    /// which the object's own overrides.
     pub fn from_spec(
         spec: &ObjectSpec,
         base_dir: &Path,
         default_name: &str,
         family: Option<&str>,
+        inertia: Option<InertiaSource>,
     ) -> Result<ObjectDef, SpecError> {
-        ObjectDef::check(spec, base_dir, default_name, family).map_err(SpecError)
+        let mut def = ObjectDef::check(spec, base_dir, default_name, family).map_err(SpecError)?;
+        def.inertia = spec.inertia.or(inertia).unwrap_or_default();
+        Ok(def)
     }
 
     fn check(
@@ -309,7 +313,7 @@ impl ObjectDef {
             mass,
             friction,
             com_offset_m,
-            inertia: spec.inertia.unwrap_or_default(),
+            inertia: InertiaSource::default(),
         })
     }
 

@@ -356,14 +356,9 @@ impl Suite {
             }
             let mut objects = Vec::with_capacity(specs.len());
             for (oi, (o, fam)) in specs.iter().enumerate() {
-                let mut def =
-                    ObjectDef::from_spec(o, &dir, &format!("object-{oi}"), fam.as_deref())
-                        .map_err(|m| invalid(format!("{ctx}, object {oi}"), m.0))?;
-                // The object's own key over the suite's.
-                if o.inertia.is_none() {
-                    def.inertia = spec.inertia.unwrap_or_default();
-                }
-                objects.push(def);
+                let name = format!("object-{oi}");
+                let def = ObjectDef::from_spec(o, &dir, &name, fam.as_deref(), spec.inertia);
+                objects.push(def.map_err(|m| invalid(format!("{ctx}, object {oi}"), m.0))?);
             }
             scenes.push(Scene {
                 index: si,
@@ -542,7 +537,20 @@ pub fn default_gripper_path() -> PathBuf {
 /// Every scene and object of `suite`, each object checked as a world would take it (shapes
 /// loaded, sizes and mass in range), with its size and mass: a mesh with no volume is found here,
 /// not after `label` has spent its time on the scenes before it.
-pub fn describe(suite: &Suite, cache: &super::MeshCache) -> Result<String, SceneError> {
+/// With `strict`, every warning is an error, as the suite key `strict = true` makes it.
+pub fn describe(
+    suite: &Suite,
+    cache: &super::MeshCache,
+    strict: bool,
+) -> Result<String, SceneError> {
+    let suite = if strict {
+        let mut s = suite.clone();
+        s.spec.strict = true;
+        std::borrow::Cow::Owned(s)
+    } else {
+        std::borrow::Cow::Borrowed(suite)
+    };
+    let suite = suite.as_ref();
     use super::object::Shape;
     let mut s = format!(
         "suite {:?} ({}), seed {}, {} scenes\n",
