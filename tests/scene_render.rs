@@ -999,3 +999,35 @@ fn files_other_simulators_load_load_here_with_a_stated_reading() {
     // Laid on its side: its radius up.
     assert!((world.object_pose(0).translation.z - 0.015).abs() < 0.002);
 }
+
+#[test]
+fn a_trials_batch_takes_its_settings_suites_inertia_key() {
+    // `trials --suite S.toml` reads its settings from S: its `inertia` reaches the batch's objects
+    // as it reaches a suite's own.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    box_urdf_stating(
+        d,
+        "banana",
+        r#"ixx="1e-3" iyy="1e-3" izz="1e-3""#,
+        [0.18, 0.04, 0.04],
+        0.066,
+    );
+    let line = r#"{"id":"b","object":{"shape":"urdf","path":"banana.urdf"},"grasps":[]}"#;
+    let batch = graspsim::trial::batch::Batch::parse(line, &d.join("in.jsonl")).unwrap();
+    let smallest = |settings: &graspsim::scene::SuiteSpec| {
+        let suite = batch.suite_for(0, settings).unwrap();
+        let world = World::build(&suite, &suite.scenes[0], &MeshCache::default()).unwrap();
+        sorted_moments(&world)[0]
+    };
+    let as_stated = smallest(&Default::default());
+    assert!((as_stated / 1e-3 - 1.0).abs() < 1e-3, "{as_stated}");
+    let settings: graspsim::scene::SuiteSpec =
+        toml::from_str("name = \"s\"\ninertia = \"from_geometry\"\n").unwrap();
+    let geometric = 0.066 * 2.0 * 0.04f32.powi(2) / 12.0;
+    let got = smallest(&settings);
+    assert!(
+        (got / geometric - 1.0).abs() < 1e-3,
+        "{got} against {geometric}"
+    );
+}

@@ -303,9 +303,8 @@ impl Batch {
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(Path::new("."))
             .to_path_buf();
-        // (The settings' suite-wide `inertia` is not applied here: as before this change.)
-        let def =
-            ObjectDef::from_spec(&spec, &dir, &b.id, fam.as_deref(), None).map_err(|e| err(e.0))?;
+        let def = ObjectDef::from_spec(&spec, &dir, &b.id, fam.as_deref(), settings.inertia)
+            .map_err(|e| err(e.0))?;
         let mut suite_spec = settings.clone();
         suite_spec.name = format!("trials:{}", b.id);
         Ok(Suite {
