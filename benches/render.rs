@@ -1,7 +1,8 @@
 //! Rendering a settled scene: one ray per pixel.
 use criterion::{criterion_group, criterion_main, Criterion};
+use graspsim::physics::World;
 use graspsim::render::{render, Camera};
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::scene::{MeshCache, Suite};
 
 fn bench(c: &mut Criterion) {
     let suite =

@@ -1,7 +1,8 @@
 //! Physical grasp trials per second on one core: the default protocol (≈4 s simulated) on a cube.
 use criterion::{criterion_group, criterion_main, Criterion};
 use graspsim::gripper::Gripper;
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::physics::World;
+use graspsim::scene::{MeshCache, Suite};
 use graspsim::trial::{run, GraspPose};
 
 fn bench(c: &mut Criterion) {

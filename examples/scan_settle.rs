@@ -1,7 +1,8 @@
 //! Settles every scene of the given suites and lists those where an object was tipped off a
 //! point or an edge, or that did not come to rest (the counts in docs/physics.md's settling
 //! notes): `cargo run --release --example scan_settle -- scenes/*.toml`.
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::physics::World;
+use graspsim::scene::{MeshCache, Suite};
 
 fn main() -> anyhow::Result<()> {
     let cache = MeshCache::from_env();

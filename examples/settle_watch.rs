@@ -3,7 +3,8 @@
 //!
 //! `cargo run --release --example settle_watch -- SUITE SCENE [SECONDS]`
 use anyhow::bail;
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::physics::World;
+use graspsim::scene::{MeshCache, Suite};
 use std::path::Path;
 
 fn main() -> anyhow::Result<()> {

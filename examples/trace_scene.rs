@@ -9,7 +9,8 @@
 use anyhow::{bail, Context};
 use graspsim::grasp::GraspPose;
 use graspsim::gripper::Gripper;
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::physics::World;
+use graspsim::scene::{MeshCache, Suite};
 use rapier3d::prelude::{ColliderHandle, RigidBodyHandle};
 use std::collections::BTreeSet;
 use std::path::Path;

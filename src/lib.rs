@@ -1,6 +1,7 @@
 //! graspsim: validate robotic grasps in simulation.
 //!
-//! The modules follow the pipeline: [`scene`] builds and settles a world, [`render`] images it,
+//! The modules follow the pipeline: [`scene`] describes what is on the table, [`physics`] builds
+//! it into a rapier world and settles it, [`render`] images it,
 //! [`grasp`] holds the rectangles detectors propose and the metric that scores them, and
 //! [`cornell`] reads and writes labelled datasets in the Cornell format, [`gripper`] and [`trial`]
 //! carry a grasp out in physics, and [`label`] makes ground truth from such trials.
@@ -15,6 +16,7 @@ pub mod gripper;
 pub mod image_io;
 pub mod label;
 pub mod model;
+pub mod physics;
 pub mod pipeline;
 pub mod pso;
 pub mod record;

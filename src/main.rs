@@ -10,8 +10,9 @@ use anyhow::{Context, Result};
 use clap::Parser;
 
 use args::{Cli, Command, DetectArgs, RunArgs};
+use graspsim::physics::describe;
 use graspsim::run::{report, sampled, Report};
-use graspsim::scene::suite::{describe, Shard};
+use graspsim::scene::suite::Shard;
 use graspsim::scene::{MeshCache, Suite};
 use graspsim::util::TerminalBar;
 use graspsim::{detect, label, replay, util};

@@ -151,11 +151,40 @@ fn the_module_graph_has_no_loop() {
 #[test]
 fn detectors_never_reach_the_world_the_hand_a_trial_or_the_labels() {
     let g = code_graph();
-    for forbidden in ["scene", "gripper", "trial", "label", "run", "pipeline"] {
+    for forbidden in [
+        "scene", "physics", "gripper", "trial", "label", "run", "pipeline",
+    ] {
         assert!(!g["detect"].contains(forbidden), "detect uses {forbidden}");
     }
     for (m, forbidden) in [("label", "run"), ("pipeline", "label"), ("pipeline", "run")] {
         assert!(!g[m].contains(forbidden), "{m} uses {forbidden}");
+    }
+}
+
+/// The border docs/architecture.md draws between describing a scene and moving it: `scene` never
+/// uses `physics`, and no file of `scene` builds, steps or weighs rapier bodies.
+#[test]
+fn the_scene_describes_and_physics_moves() {
+    let g = code_graph();
+    assert!(!g["scene"].contains("physics"), "scene uses physics");
+    let mut files = Vec::new();
+    rust_files(&repo("src/scene"), &mut files);
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        for world_type in [
+            "PhysicsWorld",
+            "RigidBodyBuilder",
+            "ColliderBuilder",
+            "IntegrationParameters",
+            "MassProperties",
+            "narrow_phase",
+        ] {
+            assert!(
+                !text.contains(world_type),
+                "{} uses {world_type}: the world is physics' (docs/architecture.md)",
+                f.display()
+            );
+        }
     }
 }
 

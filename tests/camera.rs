@@ -7,8 +7,9 @@ use std::path::Path;
 
 use common::{graspsim, gripper, repo};
 use graspsim::detect::{self, DetectInput, DetectorSettings};
+use graspsim::physics::World;
 use graspsim::render::{self, Camera, Frame};
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::scene::{MeshCache, Suite};
 use graspsim::trial::{self, Reason};
 
 /// A 4 cm cube 8 cm right of and 5 cm above (in the image) the optical axis.

@@ -328,7 +328,7 @@ fn try_prints_the_outcome_and_rejects_bad_grasps() {
     let rec = graspsim::record::read::Recording::open(&d.join("t.mcap")).unwrap();
     let trials = rec.trials().unwrap();
     assert_eq!(trials.len(), 1);
-    let printed: Vec<graspsim::scene::world::ObjectPose> =
+    let printed: Vec<graspsim::physics::world::ObjectPose> =
         serde_json::from_value(v["outcome"]["final_poses"].clone()).unwrap();
     assert_eq!(trials[0].outcome.final_poses, printed);
     assert!(rec.on("/world").count() > 30);

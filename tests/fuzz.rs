@@ -152,7 +152,7 @@ fn suite_target(dir: &Path, text: &str) {
     let path = dir.join("s.toml");
     if let Ok(suite) = graspsim::scene::Suite::from_toml(text, &path) {
         if let Some(scene) = suite.scenes.first() {
-            let _ = graspsim::scene::World::build(
+            let _ = graspsim::physics::World::build(
                 &suite,
                 scene,
                 &graspsim::scene::MeshCache {
@@ -168,7 +168,7 @@ fn fuzz_suites() {
     let dir = tempfile::tempdir().unwrap();
     // The mutations start from a suite that parses and builds.
     let suite = graspsim::scene::Suite::from_toml(SUITE, &dir.path().join("s.toml")).unwrap();
-    graspsim::scene::World::build(
+    graspsim::physics::World::build(
         &suite,
         &suite.scenes[0],
         &graspsim::scene::MeshCache::default(),
@@ -195,7 +195,7 @@ fn fuzz_meshes() {
     };
     std::fs::write(d.join("m.obj"), OBJ).unwrap();
     let s = graspsim::scene::Suite::from_toml(&suite("m.obj", "hull"), &d.join("s.toml")).unwrap();
-    graspsim::scene::World::build(&s, &s.scenes[0], &graspsim::scene::MeshCache::default())
+    graspsim::physics::World::build(&s, &s.scenes[0], &graspsim::scene::MeshCache::default())
         .unwrap();
     runner("obj")
         .run(&text_or_mutation(OBJ), |text| {
@@ -265,7 +265,7 @@ fn fuzz_object_urdfs() {
     std::fs::write(d.join("o.urdf"), URDF).unwrap();
     let ok = "name = \"u\"\n[[scenes]]\nname = \"u\"\n[[scenes.objects]]\nshape = \"urdf\"\npath = \"o.urdf\"\n";
     let s = graspsim::scene::Suite::from_toml(ok, &d.join("s.toml")).unwrap();
-    graspsim::scene::World::build(&s, &s.scenes[0], &graspsim::scene::MeshCache::default())
+    graspsim::physics::World::build(&s, &s.scenes[0], &graspsim::scene::MeshCache::default())
         .unwrap();
     let suite = "name = \"u\"\n[[scenes]]\nname = \"u\"\n[[scenes.objects]]\nshape = \"urdf\"\npath = \"o.urdf\"\n";
     runner("urdf")
@@ -362,7 +362,7 @@ fn recording() -> &'static Vec<u8> {
         let cache = graspsim::scene::MeshCache {
             dir: Some(dir.path().join("cache")),
         };
-        let world = graspsim::scene::World::build(&suite, &suite.scenes[0], &cache).unwrap();
+        let world = graspsim::physics::World::build(&suite, &suite.scenes[0], &cache).unwrap();
         let bodies = world::geometry(&world, None);
         let snapshots = (0..5)
             .map(|k| world::snapshot(&world, &bodies, k as f32 / 30.0))

@@ -283,13 +283,13 @@ fn opens_and_keeps_the_pads_parallel(g: &Gripper, opening_m: f32) {
     // the kinematics.
     let dir = tempfile::tempdir().unwrap();
     let s = suite(dir.path());
-    let mut w = graspsim::scene::World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
+    let mut w = graspsim::physics::World::build(&s, &s.scenes[0], &MeshCache::default()).unwrap();
     let tcp = rapier3d::math::Pose::from_translation(rapier3d::math::Vector::new(0.3, 0.3, 0.4));
     if let Some(n) = g.config.solver_iterations {
         w.physics.integration_parameters.num_solver_iterations = n;
     }
     let h = g.spawn(&mut w, tcp);
-    let pad = |w: &graspsim::scene::World, i: usize| {
+    let pad = |w: &graspsim::physics::World, i: usize| {
         w.physics.bodies[h.palm]
             .position()
             .inv_mul(w.physics.bodies[h.pads[i]].position())

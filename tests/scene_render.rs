@@ -5,8 +5,9 @@ use std::path::Path;
 
 mod common;
 
+use graspsim::physics::World;
 use graspsim::render::{self, Camera, CameraFile, Frame};
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::scene::{MeshCache, Suite};
 
 fn suite_from(dir: &Path, toml: &str) -> Suite {
     let path = dir.join("suite.toml");
@@ -793,7 +794,7 @@ fn textured_and_multi_material_objs_render_as_they_look() {
 /// The warnings an object's files raise, as `graspsim scenes` lists them.
 fn checked_warnings(suite: &Suite, scene: usize, cache: &MeshCache) -> Vec<String> {
     let s = &suite.scenes[scene];
-    graspsim::scene::world::CheckedObject::new(suite, s, &s.objects[0], cache)
+    graspsim::physics::CheckedObject::new(suite, s, &s.objects[0], cache)
         .unwrap_or_else(|e| panic!("{e}"))
         .warnings
 }

@@ -1,7 +1,8 @@
 //! Objects come to rest, and at a rest: a shallow cone parry merges into one face, and a
 //! balance on a corner.
 
-use graspsim::scene::{MeshCache, SettleReport, Suite, World};
+use graspsim::physics::{SettleReport, World};
+use graspsim::scene::{MeshCache, Suite};
 use rapier3d::math::Vector;
 
 fn settle(toml: &str, scene: usize) -> (World, SettleReport) {

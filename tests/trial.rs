@@ -6,7 +6,8 @@ use common::gripper;
 use std::path::{Path, PathBuf};
 
 use graspsim::gripper::Gripper;
-use graspsim::scene::{MeshCache, Suite, World};
+use graspsim::physics::World;
+use graspsim::scene::{MeshCache, Suite};
 use graspsim::trial::{self, GraspPose, Outcome, Reason};
 
 fn suite(dir: &Path, objects: &str) -> Suite {

@@ -21,10 +21,10 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::urdf_rs;
 use serde::{Deserialize, Serialize};
 
+use crate::physics::world::{user_data, ColliderRole, World};
 use crate::scene::mesh::{MeshCache, MeshCollision};
 use crate::scene::object::rpy_rotation;
 use crate::scene::urdf_object::{geometry_shapes, read_robot};
-use crate::scene::world::{user_data, ColliderRole, World};
 use crate::scene::SceneError;
 
 pub mod linkage;
@@ -1079,7 +1079,7 @@ impl Gripper {
                     .position(*p)
                     .friction(self.friction)
                     .friction_combine_rule(world.friction_combine)
-                    .mass_properties(crate::scene::mass::with_mass(&**s, mass_kg / n))
+                    .mass_properties(crate::physics::mass::with_mass(&**s, mass_kg / n))
                     .collision_groups(groups)
                     .user_data(user_data(0, ColliderRole::Robot)),
                 Some(body),

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::{LabelSettings, SceneRecord};
 use crate::grasp::Grasp;
 use crate::gripper::Gripper;
-use crate::scene::world::ObjectPose;
+use crate::physics::world::ObjectPose;
 use crate::scene::Suite;
 
 #[derive(Debug, thiserror::Error)]
@@ -71,22 +71,22 @@ pub struct Inputs {
 /// Bumped whenever a change to graspsim's code changes what a trial does with the same settings
 /// (contact generation, mass properties, the solver's use): labels and cached ground truth from
 /// an older revision then describe another simulator, and are refused like edited inputs.
-/// 1: mass properties at a well-scaled density (`scene::mass`).
+/// 1: mass properties at a well-scaled density (`physics::mass`).
 /// 2: fingers' rotations locked on the bodies instead of by joint rows (`gripper`).
 /// 3: an object URDF's `<inertial>` origin and tensor used as written (`scene::urdf_object`), and
 ///    generated objects drawing their density and friction from their family's ranges
 ///    (`scene::family`: the same suite file now makes other objects, which its hash cannot see).
 /// 4: a polyhedron–box manifold that appears claiming a touch is checked against the separating
-///    axes (`scene::contact`: parry's warm-started first manifolds claimed touches millimetres
+///    axes (`physics::contact`: parry's warm-started first manifolds claimed touches millimetres
 ///    apart, and fingers passing a bulge met approach collisions nothing else felt).
 /// 5: two polyhedra's manifolds checked against the separating axes like a polyhedron and a box
-///    (`scene::sat::polyhedron_polyhedron`: EPA claimed hull pads 13–21 mm inside VHACD parts, and
+///    (`physics::sat::polyhedron_polyhedron`: EPA claimed hull pads 13–21 mm inside VHACD parts, and
 ///    objects in a pile pressed into each other).
 /// 6: settling tips an object that stands still on a point or an edge and settles on
-///    (`scene::World::settle`: a blob dropped square stood on one vertex, a lying faceted
+///    (`physics::World::settle`: a blob dropped square stood on one vertex, a lying faceted
 ///    cylinder on the edge between two faces, and toppled at the trial's first touch).
 /// 7: a scene still moving at the settle limit settles again without rapier's contact clustering,
-///    and keeps it off for its trials (`scene::World::settle`: a bent object of convex parts
+///    and keeps it off for its trials (`physics::World::settle`: a bent object of convex parts
 ///    rocked for ever on four of its table contacts; every scene that came to rest is unchanged).
 pub const PHYSICS_REVISION: u32 = 7;
 

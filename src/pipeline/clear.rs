@@ -9,9 +9,11 @@
 use serde::{Deserialize, Serialize};
 
 use crate::grasp::{Grasp, GraspPose};
+use crate::physics::world::{decode_user_data, ColliderRole};
+use crate::physics::SettleReport;
+use crate::physics::World;
 use crate::render::{self, Frame};
-use crate::scene::world::{decode_user_data, ColliderRole, SettleReport};
-use crate::scene::{Suite, World};
+use crate::scene::Suite;
 use crate::trial::{Outcome, Reason};
 
 /// When a round stops.

@@ -6,9 +6,9 @@ use serde::{Deserialize, Serialize};
 use super::Prepared;
 use crate::grasp::{Grasp, GraspPose};
 use crate::gripper::Gripper;
+use crate::physics::World;
 use crate::record::{BodyGeometry, Snapshot};
 use crate::scene::spec::TrialSpec;
-use crate::scene::World;
 use crate::trial::uncertainty::{Robustness, Sampling};
 use crate::trial::{self, Outcome};
 

@@ -1,9 +1,10 @@
 //! Stage 1 and 2 for one scene: build the world, settle it, render it with the scene's seed.
 
+use crate::physics::SettleReport;
+use crate::physics::World;
 use crate::render::{self, Camera, Frame};
 use crate::scene::suite::Scene;
-use crate::scene::world::SettleReport;
-use crate::scene::{MeshCache, SceneError, Suite, World};
+use crate::scene::{MeshCache, SceneError, Suite};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PrepareError {

@@ -66,7 +66,7 @@ impl SceneContext<'_> {
         executed: &crate::trial::Outcome,
         scene_success: bool,
         tape: Tape,
-        settled: Vec<crate::scene::ObjectPose>,
+        settled: Vec<crate::physics::ObjectPose>,
     ) -> TrialTape {
         TrialTape {
             record: TrialRecord {

@@ -24,8 +24,8 @@ use foxglove::Encode;
 use serde::{Deserialize, Serialize};
 
 use crate::grasp::{Grasp, RectScore};
+use crate::physics::world::ObjectPose;
 use crate::pso::TraceStep;
-use crate::scene::world::ObjectPose;
 use crate::trial::{GraspPose, Outcome};
 pub use world::{BodyGeometry, Snapshot};
 

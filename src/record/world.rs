@@ -10,7 +10,7 @@ use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::prelude::*;
 
 use crate::gripper::GripperHandles;
-use crate::scene::world::{decode_user_data, ColliderRole, ObjectPose, World};
+use crate::physics::world::{decode_user_data, ColliderRole, ObjectPose, World};
 
 /// The parent frame of every body.
 pub const WORLD_FRAME: &str = "world";

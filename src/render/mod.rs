@@ -14,8 +14,8 @@ use rayon::prelude::*;
 pub use camera::{Camera, CameraFile, CameraInfo, Intrinsics, CAMERA_FRAME};
 
 use crate::image_io::{self, write_png, ImageIoError};
+use crate::physics::world::{decode_user_data, ColliderRole, World};
 use crate::scene::mesh::Surface;
-use crate::scene::world::{decode_user_data, ColliderRole, World};
 use crate::scene::{NoiseSpec, RenderSpec};
 
 /// Colour of what lies beyond the table edge.

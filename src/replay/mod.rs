@@ -14,9 +14,9 @@ use serde::Serialize;
 
 use crate::draw;
 use crate::gripper::Gripper;
+use crate::physics::world::ObjectPose;
 use crate::record::read::Recording;
 use crate::record::{PsoMessage, Topic, TrialRecord};
-use crate::scene::world::ObjectPose;
 use crate::scene::{MeshCache, Suite};
 use crate::trial::Outcome;
 

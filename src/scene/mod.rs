@@ -1,18 +1,15 @@
-//! Stage 1, the scene: suites of scenes in TOML, the objects in them, and the rapier world they
-//! settle in. Everything later plans on the settled world this stage produces.
+//! Stage 1, the scene: suites of scenes in TOML, the objects in them (primitives, hulls, meshes
+//! and their materials, object URDFs), object families and clutter arrangements: what is on the
+//! table, described. How it moves, the rapier world it is built into and settles in, is
+//! the `physics` module's (`World::build` takes a [`Suite`] and a [`Scene`]).
 
 pub mod clutter;
-pub mod contact;
 pub mod family;
-mod hull_faces;
-pub mod mass;
 pub mod mesh;
 pub mod object;
-mod sat;
 pub mod spec;
 pub mod suite;
 pub mod urdf_object;
-pub mod world;
 
 use std::path::PathBuf;
 
@@ -23,7 +20,6 @@ pub use spec::{
     TableSpec,
 };
 pub use suite::{Scene, Suite};
-pub use world::{ObjectPose, SettleReport, World};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {

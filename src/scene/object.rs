@@ -122,11 +122,14 @@ pub struct DeclaredInertial {
 pub enum StatedTensor {
     /// All six entries zero: none stated (the geometry's moments about the centre of mass).
     None,
-    /// A rigid body's tensor, turned by the origin's rpy and diagonalised when the file was read.
-    Valid(rapier3d::parry::mass_properties::MassProperties),
-    /// A tensor no rigid body has (PyBullet's random objects state `ixx 1, iyy 1, izz 0`): what
-    /// is wrong with it, naming its entries.
-    Impossible(String),
+    /// The tensor about the centre of mass, turned by the origin's rpy into the object's axes.
+    /// Whether a rigid body could have it (PyBullet's random objects state `ixx 1, iyy 1,
+    /// izz 0`) is checked where it becomes mass properties (`physics::mass::with_inertia_tensor`).
+    Stated {
+        tensor: rapier3d::math::Matrix,
+        /// Its entries as written, for messages: `(ixx 1, iyy 1, izz 0, ixy 0, ixz 0, iyz 0)`.
+        entries: String,
+    },
 }
 
 /// Where an object URDF's moments of inertia come from (suite or object key `inertia`).

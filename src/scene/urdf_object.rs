@@ -7,7 +7,6 @@ use rapier3d::math::{Matrix, Pose, Vector};
 use rapier3d::prelude::SharedShape;
 use rapier3d_urdf::urdf_rs;
 
-use super::mass;
 use super::mesh::{self, MeshCache, MeshCollision};
 use super::object::{cylinder_hull, rpy_rotation, DeclaredInertial, ObjectGeometry, StatedTensor};
 use super::SceneError;
@@ -303,13 +302,9 @@ fn declared_inertial(
             Vector::new(ixz, iyz, izz),
         );
         let r = Matrix::from_quat(origin.rotation);
-        match mass::with_inertia_tensor(origin.translation, mass as f32, r * stated * r.transpose())
-        {
-            Ok(mp) => StatedTensor::Valid(mp),
-            // Whether that is an error is the suite's `inertia` key's to say.
-            Err(e) => StatedTensor::Impossible(format!(
-                "<inertia> (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): {e}"
-            )),
+        StatedTensor::Stated {
+            tensor: r * stated * r.transpose(),
+            entries: format!("(ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz})"),
         }
     };
     Ok(Some(DeclaredInertial {

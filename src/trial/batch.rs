@@ -11,12 +11,13 @@ use serde::{Deserialize, Serialize};
 use super::uncertainty::{grasp_seed, preset, Robustness, Sampling, ROBUST_THRESHOLD};
 use super::{GraspPose, Outcome};
 use crate::gripper::Gripper;
+use crate::physics::World;
+use crate::physics::{ObjectPose, SettleReport};
 use crate::scene::family;
 use crate::scene::object::ObjectDef;
 use crate::scene::spec::{ObjectSpec, SuiteSpec};
 use crate::scene::suite::{Scene, Suite};
-use crate::scene::world::{ObjectPose, SettleReport};
-use crate::scene::{MeshCache, SceneError, World};
+use crate::scene::{MeshCache, SceneError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum BatchError {

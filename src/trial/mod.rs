@@ -11,8 +11,8 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::gripper::{Gripper, GripperHandles};
+use crate::physics::world::{ObjectPose, World};
 use crate::scene::spec::TrialSpec;
-use crate::scene::world::{ObjectPose, World};
 
 pub use crate::grasp::GraspPose;
 
@@ -539,8 +539,8 @@ fn palm_region_height(
 
 /// Object colliders that a depth camera would see (not the table, the robot or sensors).
 fn solid_object(_: ColliderHandle, c: &Collider) -> bool {
-    let (id, role) = crate::scene::world::decode_user_data(c.user_data);
-    id != 0 && role != crate::scene::world::ColliderRole::Robot && !c.is_sensor()
+    let (id, role) = crate::physics::world::decode_user_data(c.user_data);
+    id != 0 && role != crate::physics::world::ColliderRole::Robot && !c.is_sensor()
 }
 
 /// Height of the highest object surface under (x, y), or `None` over bare table.

@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 use super::Outcome;
 use crate::grasp::GraspPose;
 use crate::gripper::Gripper;
+use crate::physics::world::World;
+use crate::physics::ObjectPose;
 use crate::scene::spec::{PhysicsSpec, SuiteSpec, TrialSpec, UncertaintySpec};
-use crate::scene::world::World;
-use crate::scene::ObjectPose;
 use rapier3d::math::{Pose, Rotation, Vector};
 
 /// Standard deviations of what a trial does not know exactly.

@@ -674,7 +674,7 @@ mod tests {
         // 17 mm inside each other (the finger was then thrown into the bottle).
         let (hull, pos12) = bottle_part_and_pad_pose();
         let pad = rapier3d::parry::shape::Cuboid::new(Vector::new(0.005, 0.01, 0.025));
-        let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
+        let sat = crate::physics::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
         assert!((sat.gap - 0.0005).abs() < 1e-4, "{sat:?}");
 
         let mut ours = ContactManifold::new();
@@ -733,9 +733,9 @@ mod tests {
         // separating axes' 0.5 mm.
         let (hull, pos12) = bottle_part_and_pad_pose();
         let h = Vector::new(0.005, 0.01, 0.025);
-        let pad = crate::scene::sat::box_hull(h);
-        let sat = crate::scene::sat::polyhedron_polyhedron(&hull, &pad, &pos12);
-        let boxed = crate::scene::sat::polyhedron_cuboid(&hull, h, &pos12);
+        let pad = crate::physics::sat::box_hull(h);
+        let sat = crate::physics::sat::polyhedron_polyhedron(&hull, &pad, &pos12);
+        let boxed = crate::physics::sat::polyhedron_cuboid(&hull, h, &pos12);
         assert!((sat.gap - boxed.gap).abs() < 1e-5, "{sat:?} {boxed:?}");
         for (pose, first, second) in [(pos12, &hull, &pad), (pos12.inverse(), &pad, &hull)] {
             let mut planted = false_claim(-0.017);
@@ -850,7 +850,7 @@ mod tests {
             Vector::new(-0.009153156, 0.043415703, 0.010878335),
             rapier3d::math::Rotation::from_xyzw(-0.27379838, 0.071913704, 0.7140945, 0.6402594),
         );
-        let sat = crate::scene::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
+        let sat = crate::physics::sat::polyhedron_cuboid(&hull, pad.half_extents, &pos12);
         // The manifold holds no point (the step before, parry had claimed the two 15 mm deep, and
         // the deep-claim check had emptied it), but the search starts from the normal it kept.
         let mut ours = ContactManifold::new();
