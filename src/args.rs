@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use graspsim::gripper::Gripper;
 use graspsim::model::LoadedModel;
+use graspsim::scene::suite::Shard;
 use graspsim::scene::{MeshCache, Suite};
 use graspsim::trial::uncertainty::Sampling;
 
@@ -553,5 +554,51 @@ impl EvalArgs {
             folds: self.folds,
             fold: self.fold,
         })
+    }
+}
+
+impl LabelArgs {
+    /// The shard to label, after the checks no flag's type makes.
+    pub fn check(&self) -> Result<Option<Shard>> {
+        if self.candidates == 0 {
+            anyhow::bail!("--candidates must be at least 1");
+        }
+        let shard = Shard::choose(self.shard.shard.as_deref())?;
+        if shard.is_some() && self.update_ground_truth {
+            anyhow::bail!(
+                "--update-ground-truth needs every scene: label the shards without it, then run \
+                 the same label command unsharded with it (it finds the shards' scenes done)"
+            );
+        }
+        Ok(shard)
+    }
+}
+
+impl DetectArgs {
+    /// The checks no flag's type makes.
+    pub fn check(&self) -> Result<()> {
+        if self.top_k == 0 || !(self.max_opening_px.is_finite() && self.max_opening_px > 0.0) {
+            anyhow::bail!("--top-k must be at least 1 and --max-opening-px a positive number");
+        }
+        if self.trace.is_some() && self.detector.detector != "pso-cnn" {
+            anyhow::bail!("--trace needs the pso-cnn detector (the others keep no swarm)");
+        }
+        if self.input.is_dir() && (self.overlay.is_some() || self.trace.is_some()) {
+            anyhow::bail!("--overlay and --trace draw one image: give an image, not a folder");
+        }
+        Ok(())
+    }
+}
+
+impl RunArgs {
+    /// The checks no flag's type makes.
+    pub fn check(&self) -> Result<()> {
+        if self.top_k == 0 {
+            anyhow::bail!("--top-k must be at least 1");
+        }
+        if self.max_failures == 0 {
+            anyhow::bail!("--max-failures must be at least 1");
+        }
+        Ok(())
     }
 }

@@ -191,11 +191,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             outln!("{}wrote {}", g.describe(), a.picture.display());
         }
         Command::Merge(a) => {
-            let shards = a
-                .reports
-                .iter()
-                .map(|p| report::read(p))
-                .collect::<Result<Vec<_>, _>>()?;
+            let shards = report::read_all(&a.reports)?;
             let base = a
                 .baseline
                 .baseline
@@ -239,16 +235,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
 }
 
 fn label_command(a: args::LabelArgs, cache: &MeshCache) -> Result<ExitCode> {
-    if a.candidates == 0 {
-        anyhow::bail!("--candidates must be at least 1");
-    }
-    let shard = Shard::choose(a.shard.shard.as_deref())?;
-    if shard.is_some() && a.update_ground_truth {
-        anyhow::bail!(
-            "--update-ground-truth needs every scene: label the shards without it, then run the \
-             same label command unsharded with it (it finds the shards' scenes done)"
-        );
-    }
+    let shard = a.check()?;
     let whole = Suite::load(&a.suite)?;
     let suite = shard.map_or_else(|| whole.clone(), |s| whole.shard(s));
     let gripper = a.gripper.load(Some(&suite), cache)?;
@@ -289,15 +276,7 @@ fn label_command(a: args::LabelArgs, cache: &MeshCache) -> Result<ExitCode> {
 
 fn detect_command(a: DetectArgs) -> Result<()> {
     use detect::batch::{self, Target};
-    if a.top_k == 0 || !(a.max_opening_px.is_finite() && a.max_opening_px > 0.0) {
-        anyhow::bail!("--top-k must be at least 1 and --max-opening-px a positive number");
-    }
-    if a.trace.is_some() && a.detector.detector != "pso-cnn" {
-        anyhow::bail!("--trace needs the pso-cnn detector (the others keep no swarm)");
-    }
-    if a.input.is_dir() && (a.overlay.is_some() || a.trace.is_some()) {
-        anyhow::bail!("--overlay and --trace draw one image: give an image, not a folder");
-    }
+    a.check()?;
     let camera = a
         .camera
         .as_deref()
@@ -354,12 +333,7 @@ fn detect_command(a: DetectArgs) -> Result<()> {
 }
 
 fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
-    if a.top_k == 0 {
-        anyhow::bail!("--top-k must be at least 1");
-    }
-    if a.max_failures == 0 {
-        anyhow::bail!("--max-failures must be at least 1");
-    }
+    a.check()?;
     let baseline = a
         .baseline
         .baseline
@@ -414,13 +388,8 @@ fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
         );
     }
     out!("{}{}", rep.table(), done.summary());
-    if rep.overall().unjudged > 0 {
-        let (suite, name) = (a.suite.display(), &job.suite.spec.name);
-        eprintln!(
-            "note: {suite} names no ground truth, so only physics judged; for the rectangle \
-             metric too, add `ground_truth = \"gt/{name}.json\"` to it and run `graspsim label \
-             {suite} --out logs/label/{name} --update-ground-truth`"
-        );
+    if let Some(note) = rep.unjudged_note(&a.suite, &job.suite.spec.name) {
+        eprintln!("note: {note}");
     }
     if rep.interrupted {
         return Ok(ExitCode::from(130));

@@ -75,6 +75,101 @@ impl Gripper {
             rise.abs() * 1000.0,
             turn.to_degrees()
         );
+        s += &self.describe_pads();
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
+        }
+        if self.fingers.iter().any(|f| !f.links.is_empty()) {
+            for (i, f) in self.fingers.iter().enumerate() {
+                let names: Vec<&str> = f.links.iter().map(|l| l.joint.as_str()).collect();
+                s += &format!(
+                    "finger {i}: a linkage of {} bodies (joints {}), its loops closed by {} \
+                     joint(s) in the world\n",
+                    f.links.len() + 1,
+                    names.join(", "),
+                    f.loops.len()
+                );
+            }
+        }
+        s += &self.describe_motors();
+        s
+    }
+
+    /// The hand open (top row) and closed (bottom row), from the side (closing axis across, the
+    /// approach down) and from below; the TCP in red, the closing axis in blue, the approach in
+    /// green, with the scale written in.
+    pub fn picture(&self) -> RgbImage {
+        const PANEL: u32 = 320;
+        let states = [
+            ("open", [self.open_q(0), self.open_q(1)]),
+            ("closed", [self.closed_q(0), self.closed_q(1)]),
+        ];
+        let all: Vec<_> = states.iter().flat_map(|(_, q)| self.edges(*q)).collect();
+        let (mut lo, mut hi) = (self.tcp, self.tcp);
+        for (_, e) in &all {
+            for p in e {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        let centre = (lo + hi) / 2.0;
+        let span = ((hi - lo) / 2.0).max_element().max(0.01);
+        let scale = (PANEL as f32 * 0.42) / span;
+        let mut img = RgbImage::from_pixel(2 * PANEL, 2 * PANEL, draw::WHITE);
+        for (row, (name, q)) in states.iter().enumerate() {
+            for col in 0..2 {
+                let (ox, oy) = (col as f32 * PANEL as f32, row as f32 * PANEL as f32);
+                // Side: x across, z up. Below: x across, y up.
+                let to_px = |p: Vector| {
+                    let d = p - centre;
+                    let up = if col == 0 { d.z } else { d.y };
+                    [
+                        ox + PANEL as f32 / 2.0 + d.x * scale,
+                        oy + PANEL as f32 / 2.0 - up * scale,
+                    ]
+                };
+                for (finger, [a, b]) in self.edges(*q) {
+                    let c = if finger { draw::BLUE } else { draw::GREY };
+                    draw::thick_line(&mut img, to_px(a), to_px(b), c, 2);
+                }
+                // The pads' path over the whole stroke, open to closed, from the side.
+                if col == 0 {
+                    for i in 0..2 {
+                        for p in self.pad_path(i, 24) {
+                            let [x, y] = to_px(p);
+                            draw::thick_line(&mut img, [x - 1.5, y], [x + 1.5, y], draw::ORANGE, 3);
+                        }
+                    }
+                }
+                self.draw_marks(&mut img, &to_px, span, col == 0);
+                let view = if col == 0 { "side" } else { "from below" };
+                draw::text(
+                    &mut img,
+                    ox as i32 + 6,
+                    oy as i32 + 6,
+                    &format!("{name}, {view}"),
+                    draw::BLACK,
+                    1,
+                );
+            }
+        }
+        draw::text(
+            &mut img,
+            6,
+            2 * PANEL as i32 - 14,
+            &format!(
+                "{:.0} px per 10 cm; TCP red, closing blue, approach green, pads' path orange",
+                scale * 0.1
+            ),
+            draw::BLACK,
+            1,
+        );
+        img
+    }
+
+    /// Which shapes of each finger grip, and for a hinge what they press with.
+    fn describe_pads(&self) -> String {
+        let mut s = String::new();
         for (i, f) in self.fingers.iter().enumerate() {
             let (link, n) = match linkage::pad_body(f) {
                 0 => (f.pad_link.as_str(), f.pad_shapes.len()),
@@ -107,21 +202,13 @@ impl Gripper {
                 figure(self.closure_at(0.02)),
             );
         }
-        for w in &self.warnings {
-            s += &format!("warning: {w}\n");
-        }
-        if self.fingers.iter().any(|f| !f.links.is_empty()) {
-            for (i, f) in self.fingers.iter().enumerate() {
-                let names: Vec<&str> = f.links.iter().map(|l| l.joint.as_str()).collect();
-                s += &format!(
-                    "finger {i}: a linkage of {} bodies (joints {}), its loops closed by {} \
-                     joint(s) in the world\n",
-                    f.links.len() + 1,
-                    names.join(", "),
-                    f.loops.len()
-                );
-            }
-        }
+        s
+    }
+
+    /// The motors' force and speed, and where the TCP and the fingertips are.
+    fn describe_motors(&self) -> String {
+        let v = |a: Vector| format!("({:+.3}, {:+.3}, {:+.3})", a.x, a.y, a.z);
+        let mut s = String::new();
         let (force, speed) = match self.fingers[0].motion {
             FingerMotion::Prismatic => ("N", "m/s"),
             FingerMotion::Revolute => ("N·m at the joint", "rad/s"),
@@ -150,140 +237,56 @@ impl Gripper {
         s
     }
 
-    /// The hand open (top row) and closed (bottom row), from the side (closing axis across, the
-    /// approach down) and from below; the TCP in red, the closing axis in blue, the approach in
-    /// green, with the scale written in.
-    pub fn picture(&self) -> RgbImage {
-        const PANEL: u32 = 320;
-        let states = [
-            ("open", [self.open_q(0), self.open_q(1)]),
-            ("closed", [self.closed_q(0), self.closed_q(1)]),
-        ];
-        // Every shape's box in its own frame, as twelve edges where it is at `q` (a pivoting
-        // jaw's boxes turn with it).
-        let edges = |q: [f32; 2]| {
-            let mut out: Vec<(bool, [Vector; 2])> = Vec::new();
-            let mut add = |finger: bool, pose: Pose, s: &SharedShape| {
-                let b = s.compute_local_aabb();
-                let corner = |k: usize| {
-                    pose * Vector::new(
-                        if k & 1 == 0 { b.mins.x } else { b.maxs.x },
-                        if k & 2 == 0 { b.mins.y } else { b.maxs.y },
-                        if k & 4 == 0 { b.mins.z } else { b.maxs.z },
-                    )
-                };
-                for k in 0..8 {
-                    for bit in [1, 2, 4] {
-                        if k & bit == 0 {
-                            out.push((finger, [corner(k), corner(k | bit)]));
-                        }
-                    }
-                }
+    /// Every shape's box in its own frame, as twelve edges where it is at `q` (a pivoting jaw's
+    /// boxes turn with it); `true` for a finger's.
+    fn edges(&self, q: [f32; 2]) -> Vec<(bool, [Vector; 2])> {
+        let mut out: Vec<(bool, [Vector; 2])> = Vec::new();
+        let mut add = |finger: bool, pose: Pose, s: &SharedShape| {
+            let b = s.compute_local_aabb();
+            let corner = |k: usize| {
+                pose * Vector::new(
+                    if k & 1 == 0 { b.mins.x } else { b.maxs.x },
+                    if k & 2 == 0 { b.mins.y } else { b.maxs.y },
+                    if k & 4 == 0 { b.mins.z } else { b.maxs.z },
+                )
             };
-            for (p, s) in &self.palm_shapes {
-                add(false, *p, s);
-            }
-            for (i, f) in self.fingers.iter().enumerate() {
-                let poses = super::linkage::body_poses(f, q[i]);
-                for (body, shapes) in poses.into_iter().zip(super::linkage::body_shapes(f)) {
-                    for (p, s) in shapes {
-                        add(true, body * *p, s);
+            for k in 0..8 {
+                for bit in [1, 2, 4] {
+                    if k & bit == 0 {
+                        out.push((finger, [corner(k), corner(k | bit)]));
                     }
                 }
             }
-            out
         };
-        let all: Vec<_> = states.iter().flat_map(|(_, q)| edges(*q)).collect();
-        let (mut lo, mut hi) = (self.tcp, self.tcp);
-        for (_, e) in &all {
-            for p in e {
-                lo = lo.min(*p);
-                hi = hi.max(*p);
+        for (p, s) in &self.palm_shapes {
+            add(false, *p, s);
+        }
+        for (i, f) in self.fingers.iter().enumerate() {
+            let poses = super::linkage::body_poses(f, q[i]);
+            for (body, shapes) in poses.into_iter().zip(super::linkage::body_shapes(f)) {
+                for (p, s) in shapes {
+                    add(true, body * *p, s);
+                }
             }
         }
-        let centre = (lo + hi) / 2.0;
-        let span = ((hi - lo) / 2.0).max_element().max(0.01);
-        let scale = (PANEL as f32 * 0.42) / span;
-        let mut img = RgbImage::from_pixel(2 * PANEL, 2 * PANEL, draw::WHITE);
-        for (row, (name, q)) in states.iter().enumerate() {
-            for col in 0..2 {
-                let (ox, oy) = (col as f32 * PANEL as f32, row as f32 * PANEL as f32);
-                // Side: x across, z up. Below: x across, y up.
-                let to_px = |p: Vector| {
-                    let d = p - centre;
-                    let up = if col == 0 { d.z } else { d.y };
-                    [
-                        ox + PANEL as f32 / 2.0 + d.x * scale,
-                        oy + PANEL as f32 / 2.0 - up * scale,
-                    ]
-                };
-                for (finger, [a, b]) in edges(*q) {
-                    let c = if finger { draw::BLUE } else { draw::GREY };
-                    draw::thick_line(&mut img, to_px(a), to_px(b), c, 2);
-                }
-                // The pads' path over the whole stroke, open to closed, from the side.
-                if col == 0 {
-                    for i in 0..2 {
-                        for p in self.pad_path(i, 24) {
-                            let [x, y] = to_px(p);
-                            draw::thick_line(&mut img, [x - 1.5, y], [x + 1.5, y], draw::ORANGE, 3);
-                        }
-                    }
-                }
-                let t = to_px(self.tcp);
-                draw::thick_line(
-                    &mut img,
-                    [t[0] - 6.0, t[1]],
-                    [t[0] + 6.0, t[1]],
-                    draw::RED,
-                    2,
-                );
-                draw::thick_line(
-                    &mut img,
-                    [t[0], t[1] - 6.0],
-                    [t[0], t[1] + 6.0],
-                    draw::RED,
-                    2,
-                );
-                let arrow = 0.3 * span;
-                draw::thick_line(
-                    &mut img,
-                    t,
-                    to_px(self.tcp + Vector::X * arrow),
-                    draw::BLUE,
-                    1,
-                );
-                if col == 0 {
-                    draw::thick_line(
-                        &mut img,
-                        t,
-                        to_px(self.tcp - Vector::Z * arrow),
-                        draw::GREEN,
-                        1,
-                    );
-                }
-                let view = if col == 0 { "side" } else { "from below" };
-                draw::text(
-                    &mut img,
-                    ox as i32 + 6,
-                    oy as i32 + 6,
-                    &format!("{name}, {view}"),
-                    draw::BLACK,
-                    1,
-                );
-            }
+        out
+    }
+
+    /// The TCP's cross, the closing axis's arrow and, from the side, the approach's.
+    fn draw_marks(
+        &self,
+        img: &mut RgbImage,
+        to_px: &dyn Fn(Vector) -> [f32; 2],
+        span: f32,
+        side: bool,
+    ) {
+        let t = to_px(self.tcp);
+        draw::thick_line(img, [t[0] - 6.0, t[1]], [t[0] + 6.0, t[1]], draw::RED, 2);
+        draw::thick_line(img, [t[0], t[1] - 6.0], [t[0], t[1] + 6.0], draw::RED, 2);
+        let arrow = 0.3 * span;
+        draw::thick_line(img, t, to_px(self.tcp + Vector::X * arrow), draw::BLUE, 1);
+        if side {
+            draw::thick_line(img, t, to_px(self.tcp - Vector::Z * arrow), draw::GREEN, 1);
         }
-        draw::text(
-            &mut img,
-            6,
-            2 * PANEL as i32 - 14,
-            &format!(
-                "{:.0} px per 10 cm; TCP red, closing blue, approach green, pads' path orange",
-                scale * 0.1
-            ),
-            draw::BLACK,
-            1,
-        );
-        img
     }
 }

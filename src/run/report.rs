@@ -512,6 +512,19 @@ impl Report {
         self.rows.last().expect("the all row")
     }
 
+    /// Where some scenes had no ground truth to judge their rectangles by, what to do about it
+    /// for the suite at `suite_path` named `name`.
+    pub fn unjudged_note(&self, suite_path: &std::path::Path, name: &str) -> Option<String> {
+        let suite = suite_path.display();
+        (self.overall().unjudged > 0).then(|| {
+            format!(
+                "{suite} names no ground truth, so only physics judged; for the rectangle metric \
+                 too, add `ground_truth = \"gt/{name}.json\"` to it and run `graspsim label \
+                 {suite} --out logs/label/{name} --update-ground-truth`"
+            )
+        })
+    }
+
     /// A count of the rectangle's (or the ground truth's) where the run had ground truth to judge
     /// by; `None`, shown empty, where no scene had any.
     pub fn judged(&self, n: usize) -> Option<usize> {
@@ -782,6 +795,11 @@ pub fn read(path: &std::path::Path) -> Result<Report, ReadReportError> {
         path: path.into(),
         message: format!("not a graspsim report.json ({e})"),
     })
+}
+
+/// Reads every `report.json` of `paths` (a sharded run's, to merge), in order.
+pub fn read_all(paths: &[std::path::PathBuf]) -> Result<Vec<Report>, ReadReportError> {
+    paths.iter().map(|p| read(p)).collect()
 }
 
 #[derive(Debug, thiserror::Error)]
