@@ -23,6 +23,7 @@ fn bench(c: &mut Criterion) {
         yaw_deg: 0.0,
         opening_m: 0.07,
         fingertip_z_m: None,
+        frame: None,
     };
     let mut g = c.benchmark_group("trial");
     g.sample_size(30);

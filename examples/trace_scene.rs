@@ -56,6 +56,7 @@ fn main() -> anyhow::Result<()> {
         yaw_deg,
         opening_m,
         fingertip_z_m: None,
+        frame: None,
     };
     let gripper = Gripper::load(&suite.gripper_path(), &[], &cache)?;
     let initial: Vec<_> = (0..world.objects.len())

@@ -178,12 +178,35 @@ pub struct TryArgs {
         value_delimiter = ',',
         allow_hyphen_values = true,
         conflicts_with = "world",
-        required_unless_present = "world"
+        required_unless_present_any = ["world", "pose"]
     )]
     pub grasp: Option<Vec<f32>>,
     /// A world grasp: x,y,yaw_deg,opening_m.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "pose"
+    )]
     pub world: Option<Vec<f32>>,
+    /// A grasp from any direction: the hand's frame as 16 numbers (a 4 × 4 transform, row by
+    /// row) or 7 (x,y,z,qx,qy,qz,qw), in --convention's terms; with --opening.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "grasp",
+        requires = "opening"
+    )]
+    pub pose: Option<Vec<f32>>,
+    /// The opening (m) of a --pose grasp.
+    #[arg(long)]
+    pub opening: Option<f32>,
+    /// Whose frame --pose is: graspsim (at the TCP, x closing, −z approaching), acronym,
+    /// contact-graspnet, graspgen-franka, graspgen-robotiq-2f-140 or graspnet
+    /// (docs/grasp-frames.md).
+    #[arg(long, default_value = "graspsim")]
+    pub convention: String,
     #[command(flatten)]
     pub gripper: GripperArgs,
     /// Record the trial to MCAP (one sample only).
@@ -486,9 +509,23 @@ impl TrainArgs {
 impl TryArgs {
     /// The grasp of `--grasp` or `--world`.
     pub fn given(&self) -> Result<graspsim::run::GivenGrasp, String> {
+        use graspsim::grasp::convention::{pose_from_matrix, pose_from_quaternion, Convention};
         use graspsim::run::GivenGrasp;
-        let usage =
-            "--grasp takes 5 numbers u,v,theta_deg,h,w and --world 4 numbers x,y,yaw_deg,opening_m";
+        let usage = "--grasp takes 5 numbers u,v,theta_deg,h,w, --world 4 numbers \
+                     x,y,yaw_deg,opening_m, and --pose 16 (a 4 × 4, row by row) or 7 \
+                     (x,y,z,qx,qy,qz,qw)";
+        if let Some(p) = &self.pose {
+            let frame = match p.len() {
+                16 => pose_from_matrix(&std::array::from_fn(|r| {
+                    std::array::from_fn(|c| p[4 * r + c])
+                }))?,
+                7 => pose_from_quaternion([p[0], p[1], p[2]], [p[3], p[4], p[5], p[6]])?,
+                _ => return Err(usage.into()),
+            };
+            let convention = Convention::parse(&self.convention)?;
+            let opening = self.opening.ok_or("--pose needs --opening (m)")?;
+            return Ok(GivenGrasp::World(convention.grasp(&frame, opening)));
+        }
         match (&self.grasp, &self.world) {
             (Some(g), _) if g.len() == 5 => Ok(GivenGrasp::Rectangle(graspsim::grasp::Grasp::new(
                 g[0], g[1], g[2], g[3], g[4],
@@ -499,6 +536,7 @@ impl TryArgs {
                 yaw_deg: v[2],
                 opening_m: v[3],
                 fingertip_z_m: None,
+                frame: None,
             })),
             _ => Err(usage.into()),
         }

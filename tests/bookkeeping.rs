@@ -152,6 +152,7 @@ fn try_goes_down_the_run_path_and_records_no_made_up_rectangle_for_a_world_grasp
         yaw_deg: 0.0,
         opening_m: 0.07,
         fingertip_z_m: None,
+        frame: None,
     };
     let tried = try_grasp(
         &suite,

@@ -154,6 +154,7 @@ fn a_failed_attempt_leaves_the_world_as_the_physics_left_it() {
         yaw_deg: 0.0,
         opening_m: 0.004,
         fingertip_z_m: Some(0.0),
+        frame: None,
     };
     let outcome = graspsim::trial::run(&mut world, &g, &pose, &s.spec.trial);
     assert!(!outcome.success, "{outcome:?}");

@@ -389,6 +389,7 @@ fn recording() -> &'static Vec<u8> {
                 yaw_deg: 10.0,
                 opening_m: 0.05,
                 fingertip_z_m: None,
+                frame: None,
             },
             outcome,
             rectangle: Some(graspsim::grasp::rectangle_score(&rect, &[rect])),

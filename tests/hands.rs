@@ -54,6 +54,7 @@ fn grasp(s: &Suite, g: &Gripper, scene: &str, opening_m: f32, record: Option<&Pa
         yaw_deg: 0.0,
         opening_m: opening_m.min(g.max_opening_m),
         fingertip_z_m: None,
+        frame: None,
     };
     let scene = s.scene(scene).unwrap();
     let rec = record.map(|p| (p, "test"));

@@ -43,6 +43,7 @@ fn grasp_after_settling(suite: &Suite, g: &Gripper, grasp: [f32; 4], must_rest: 
             yaw_deg: yaw,
             opening_m: opening,
             fingertip_z_m: None,
+            frame: None,
         },
         &suite.spec.trial,
     )
@@ -249,6 +250,7 @@ fn a_world_rebuilt_at_settled_poses_without_stepping_still_grasps() {
         yaw_deg: 0.0,
         opening_m: 0.07,
         fingertip_z_m: None,
+        frame: None,
     };
     let o = trial::run(&mut w, &gripper(), &grasp, &s.spec.trial);
     assert!(o.success && o.lift_m > 0.15, "{o:?}");
@@ -368,6 +370,7 @@ fn a_cube_squeezed_at_the_force_limit_stays_on_the_table_and_the_fingers_keep_th
         yaw_deg: 0.0,
         opening_m: 0.07,
         fingertip_z_m: None,
+        frame: None,
     };
     let o = trial::run_observed(&mut w, &g, &grasp, &s.spec.trial, &mut |w, _| {
         let z = lowest_z(w);
@@ -399,6 +402,7 @@ fn fingers_gripping_off_centre_only_slide_along_their_axis() {
         yaw_deg: 0.0,
         opening_m: 0.07,
         fingertip_z_m: None,
+        frame: None,
     };
     let (mut turn, mut sideways) = (0.0f32, 0.0f32);
     let o = trial::run_observed(&mut w, &g, &grasp, &s.spec.trial, &mut |w, h| {
@@ -444,6 +448,7 @@ fn a_given_fingertip_height_is_the_one_used() {
         yaw_deg: 0.0,
         opening_m: 0.07,
         fingertip_z_m: Some(0.012),
+        frame: None,
     };
     let o = trial::run(&mut w, &g, &grasp, &s.spec.trial);
     let tip = o.grasp_height_m - g.fingertip_below_tcp_m();
@@ -475,6 +480,7 @@ fn the_palm_is_kept_clear_of_a_tall_part_beside_the_jaws() {
             yaw_deg: 90.0,
             opening_m: 0.05,
             fingertip_z_m: None,
+            frame: None,
         },
         &s.spec.trial,
     );

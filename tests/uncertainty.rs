@@ -32,6 +32,7 @@ fn world(opening_m: f32) -> GivenGrasp {
         yaw_deg: 0.0,
         opening_m,
         fingertip_z_m: None,
+        frame: None,
     })
 }
 

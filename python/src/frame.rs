@@ -350,9 +350,11 @@ pub fn world_grasp(value: &Bound<'_, PyAny>) -> PyResult<GraspPose> {
         for key in SIX_DOF_KEYS {
             if d.contains(key)? {
                 return Err(refuse(format!(
-                    "a world grasp: {key:?} describes a 6-DoF pose, and graspsim tries top-down \
-                     grasps only (x_m, y_m, yaw_deg, opening_m[, fingertip_z_m]), the hand coming \
-                     straight down"
+                    "a world grasp: {key:?} describes a 6-DoF pose, and from Python graspsim \
+                     takes top-down grasps (x_m, y_m, yaw_deg, opening_m[, fingertip_z_m]), the \
+                     hand coming straight down, or a grasp frame as `frame` = {{z_m, rotation \
+                     (x, y, z, w)}} with x_m, y_m (docs/grasp-frames.md); `graspsim try --pose` \
+                     and `trials` lines take 4 × 4 poses in the datasets' conventions"
                 )));
             }
         }
@@ -371,6 +373,7 @@ pub fn world_grasp(value: &Bound<'_, PyAny>) -> PyResult<GraspPose> {
             yaw_deg,
             opening_m,
             fingertip_z_m: None,
+            frame: None,
         }),
         _ => Err(refuse(format!(
             "a world grasp is 4 numbers (x_m, y_m, yaw_deg, opening_m), got {}",

@@ -7,6 +7,7 @@
 //! Cornell's files give four corners per rectangle. We read the first edge p0→p1 as the opening
 //! direction (length `w`) and p1→p2 as the jaw (length `h`), as ggcnn and GR-ConvNet do.
 
+pub mod convention;
 pub mod metric;
 
 use serde::{Deserialize, Serialize};
@@ -179,19 +180,109 @@ pub fn band_extent(
 }
 
 /// A grasp in the world: where the TCP goes (x, y), the closing axis' yaw about +Z, and how far
-/// the jaws open before closing.
+/// the jaws open before closing. A top-down grasp (no `frame`) comes straight down, its height by
+/// the height rule; a grasp from any direction gives the hand's whole grasp frame, and is carried
+/// out where it is given.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GraspPose {
     pub x_m: f32,
     pub y_m: f32,
+    /// The closing axis' direction about +Z (for a grasp with a `frame`, its projection on the
+    /// table, for pictures and reports).
     pub yaw_deg: f32,
     pub opening_m: f32,
     /// Fingertip height above the table at the grasp; `None`: from the height rule (the trial's
     /// jaw and palm probe). Given when another simulator must run exactly the same grasp.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingertip_z_m: Option<f32>,
+    /// The hand's grasp frame for a grasp from any direction; `None`: top-down.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<GraspFrame>,
 }
+
+/// Where the hand's canonical grasp frame is for a grasp from any direction: at the TCP, its x
+/// along the closing axis and its −z along the approach (the way the fingers point), as
+/// `graspsim gripper` draws it. A top-down grasp is the frame turned `yaw_deg` about +Z with its
+/// −z straight down.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GraspFrame {
+    /// The TCP's height (world z; the table top is 0).
+    pub z_m: f32,
+    /// The frame's orientation in the world, a unit quaternion (x, y, z, w).
+    pub rotation: [f32; 4],
+}
+
+impl GraspPose {
+    /// The grasp whose TCP frame is at `position_m` turned by the unit quaternion `rotation`
+    /// (x, y, z, w), opened `opening_m`.
+    pub fn from_frame(position_m: [f32; 3], rotation: [f32; 4], opening_m: f32) -> GraspPose {
+        let [qx, qy, qz, qw] = rotation;
+        // The frame's x axis (the closing axis) in the world, from the quaternion.
+        let closing = [
+            1.0 - 2.0 * (qy * qy + qz * qz),
+            2.0 * (qx * qy + qw * qz),
+            2.0 * (qx * qz - qw * qy),
+        ];
+        GraspPose {
+            x_m: position_m[0],
+            y_m: position_m[1],
+            yaw_deg: wrap_angle_deg(closing[1].atan2(closing[0]).to_degrees()),
+            opening_m,
+            fingertip_z_m: None,
+            frame: Some(GraspFrame {
+                z_m: position_m[2],
+                rotation,
+            }),
+        }
+    }
+
+    /// How far the approach is from straight down, in degrees (0 for a top-down grasp).
+    pub fn approach_from_vertical_deg(&self) -> f32 {
+        match &self.frame {
+            None => 0.0,
+            Some(f) => {
+                let [qx, qy, _, _] = f.rotation;
+                // The frame's z axis' world z is 1 − 2(qx² + qy²); the approach is its −z.
+                let down = (1.0 - 2.0 * (qx * qx + qy * qy)).clamp(-1.0, 1.0);
+                down.acos().to_degrees()
+            }
+        }
+    }
+
+    /// What is wrong with the numbers, if anything: not finite, an opening not above zero, a
+    /// frame whose rotation is not a unit quaternion.
+    pub fn problem(&self) -> Option<String> {
+        let [x, y, yaw, opening] = [self.x_m, self.y_m, self.yaw_deg, self.opening_m];
+        if [x, y, yaw, opening].iter().any(|v| !v.is_finite()) || opening <= 0.0 {
+            return Some(format!(
+                "the grasp needs finite numbers and a positive opening, got x = {x} m, y = {y} m, \
+                 yaw = {yaw}°, opening = {opening} m"
+            ));
+        }
+        let f = self.frame.as_ref()?;
+        if !f.z_m.is_finite() || f.rotation.iter().any(|v| !v.is_finite()) {
+            return Some(format!(
+                "the grasp frame needs finite numbers, got z = {} m, rotation {:?}",
+                f.z_m, f.rotation
+            ));
+        }
+        let norm = f.rotation.iter().map(|v| v * v).sum::<f32>().sqrt();
+        ((norm - 1.0).abs() > ROTATION_TOLERANCE).then(|| {
+            format!(
+                "the grasp frame's rotation {:?} is not a rotation: a unit quaternion (x, y, z, w) \
+                 has length 1, this one {norm}",
+                f.rotation
+            )
+        })
+    }
+}
+
+/// How far from 1 a rotation's quaternion length (or a 4 × 4's rotation part, from orthonormal)
+/// may be and still be taken as a rotation: what single-precision files written from double
+/// precision carry, far below any real error.
+pub const ROTATION_TOLERANCE: f32 = 1e-3;
 
 #[cfg(test)]
 mod tests {

@@ -289,4 +289,67 @@ impl Gripper {
             draw::thick_line(img, t, to_px(self.tcp - Vector::Z * arrow), draw::GREEN, 1);
         }
     }
+
+    /// The hand open, in an oblique view (the closing axis across, the approach down, the third
+    /// axis slanting up to the right), with each of `frames` drawn where it is in the palm frame
+    /// (the TCP at [`Gripper::tcp`]): its x red, y green, z blue, and its name.
+    pub fn frames_picture(&self, frames: &[(&str, Pose)]) -> RgbImage {
+        const SIZE: u32 = 360;
+        let q = [self.open_q(0), self.open_q(1)];
+        let edges = self.edges(q);
+        let oblique = |p: Vector| {
+            let (c, s) = (30f32.to_radians().cos(), 30f32.to_radians().sin());
+            [p.x + 0.5 * p.y * c, p.z + 0.5 * p.y * s]
+        };
+        let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
+        let points = edges
+            .iter()
+            .flat_map(|(_, e)| e.iter().copied())
+            .chain(frames.iter().map(|(_, f)| f.translation));
+        for p in points {
+            let [a, b] = oblique(p);
+            lo = [lo[0].min(a), lo[1].min(b)];
+            hi = [hi[0].max(a), hi[1].max(b)];
+        }
+        let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+        let span = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / 2.0).max(0.01);
+        let scale = SIZE as f32 * 0.40 / span;
+        let to_px = |p: Vector| {
+            let [a, b] = oblique(p);
+            [
+                SIZE as f32 / 2.0 + (a - centre[0]) * scale,
+                SIZE as f32 / 2.0 - (b - centre[1]) * scale,
+            ]
+        };
+        let mut img = RgbImage::from_pixel(SIZE, SIZE, draw::WHITE);
+        for (finger, [a, b]) in edges {
+            let c = if finger { draw::GREY } else { draw::BLACK };
+            draw::thick_line(&mut img, to_px(a), to_px(b), c, 1);
+        }
+        let arrow = 0.25 * span;
+        for (k, (name, f)) in frames.iter().enumerate() {
+            let o = to_px(f.translation);
+            for (axis, colour) in [
+                (Vector::X, draw::RED),
+                (Vector::Y, draw::GREEN),
+                (Vector::Z, draw::BLUE),
+            ] {
+                let tip = to_px(f.translation + f.rotation * axis * arrow);
+                draw::thick_line(&mut img, o, tip, colour, 2);
+            }
+            // Frames that share an origin (graspnet's and graspsim's) get their names one under
+            // the other.
+            let y = o[1] as i32 + 4 + 12 * k as i32;
+            draw::text(&mut img, o[0] as i32 + 4, y, name, draw::BLACK, 1);
+        }
+        draw::text(
+            &mut img,
+            6,
+            SIZE as i32 - 14,
+            &format!("{:.0} px per 10 cm; x red, y green, z blue", scale * 0.1),
+            draw::BLACK,
+            1,
+        );
+        img
+    }
 }

@@ -29,8 +29,14 @@ impl Gripper {
                         })
                     })
                     .collect();
-                // Finger 0 lies on the −axis side of the TCP: its inner face is its largest d.
-                let side = if i == 0 { 1.0 } else { -1.0 };
+                // The inner face looks towards the TCP: on a finger lying on the −axis side it is
+                // the largest d. Which side is the finger's own (both of a Franka hand's joints
+                // sit at one origin, so the closing axis' sign says nothing of which is which).
+                let mean = corners
+                    .iter()
+                    .map(|c| (*c - self.tcp).dot(axis))
+                    .sum::<f32>();
+                let side = if mean <= 0.0 { 1.0 } else { -1.0 };
                 let inner = corners
                     .iter()
                     .map(|c| side * (*c - self.tcp).dot(axis))

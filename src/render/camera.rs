@@ -235,6 +235,7 @@ impl Camera {
             yaw_deg,
             opening_m,
             fingertip_z_m: None,
+            frame: None,
         }
     }
 

@@ -42,31 +42,99 @@ pub enum SettleMode {
     Drop,
 }
 
-/// One world grasp of a batch line.
+/// One world grasp of a batch line: top-down (`x_m`, `y_m`, `yaw_deg`), or from any direction
+/// (`pose_4x4`, or `position_m` with `quaternion`, in a `convention`'s terms).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct BatchGrasp {
-    pub x_m: f32,
-    pub y_m: f32,
-    pub yaw_deg: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_m: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub y_m: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_deg: Option<f32>,
     pub opening_m: f32,
     /// The fingertips' lowest point at the grasp, with the hand opened for it (default: the
-    /// trial's height rule).
+    /// trial's height rule). Top-down grasps only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingertip_z_m: Option<f32>,
+    /// The hand's frame in the world as a 4 × 4 homogeneous transform, row by row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_4x4: Option<[[f32; 4]; 4]>,
+    /// Or its position and unit quaternion (x, y, z, w).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_m: Option<[f32; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quaternion: Option<[f32; 4]>,
+    /// Whose frame the pose is (`graspsim gripper` and docs/grasp-frames.md list them; default
+    /// graspsim's own: at the TCP, x closing, −z approaching).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub convention: Option<String>,
     /// A free label carried to the output (e.g. `centred`, `rotated-45`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kind: Option<String>,
 }
 
 impl BatchGrasp {
-    fn pose(&self) -> GraspPose {
-        GraspPose {
-            x_m: self.x_m,
-            y_m: self.y_m,
-            yaw_deg: self.yaw_deg,
-            opening_m: self.opening_m,
-            fingertip_z_m: self.fingertip_z_m,
+    /// The world grasp it states, or what is wrong with it.
+    pub fn pose(&self) -> Result<GraspPose, String> {
+        use crate::grasp::convention::{pose_from_matrix, pose_from_quaternion, Convention};
+        let frame = match (&self.pose_4x4, &self.position_m, &self.quaternion) {
+            (None, None, None) => None,
+            (Some(m), None, None) => Some(pose_from_matrix(m)?),
+            (None, Some(p), Some(q)) => Some(pose_from_quaternion(*p, *q)?),
+            _ => {
+                return Err("give the grasp's frame as pose_4x4, or as position_m with \
+                            quaternion, not both"
+                    .into())
+            }
+        };
+        let pose = match frame {
+            Some(frame) => {
+                if self.x_m.is_some() || self.y_m.is_some() || self.yaw_deg.is_some() {
+                    return Err(
+                        "a grasp with a frame takes no x_m, y_m or yaw_deg (they are \
+                                the frame's)"
+                            .into(),
+                    );
+                }
+                let convention =
+                    Convention::parse(self.convention.as_deref().unwrap_or("graspsim"))?;
+                GraspPose {
+                    fingertip_z_m: self.fingertip_z_m,
+                    ..convention.grasp(&frame, self.opening_m)
+                }
+            }
+            None => {
+                if self.convention.is_some() {
+                    return Err("convention names whose frame a pose is: give pose_4x4 or \
+                                position_m with quaternion"
+                        .into());
+                }
+                let (Some(x_m), Some(y_m), Some(yaw_deg)) = (self.x_m, self.y_m, self.yaw_deg)
+                else {
+                    return Err(
+                        "give x_m, y_m and yaw_deg (a top-down grasp), or the hand's \
+                                frame (pose_4x4, or position_m with quaternion)"
+                            .into(),
+                    );
+                };
+                GraspPose {
+                    x_m,
+                    y_m,
+                    yaw_deg,
+                    opening_m: self.opening_m,
+                    fingertip_z_m: self.fingertip_z_m,
+                    frame: None,
+                }
+            }
+        };
+        match pose.problem() {
+            Some(why) => Err(why),
+            None if pose.fingertip_z_m.is_some_and(|z| !z.is_finite()) => {
+                Err("fingertip_z_m must be a finite number".into())
+            }
+            None => Ok(pose),
         }
     }
 }
@@ -167,7 +235,7 @@ impl HandPlacement {
     fn of(gripper: &Gripper, grasp: &GraspPose, tcp_z_m: f32) -> HandPlacement {
         let tcp = Pose::from_parts(
             Vector::new(grasp.x_m, grasp.y_m, tcp_z_m),
-            gripper.palm_rotation(grasp.yaw_deg),
+            super::hand_rotation(gripper, grasp),
         );
         HandPlacement {
             palm_link_pose: ObjectPose::from_pose(&gripper.palm_link_pose(tcp)),
@@ -218,15 +286,8 @@ impl Batch {
                 ));
             }
             for (k, g) in b.grasps.iter().enumerate() {
-                let nums = [g.x_m, g.y_m, g.yaw_deg, g.opening_m];
-                if nums.iter().any(|v| !v.is_finite())
-                    || g.opening_m <= 0.0
-                    || g.fingertip_z_m.is_some_and(|z| !z.is_finite())
-                {
-                    return Err(err(
-                        i + 1,
-                        format!("grasp {k}: needs finite numbers and a positive opening"),
-                    ));
+                if let Err(why) = g.pose() {
+                    return Err(err(i + 1, format!("grasp {k}: {why}")));
                 }
             }
             if let Some(p) = &b.pose {
@@ -401,30 +462,31 @@ pub fn run_line(
     // stroke is run at the hand's widest and says so.
     let mut grasps = Vec::with_capacity(b.grasps.len());
     for (k, g) in b.grasps.iter().enumerate() {
-        let note = super::check_grasp(&g.pose(), &settings.table, gripper).map_err(|m| {
-            BatchError::Line {
-                path: batch.path.clone(),
-                line: line + 1,
-                message: format!("grasp {k}: {m}"),
-            }
-        })?;
+        let line_err = |m: String| BatchError::Line {
+            path: batch.path.clone(),
+            line: line + 1,
+            message: format!("grasp {k}: {m}"),
+        };
+        let mut pose = g.pose().map_err(line_err)?;
+        let note = super::check_grasp(&pose, &settings.table, gripper).map_err(line_err)?;
         let mut g = g.clone();
         if note.is_some() {
             g.opening_m = gripper.max_opening_m;
+            pose.opening_m = gripper.max_opening_m;
         }
-        grasps.push((g, note));
+        grasps.push((g, pose, note));
     }
     let (settled, settle) = settle_line(batch, line, settings, cache)?;
     let sampling = batch.sampling_for(line);
     Ok(grasps
         .into_iter()
         .enumerate()
-        .map(|(k, (g, note))| {
+        .map(|(k, (g, pose, note))| {
             // Timed from the copy of the settled world, as the cross-check times PyBullet from
             // restoring its saved state.
             let started = Instant::now();
             let mut w = settled.clone();
-            let mut outcome = super::run(&mut w, gripper, &g.pose(), &settings.trial);
+            let mut outcome = super::run(&mut w, gripper, &pose, &settings.trial);
             outcome.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
             outcome.final_poses.clear();
             let robustness = sampling.as_ref().map(|sa| {
@@ -433,7 +495,7 @@ pub fn run_line(
                     &settled,
                     settle.report.at_rest,
                     gripper,
-                    &g.pose(),
+                    &pose,
                     settings,
                     sa,
                     grasp_seed(settings.seed, line, k),
@@ -442,9 +504,12 @@ pub fn run_line(
                 .summary()
             });
             let mut grasp = g.clone();
-            let tip_below_tcp = gripper.fingertip_below_tcp_at(gripper.closure_for(g.opening_m));
-            grasp.fingertip_z_m = Some(outcome.grasp_height_m - tip_below_tcp);
-            let hand = HandPlacement::of(gripper, &g.pose(), outcome.grasp_height_m);
+            if pose.frame.is_none() {
+                let tip_below_tcp =
+                    gripper.fingertip_below_tcp_at(gripper.closure_for(g.opening_m));
+                grasp.fingertip_z_m = Some(outcome.grasp_height_m - tip_below_tcp);
+            }
+            let hand = HandPlacement::of(gripper, &pose, outcome.grasp_height_m);
             BatchResult {
                 id: b.id.clone(),
                 grasp_index: k,

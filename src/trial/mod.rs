@@ -15,7 +15,7 @@ pub mod uncertainty;
 
 use std::time::Instant;
 
-use rapier3d::math::{Pose, Vector};
+use rapier3d::math::{Pose, Rotation};
 use serde::{Deserialize, Serialize};
 
 use crate::gripper::{Gripper, GripperHandles};
@@ -27,7 +27,7 @@ pub use height::surface_height;
 pub use touch::robot_touch_forces;
 
 use height::grasp_height;
-use phases::Trial;
+use phases::{ApproachPath, Trial};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -145,6 +145,10 @@ pub struct Outcome {
     pub lift_m: f32,
     /// Height of the TCP at the grasp, above the table.
     pub grasp_height_m: f32,
+    /// What the hand touched on its approach where that ended the trial (an object's name, or
+    /// `table`); absent otherwise (and in older records).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub touched: Option<String>,
     pub sim_time_s: f32,
     pub wall_ms: f32,
     /// Every object's pose at the end, for reproduction checks (left out of records).
@@ -166,6 +170,7 @@ impl Outcome {
             slip_mm: 0.0,
             lift_m: 0.0,
             grasp_height_m: 0.0,
+            touched: None,
             sim_time_s: 0.0,
             wall_ms: 0.0,
             final_poses: Vec::new(),
@@ -194,16 +199,20 @@ pub fn run_observed(
     let started = Instant::now();
     let t0 = world.time_s;
     world.update_queries();
-    let palm_rot = gripper.palm_rotation(grasp.yaw_deg);
     let initial: Vec<Pose> = (0..world.objects.len())
         .map(|i| world.object_pose(i))
         .collect();
-    let grasp_z = grasp_height(world, gripper, grasp, spec, palm_rot);
+    // A top-down grasp turns the hand about +Z and takes its height from the height rule; a
+    // grasp from any direction is carried out where it is given (its height error added).
+    let palm_rot = hand_rotation(gripper, grasp);
+    let grasp_z = match &grasp.frame {
+        None => grasp_height(world, gripper, grasp, spec, palm_rot),
+        Some(f) => f.z_m + spec.height_error_m,
+    };
     let mut outcome = Outcome::ended(Reason::Empty);
     outcome.grasp_height_m = grasp_z;
-    let tcp_at = |z: f32| Pose::from_parts(Vector::new(grasp.x_m, grasp.y_m, z), palm_rot);
-    let pre_z = grasp_z + spec.pregrasp_height_m;
-    let h = gripper.spawn(world, tcp_at(pre_z));
+    let path = ApproachPath::new(grasp, grasp_z, palm_rot, spec.pregrasp_height_m);
+    let h = gripper.spawn(world, path.pre_grasp());
     // The hand's own solver iterations hold for its trial (clearing removes the hand after it).
     let suite_iterations = world.physics.integration_parameters.num_solver_iterations;
     if let Some(n) = gripper.config.solver_iterations {
@@ -217,11 +226,11 @@ pub fn run_observed(
         h,
         observe,
         grasp: *grasp,
-        palm_rot,
+        path,
         outcome,
         between_pads: false,
     };
-    let ended = trial.phases(pre_z, grasp_z, &initial);
+    let ended = trial.phases(&initial);
     let Trial {
         world, mut outcome, ..
     } = trial;
@@ -233,6 +242,26 @@ pub fn run_observed(
     outcome.wall_ms = started.elapsed().as_secs_f32() * 1000.0;
     outcome.final_poses = world.object_poses();
     outcome
+}
+
+/// The hand's canonical frame's rotation in the world for `grasp`: its frame's, or for a
+/// top-down grasp the turn about +Z that points the closing axis along its yaw.
+pub fn hand_rotation(gripper: &Gripper, grasp: &GraspPose) -> Rotation {
+    match &grasp.frame {
+        None => gripper.palm_rotation(grasp.yaw_deg),
+        Some(f) => unit_rotation(f.rotation),
+    }
+}
+
+/// A quaternion as a rotation: normalised, unless it is already of unit length (so that a
+/// rotation written out and read back is the same rotation, bit for bit).
+fn unit_rotation(q: [f32; 4]) -> Rotation {
+    let r = Rotation::from_array(q);
+    if (r.length_squared() - 1.0).abs() <= 2.0 * f32::EPSILON {
+        r
+    } else {
+        r.normalize()
+    }
 }
 
 /// The highest a grasp's fingertips may be put above the table top: objects are at most 1 m.
@@ -262,6 +291,25 @@ pub fn check_grasp(
             short(g.x_m),
             short(g.y_m)
         ));
+    }
+    if let Some(why) = g.problem() {
+        return Err(why);
+    }
+    if let Some(f) = &g.frame {
+        if g.fingertip_z_m.is_some() {
+            return Err(
+                "fingertip_z_m is a top-down grasp's height; a grasp with a frame gives \
+                        its TCP's (frame.z_m)"
+                    .into(),
+            );
+        }
+        if !(0.0..=MAX_FINGERTIP_Z_M).contains(&f.z_m) {
+            return Err(format!(
+                "the grasp frame puts the TCP at z = {} m: it must lie in 0–{MAX_FINGERTIP_Z_M} m \
+                 above the table top (z = 0)",
+                f.z_m
+            ));
+        }
     }
     if let Some(z) = g.fingertip_z_m {
         if !(0.0..=MAX_FINGERTIP_Z_M).contains(&z) {

@@ -4,12 +4,84 @@
 use rapier3d::math::{Pose, Rotation, Vector};
 
 use super::touch::{
-    finger_force, finger_squeeze_force, gripped_object, robot_touch_forces, touching_both_pads,
+    finger_force, finger_squeeze_force, gripped_object, palm_touches_table, robot_table_force,
+    robot_touch_forces, touching_both_pads,
 };
 use super::{fault, GraspPose, Outcome, Reason};
 use crate::gripper::{Gripper, GripperHandles};
 use crate::physics::world::World;
 use crate::scene::spec::TrialSpec;
+
+/// Where the TCP goes: down the approach from the pre-grasp to the grasp, then straight up.
+///
+/// Every grasp lifts along +Z, a side grasp too (VGN retreats along the approach first, then
+/// lifts): one lift for every approach, so a top-down grasp and the same grasp given as a 4 × 4
+/// frame are one trial. For a top-down grasp the positions come out bit for bit as the height
+/// rule's own (the approach is exactly −Z, and x + 0 is x).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ApproachPath {
+    /// The TCP at the grasp.
+    grasp: Vector,
+    rotation: Rotation,
+    /// The way the fingers point, a unit vector.
+    approach: Vector,
+    /// How far back along the approach the pre-grasp is.
+    stand_off_m: f32,
+}
+
+impl ApproachPath {
+    pub(super) fn new(
+        grasp: &GraspPose,
+        grasp_z: f32,
+        rotation: Rotation,
+        stand_off_m: f32,
+    ) -> ApproachPath {
+        ApproachPath {
+            grasp: Vector::new(grasp.x_m, grasp.y_m, grasp_z),
+            rotation,
+            approach: match &grasp.frame {
+                // Exactly down: so the positions are the height rule's own, bit for bit.
+                None => Vector::new(0.0, 0.0, -1.0),
+                Some(_) => vertical_or((rotation * -Vector::Z).normalize()),
+            },
+            stand_off_m,
+        }
+    }
+
+    fn at(&self, position: Vector) -> Pose {
+        Pose::from_parts(position, self.rotation)
+    }
+
+    /// The TCP at the pre-grasp: the stand-off back along the approach.
+    pub(super) fn pre_grasp(&self) -> Pose {
+        self.at(self.grasp - self.approach * self.stand_off_m)
+    }
+
+    /// `travelled_m` down the approach from the pre-grasp.
+    fn approaching(&self, travelled_m: f32) -> Pose {
+        let pre = self.grasp - self.approach * self.stand_off_m;
+        self.at(pre + self.approach * travelled_m)
+    }
+
+    fn grasp(&self) -> Pose {
+        self.at(self.grasp)
+    }
+
+    /// `raised_m` straight up from the grasp.
+    fn lifted(&self, raised_m: f32) -> Pose {
+        self.at(self.grasp + Vector::Z * raised_m)
+    }
+}
+
+/// An approach within a millionth of straight down, as exactly straight down: a top-down grasp
+/// given as a frame is then the same trial as the rectangle's, bit for bit.
+fn vertical_or(approach: Vector) -> Vector {
+    if approach.z < 0.0 && approach.x.abs() < 1e-6 && approach.y.abs() < 1e-6 {
+        Vector::new(0.0, 0.0, -1.0)
+    } else {
+        approach
+    }
+}
 
 /// A trial in progress: the world with the hand in it, and what has been measured so far.
 /// Each phase returns `Err(reason)` when the trial ends in it.
@@ -20,7 +92,7 @@ pub(super) struct Trial<'a, 'o> {
     pub(super) h: GripperHandles,
     pub(super) observe: &'o mut dyn FnMut(&World, &GripperHandles),
     pub(super) grasp: GraspPose,
-    pub(super) palm_rot: Rotation,
+    pub(super) path: ApproachPath,
     pub(super) outcome: Outcome,
     /// Whether both pads touched the gripped object once the hand had closed.
     pub(super) between_pads: bool,
@@ -29,24 +101,17 @@ pub(super) struct Trial<'a, 'o> {
 pub(super) type Phase<T = ()> = Result<T, Reason>;
 
 impl Trial<'_, '_> {
-    pub(super) fn phases(&mut self, pre_z: f32, grasp_z: f32, initial: &[Pose]) -> Phase {
-        let closure_open = self.pre_grasp(pre_z)?;
-        self.descend(pre_z, initial)?;
-        let obj = self.close(grasp_z, closure_open)?;
+    pub(super) fn phases(&mut self, initial: &[Pose]) -> Phase {
+        let closure_open = self.pre_grasp()?;
+        self.descend(initial)?;
+        let obj = self.close(closure_open)?;
         let z_before = self.world.object_pose(obj).translation.z;
-        self.lift(grasp_z, obj)?;
-        self.hold(grasp_z + self.spec.lift_height_m, obj, z_before)
+        self.lift(obj)?;
+        self.hold(obj, z_before)
     }
 
     fn dt(&self) -> f32 {
         self.world.physics.integration_parameters.dt
-    }
-
-    fn tcp_at(&self, z: f32) -> Pose {
-        Pose::from_parts(
-            Vector::new(self.grasp.x_m, self.grasp.y_m, z),
-            self.palm_rot,
-        )
     }
 
     fn move_palm(&mut self, tcp: Pose) {
@@ -66,32 +131,48 @@ impl Trial<'_, '_> {
     }
 
     /// The fingers open to the grasp's opening above the scene; the closure that opening is.
-    fn pre_grasp(&mut self, pre_z: f32) -> Phase<f32> {
+    fn pre_grasp(&mut self) -> Phase<f32> {
         let g = self.gripper;
         let closure_open = g.closure_for(self.grasp.opening_m);
         g.set_closure(self.world, &self.h, closure_open);
         for _ in 0..steps(0.3, self.dt()) {
-            self.step_at(self.tcp_at(pre_z))?;
+            self.step_at(self.path.pre_grasp())?;
         }
         Ok(closure_open)
     }
 
-    /// Down to the grasp height; touching an object harder than the approach force, or moving
-    /// one farther than the approach move, ends it.
-    fn descend(&mut self, pre_z: f32, initial: &[Pose]) -> Phase {
+    /// Down the approach to the grasp; touching an object harder than the approach force, or
+    /// moving one farther than the approach move, ends it.
+    fn descend(&mut self, initial: &[Pose]) -> Phase {
         let spec = self.spec;
         let n = steps(spec.pregrasp_height_m / spec.descend_speed_mps, self.dt());
         for k in 1..=n {
-            self.step_at(self.tcp_at(pre_z - spec.pregrasp_height_m * k as f32 / n as f32))?;
+            let travelled = spec.pregrasp_height_m * k as f32 / n as f32;
+            self.step_at(self.path.approaching(travelled))?;
             let world = &*self.world;
-            let force = robot_touch_forces(world, &self.h)
-                .iter()
-                .map(|(_, f)| *f)
-                .fold(0.0, f32::max);
+            // The object pressed hardest, and the table (a slanted or side approach meets it).
+            let (object, force) = robot_touch_forces(world, &self.h).iter().fold(
+                (None, 0.0f32),
+                |(o, fo), &(i, f)| if f > fo { (Some(i), f) } else { (o, fo) },
+            );
+            // The fingers press on it; the kinematic palm is found in it.
+            let table = if palm_touches_table(world, &self.h) {
+                f32::INFINITY
+            } else {
+                robot_table_force(world, &self.h)
+            };
             let moved = (0..world.objects.len())
                 .map(|i| (world.object_pose(i).translation - initial[i].translation).length())
                 .fold(0.0, f32::max);
-            if force > spec.approach_force_n || moved > spec.approach_move_m {
+            if force > spec.approach_force_n
+                || table > spec.approach_force_n
+                || moved > spec.approach_move_m
+            {
+                self.outcome.touched = if table > spec.approach_force_n && table >= force {
+                    Some("table".into())
+                } else {
+                    object.map(|i| world.objects[i].name.clone())
+                };
                 return Err(Reason::ApproachCollision);
             }
         }
@@ -100,7 +181,7 @@ impl Trial<'_, '_> {
 
     /// Ramps the motors' target closed at the closing speed, lets the grip settle, and measures
     /// the gap; the object touching the most pads is the one gripped (none: empty).
-    fn close(&mut self, grasp_z: f32, closure_open: f32) -> Phase<usize> {
+    fn close(&mut self, closure_open: f32) -> Phase<usize> {
         let g = self.gripper;
         let travel = g.travel_m(0).max(1e-6);
         let n = steps(
@@ -113,11 +194,11 @@ impl Trial<'_, '_> {
                 &self.h,
                 closure_open + (1.0 - closure_open) * k as f32 / n as f32,
             );
-            self.step_at(self.tcp_at(grasp_z))?;
+            self.step_at(self.path.grasp())?;
         }
         g.set_closure(self.world, &self.h, 1.0);
         for _ in 0..steps(self.spec.grip_settle_s, self.dt()) {
-            self.step_at(self.tcp_at(grasp_z))?;
+            self.step_at(self.path.grasp())?;
         }
         self.outcome.closing_width_m = g.measured_opening(self.world, &self.h);
         // Non-finite states never get here: every step's fault check ends the trial.
@@ -138,11 +219,11 @@ impl Trial<'_, '_> {
             .max(finger_squeeze_force(self.world, &self.h, obj));
     }
 
-    fn lift(&mut self, grasp_z: f32, obj: usize) -> Phase {
+    fn lift(&mut self, obj: usize) -> Phase {
         let spec = self.spec;
         let n = steps(spec.lift_time_s, self.dt());
         for k in 1..=n {
-            self.step_at(self.tcp_at(grasp_z + spec.lift_height_m * k as f32 / n as f32))?;
+            self.step_at(self.path.lifted(spec.lift_height_m * k as f32 / n as f32))?;
             self.measure_grip(obj);
         }
         Ok(())
@@ -150,8 +231,9 @@ impl Trial<'_, '_> {
 
     /// Held at the top and shaken; then the slip and the lift are measured, and it held if the
     /// object rose far enough still touching both pads.
-    fn hold(&mut self, top_z: f32, obj: usize, z_before: f32) -> Phase {
+    fn hold(&mut self, obj: usize, z_before: f32) -> Phase {
         let spec = self.spec;
+        let top = self.path.lifted(spec.lift_height_m);
         let rel_start = self.world.physics.bodies[self.h.palm]
             .position()
             .inv_mul(&self.world.object_pose(obj));
@@ -159,11 +241,11 @@ impl Trial<'_, '_> {
         for k in 0..steps(spec.hold_time_s, dt) {
             let t = k as f32 * dt;
             let dx = spec.shake_amplitude_m * (std::f32::consts::TAU * spec.shake_hz * t).sin();
-            self.step_at(Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * self.tcp_at(top_z))?;
+            self.step_at(Pose::from_translation(Vector::new(dx, 0.0, 0.0)) * top)?;
             self.measure_grip(obj);
         }
         // Back to the unshaken hold pose before measuring slip.
-        self.step_at(self.tcp_at(top_z))?;
+        self.step_at(top)?;
         let world = &*self.world;
         let rel_end = world.physics.bodies[self.h.palm]
             .position()

@@ -71,6 +71,36 @@ pub(super) fn body_touch_force(world: &World, a: RigidBodyHandle, b: RigidBodyHa
         / dt
 }
 
+/// Touching contact force of the gripper (palm and fingers) on the table (N).
+pub fn robot_table_force(world: &World, h: &GripperHandles) -> f32 {
+    h.bodies()
+        .map(|b| body_touch_force(world, b, world.table))
+        .sum()
+}
+
+/// Whether a shape of the palm touches the table (within [`TOUCH_GAP_M`]): rapier makes no
+/// contacts between a kinematic body and a fixed one, so this is a query, not a force.
+pub(super) fn palm_touches_table(world: &World, h: &GripperHandles) -> bool {
+    let pw = &world.physics;
+    let table = &pw.bodies[world.table];
+    pw.bodies[h.palm].colliders().iter().any(|&c| {
+        let palm = &pw.colliders[c];
+        table.colliders().iter().any(|&t| {
+            let top = &pw.colliders[t];
+            rapier3d::parry::query::contact(
+                palm.position(),
+                palm.shape(),
+                top.position(),
+                top.shape(),
+                TOUCH_GAP_M,
+            )
+            .ok()
+            .flatten()
+            .is_some()
+        })
+    })
+}
+
 /// Touching contact force of the gripper (palm and fingers) on each object touched: `(object
 /// index, N)`, as the approach check reads it.
 pub fn robot_touch_forces(world: &World, h: &GripperHandles) -> Vec<(usize, f32)> {

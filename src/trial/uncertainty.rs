@@ -284,12 +284,20 @@ impl Draw {
     };
 
     /// The grasp the robot actually carries out (its height error goes to the trial through
-    /// [`Self::protocol`]).
+    /// [`Self::protocol`]). A grasp with a frame is moved the same in x and y and turned by the
+    /// yaw error about the world's +Z (the tilt of a 6-DoF hand is not drawn yet).
     pub fn grasp(&self, g: &GraspPose) -> GraspPose {
+        let frame = g.frame.map(|f| crate::grasp::GraspFrame {
+            rotation: (rapier3d::math::Rotation::from_rotation_z(self.dyaw_deg.to_radians())
+                * rapier3d::math::Rotation::from_array(f.rotation))
+            .to_array(),
+            ..f
+        });
         GraspPose {
             x_m: g.x_m + self.dx_m,
             y_m: g.y_m + self.dy_m,
             yaw_deg: g.yaw_deg + self.dyaw_deg,
+            frame,
             ..*g
         }
     }
