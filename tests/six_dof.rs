@@ -16,18 +16,36 @@ use graspsim::trial::{self, Outcome, Reason};
 use rapier3d::math::{Pose, Rotation, Vector};
 
 fn suite(dir: &Path, objects: &str) -> Suite {
-    let path = dir.join("s.toml");
-    std::fs::write(
-        &path,
-        format!("name = \"t\"\n[[scenes]]\nname = \"s\"\n{objects}"),
-    )
-    .unwrap();
-    Suite::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    common::one_scene_suite(dir, objects)
 }
 
 /// A 6 cm × 20 cm bottle of 0.5 kg, standing at the origin.
 const BOTTLE: &str = "[[scenes.objects]]\nshape = \"cylinder\"\nradius_m = 0.03\nheight_m = 0.2\n\
                       mass_kg = 0.5\n";
+
+/// `graspsim try SUITE --scene bottle ARGS…` in `dir`.
+fn try_in(dir: &Path, suite: &Path, args: &[&str]) -> std::process::Output {
+    let mut all = vec!["try", suite.to_str().unwrap(), "--scene", "bottle"];
+    all.extend_from_slice(args);
+    common::graspsim(&all, dir)
+}
+
+/// `graspsim trials` on `lines` (written to `dir`/grasps.jsonl): its output, and each result
+/// line when it succeeded.
+fn trials_on(
+    dir: &Path,
+    lines: &[serde_json::Value],
+) -> (std::process::Output, Vec<serde_json::Value>) {
+    let input = dir.join("grasps.jsonl");
+    let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    std::fs::write(&input, text).unwrap();
+    let out = common::graspsim(&["trials", input.to_str().unwrap()], dir);
+    let results = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    (out, results)
+}
 
 fn settled(suite: &Suite) -> World {
     let mut w = World::build(suite, &suite.scenes[0], &MeshCache::default()).unwrap();
@@ -204,67 +222,58 @@ fn each_conventions_known_pose_puts_the_hand_where_its_own_gripper_model_is() {
 #[test]
 fn try_takes_a_4x4_pose_and_trials_take_lines_with_frames() {
     let dir = tempfile::tempdir().unwrap();
-    let suite_path = dir.path().join("s.toml");
+    let suite = dir.path().join("s.toml");
     std::fs::write(
-        &suite_path,
+        &suite,
         format!("name = \"t\"\n[[scenes]]\nname = \"bottle\"\n{BOTTLE}"),
     )
     .unwrap();
     // graspnet's frame from the side: approach +x (its x), closing along y, at mid-height.
     let pose = "1,0,0,0,0,1,0,0,0,0,1,0.1,0,0,0,1";
-    let out = common::graspsim(
-        &[
-            "try",
-            suite_path.to_str().unwrap(),
-            "--scene",
-            "bottle",
-            "--pose",
-            pose,
-            "--opening",
-            "0.075",
-            "--convention",
-            "graspnet",
-        ],
-        dir.path(),
-    );
+    let graspnet = [
+        "--pose",
+        pose,
+        "--opening",
+        "0.075",
+        "--convention",
+        "graspnet",
+    ];
+    let out = try_in(dir.path(), &suite, &graspnet);
     common::assert_succeeded(&out);
     let tried: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(tried["outcome"]["success"], true, "{tried}");
     assert!(tried["grasp"]["frame"]["z_m"].as_f64().unwrap() > 0.09);
-    // Not a rotation: refused naming why.
-    let bad = common::graspsim(
-        &[
-            "try",
-            suite_path.to_str().unwrap(),
-            "--scene",
-            "bottle",
-            "--pose",
-            "2,0,0,0,0,1,0,0,0,0,1,0.1,0,0,0,1",
-            "--opening",
-            "0.075",
-        ],
-        dir.path(),
-    );
-    assert!(!bad.status.success());
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(err.contains("not a rotation"), "{err}");
-    let unknown = common::graspsim(
-        &[
-            "try",
-            suite_path.to_str().unwrap(),
-            "--scene",
-            "bottle",
-            "--pose",
-            pose,
-            "--opening",
-            "0.075",
-            "--convention",
-            "franka",
-        ],
-        dir.path(),
-    );
-    assert!(!unknown.status.success());
-    assert!(String::from_utf8_lossy(&unknown.stderr).contains("unknown grasp-frame convention"));
+    // Not a rotation, an unknown convention: refused naming why.
+    let stretched = "2,0,0,0,0,1,0,0,0,0,1,0.1,0,0,0,1";
+    for (args, why) in [
+        (
+            [
+                "--pose",
+                stretched,
+                "--opening",
+                "0.075",
+                "--convention",
+                "graspsim",
+            ],
+            "not a rotation",
+        ),
+        (
+            [
+                "--pose",
+                pose,
+                "--opening",
+                "0.075",
+                "--convention",
+                "franka",
+            ],
+            "unknown grasp-frame",
+        ),
+    ] {
+        let out = try_in(dir.path(), &suite, &args);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(why), "{err}");
+    }
 
     // The same grasp as a `trials` line, and as position + quaternion in graspsim's frame.
     let q = Rotation::from_mat3(&rapier3d::glamx::Mat3::from_cols(
@@ -273,23 +282,15 @@ fn try_takes_a_4x4_pose_and_trials_take_lines_with_frames() {
         -Vector::X,
     ))
     .to_array();
-    let line = serde_json::json!({
-        "id": "bottle",
-        "object": {"shape": "cylinder", "radius_m": 0.03, "height_m": 0.2, "mass_kg": 0.5},
-        "grasps": [
-            {"pose_4x4": [[1,0,0,0],[0,1,0,0],[0,0,1,0.1],[0,0,0,1]], "convention": "graspnet",
-             "opening_m": 0.075},
-            {"position_m": [0.0, 0.0, 0.1], "quaternion": q, "opening_m": 0.075},
-        ]
-    });
-    let input = dir.path().join("grasps.jsonl");
-    std::fs::write(&input, format!("{line}\n")).unwrap();
-    let out = common::graspsim(&["trials", input.to_str().unwrap()], dir.path());
+    let bottle = serde_json::json!({"shape": "cylinder", "radius_m": 0.03, "height_m": 0.2,
+                                    "mass_kg": 0.5});
+    let line = serde_json::json!({"id": "bottle", "object": bottle, "grasps": [
+        {"pose_4x4": [[1,0,0,0],[0,1,0,0],[0,0,1,0.1],[0,0,0,1]], "convention": "graspnet",
+         "opening_m": 0.075},
+        {"position_m": [0.0, 0.0, 0.1], "quaternion": q, "opening_m": 0.075},
+    ]});
+    let (out, results) = trials_on(dir.path(), &[line]);
     common::assert_succeeded(&out);
-    let results: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
     assert_eq!(results.len(), 2);
     for r in &results {
         assert_eq!(r["success"], true, "{r}");
@@ -300,18 +301,101 @@ fn try_takes_a_4x4_pose_and_trials_take_lines_with_frames() {
     let lift = |o: &serde_json::Value| o["lift_m"].as_f64().unwrap();
     assert!((lift(a) - lift(b)).abs() < 1e-3, "{a} {b}");
     // A line mixing a frame with a top-down grasp's numbers names the grasp.
-    let mixed = serde_json::json!({
-        "id": "bottle",
-        "object": {"shape": "cylinder", "radius_m": 0.03, "height_m": 0.2, "mass_kg": 0.5},
-        "grasps": [{"position_m": [0.0, 0.0, 0.1], "quaternion": q, "x_m": 0.0,
-                    "opening_m": 0.075}]
-    });
-    std::fs::write(&input, format!("{mixed}\n")).unwrap();
-    let out = common::graspsim(&["trials", input.to_str().unwrap()], dir.path());
+    let mixed = serde_json::json!({"id": "bottle", "object": bottle, "grasps": [
+        {"position_m": [0.0, 0.0, 0.1], "quaternion": q, "x_m": 0.0, "opening_m": 0.075}]});
+    let (out, _) = trials_on(dir.path(), &[mixed]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("grasp 0") && err.contains("takes no x_m"),
         "{err}"
     );
+}
+
+/// Writes `values` as a float64 `.npy` of `shape` (numpy's default dtype).
+fn write_npy(path: &Path, shape: &[u64], values: &[f64]) {
+    use npyz::WriterBuilder;
+    let mut file = std::fs::File::create(path).unwrap();
+    let mut w = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(&mut file)
+        .begin_nd()
+        .unwrap();
+    w.extend(values.iter().copied()).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn trials_read_grasp_sets_as_numpy_files_in_the_world_or_the_objects_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two graspnet-frame poses from the side: at mid-height (holds) and from above the bottle's
+    // top, 30 cm up (closes on nothing).
+    let side = |z: f64| {
+        [
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, z, 0.0, 0.0, 0.0, 1.0,
+        ]
+    };
+    let poses: Vec<f64> = side(0.1).into_iter().chain(side(0.3)).collect();
+    write_npy(&dir.path().join("poses.npy"), &[2, 4, 4], &poses);
+    // graspnetAPI's (N, 17): score, width, height, depth, R, t, object id; in the object's
+    // frame, the bottle's centre 10 cm up.
+    let mut g17 = vec![0.9, 0.075, 0.02, 0.02];
+    g17.extend([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    g17.extend([0.0, 0.0, 0.0, 0.0]);
+    write_npy(&dir.path().join("graspnet.npy"), &[1, 17], &g17);
+    let bottle = serde_json::json!({"shape": "cylinder", "radius_m": 0.03, "height_m": 0.2,
+                                    "mass_kg": 0.5});
+    let lines = [
+        serde_json::json!({"id": "world", "object": bottle,
+            "grasp_file": {"path": "poses.npy", "convention": "graspnet", "opening_m": 0.075}}),
+        serde_json::json!({"id": "object", "object": bottle,
+            "pose": {"position_m": [0.0, 0.0, 0.1], "orientation": [0.0, 0.0, 0.0, 1.0]},
+            "grasp_file": {"path": "graspnet.npy", "frame": "object"}}),
+    ];
+    let (out, results) = trials_on(dir.path(), &lines);
+    common::assert_succeeded(&out);
+    let held: Vec<(String, bool)> = results
+        .iter()
+        .map(|r| {
+            (
+                r["kind"].as_str().unwrap_or("").to_string(),
+                r["success"] == true,
+            )
+        })
+        .collect();
+    assert_eq!(
+        held,
+        [
+            ("file:0".to_string(), true),
+            ("file:1".to_string(), false),
+            ("file:0".to_string(), true)
+        ],
+        "{results:?}"
+    );
+    // The graspnet grasp's width is its opening; its frame put in the world by the line's pose.
+    assert_eq!(
+        results[2]["grasp"]["opening_m"].as_f64().unwrap() as f32,
+        0.075
+    );
+    assert!((results[2]["outcome"]["grasp_height_m"].as_f64().unwrap() - 0.1).abs() < 1e-3);
+
+    // An (N, 4, 4) file without its convention, and a wrong shape, are named.
+    write_npy(&dir.path().join("odd.npy"), &[2, 3], &[0.0; 6]);
+    for (file, why) in [
+        (
+            serde_json::json!({"path": "poses.npy", "opening_m": 0.075}),
+            "needs `convention`",
+        ),
+        (
+            serde_json::json!({"path": "odd.npy", "convention": "acronym", "opening_m": 0.075}),
+            "shape [2, 3]",
+        ),
+    ] {
+        let line = serde_json::json!({"id": "bad", "object": bottle, "grasp_file": file});
+        let (out, _) = trials_on(dir.path(), &[line]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(why), "{err}");
+    }
 }

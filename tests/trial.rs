@@ -11,13 +11,7 @@ use graspsim::scene::{MeshCache, Suite};
 use graspsim::trial::{self, GraspPose, Outcome, Reason};
 
 fn suite(dir: &Path, objects: &str) -> Suite {
-    let path = dir.join("s.toml");
-    std::fs::write(
-        &path,
-        format!("name = \"t\"\n[[scenes]]\nname = \"s\"\n{objects}"),
-    )
-    .unwrap();
-    Suite::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    common::one_scene_suite(dir, objects)
 }
 
 const CUBE: &str =

@@ -76,6 +76,22 @@ pub struct BatchGrasp {
 }
 
 impl BatchGrasp {
+    /// No grasp yet: every field empty, the opening 0 (for `..BatchGrasp::empty()`).
+    fn empty() -> BatchGrasp {
+        BatchGrasp {
+            x_m: None,
+            y_m: None,
+            yaw_deg: None,
+            opening_m: 0.0,
+            fingertip_z_m: None,
+            pose_4x4: None,
+            position_m: None,
+            quaternion: None,
+            convention: None,
+            kind: None,
+        }
+    }
+
     /// The world grasp it states, or what is wrong with it.
     pub fn pose(&self) -> Result<GraspPose, String> {
         use crate::grasp::convention::{pose_from_matrix, pose_from_quaternion, Convention};
@@ -175,6 +191,163 @@ pub struct BatchLine {
     /// `typical`).
     #[serde(default)]
     pub uncertainty: Option<String>,
+    /// Further grasps from a NumPy file, tried after `grasps`.
+    #[serde(default)]
+    pub grasp_file: Option<GraspFile>,
+}
+
+/// A grasp set as a NumPy file: an (N, 4, 4) array of hand poses (GraspGen's and
+/// Contact-GraspNet's output, ACRONYM's grasps) in a `convention`'s terms, tried at `opening_m`;
+/// or graspnetAPI's (N, 17) grasp array (score, width, height, depth, rotation row by row,
+/// translation, object id), each tried at its width in graspnet's convention.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GraspFile {
+    /// The `.npy` file, relative to the input file (float32 or float64, C order).
+    pub path: PathBuf,
+    /// Whose frame an (N, 4, 4) array's poses are (required for one).
+    #[serde(default)]
+    pub convention: Option<String>,
+    /// The opening an (N, 4, 4) array's grasps are tried at (required for one).
+    #[serde(default)]
+    pub opening_m: Option<f32>,
+    /// `object`: the poses are in the object's frame (grasps on its mesh, as the datasets give
+    /// them), moved by the line's `pose`; `world` (the default): in the world.
+    #[serde(default)]
+    pub frame: GraspFileFrame,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspFileFrame {
+    #[default]
+    World,
+    Object,
+}
+
+impl GraspFile {
+    /// Its grasps as batch grasps (each a 4 × 4 in the world), `dir` the input file's folder.
+    pub fn grasps(
+        &self,
+        dir: &Path,
+        object: Option<&ObjectPose>,
+    ) -> Result<Vec<BatchGrasp>, String> {
+        let path = dir.join(&self.path);
+        let (shape, values) = read_npy(&path)?;
+        let name = path.display();
+        let to_world = match (self.frame, object) {
+            (GraspFileFrame::World, _) => Pose::IDENTITY,
+            (GraspFileFrame::Object, Some(p)) => p.to_pose(),
+            (GraspFileFrame::Object, None) => {
+                return Err(format!(
+                    "{name}: grasps in the object's frame need the line's `pose` (the object's \
+                     frame in the world)"
+                ))
+            }
+        };
+        let matrix = |m: [[f32; 4]; 4]| -> Result<[[f32; 4]; 4], String> {
+            let pose = crate::grasp::convention::pose_from_matrix(&m)?;
+            let w = to_world * pose;
+            let r = rapier3d::glamx::Mat3::from_quat(w.rotation);
+            Ok(std::array::from_fn(|i| {
+                if i == 3 {
+                    [0.0, 0.0, 0.0, 1.0]
+                } else {
+                    let row = r.row(i);
+                    [row.x, row.y, row.z, w.translation[i]]
+                }
+            }))
+        };
+        let mut out = Vec::new();
+        match shape.as_slice() {
+            [_, 4, 4] => {
+                let (Some(convention), Some(opening_m)) = (&self.convention, self.opening_m) else {
+                    return Err(format!(
+                        "{name}: an (N, 4, 4) array of poses needs `convention` (whose frame they \
+                         are) and `opening_m`"
+                    ));
+                };
+                for (k, m) in values.chunks_exact(16).enumerate() {
+                    let m: [[f32; 4]; 4] =
+                        std::array::from_fn(|r| std::array::from_fn(|c| m[4 * r + c]));
+                    out.push(BatchGrasp {
+                        pose_4x4: Some(matrix(m).map_err(|e| format!("{name}: pose {k}: {e}"))?),
+                        convention: Some(convention.clone()),
+                        opening_m,
+                        kind: Some(format!("file:{k}")),
+                        ..BatchGrasp::empty()
+                    });
+                }
+            }
+            [_, 17] => {
+                if self.convention.as_deref().is_some_and(|c| c != "graspnet") {
+                    return Err(format!(
+                        "{name}: an (N, 17) array is graspnetAPI's, in its own convention"
+                    ));
+                }
+                for (k, g) in values.chunks_exact(17).enumerate() {
+                    // score, width, height, depth, R (row by row), t, object id.
+                    let m: [[f32; 4]; 4] = std::array::from_fn(|r| {
+                        if r == 3 {
+                            [0.0, 0.0, 0.0, 1.0]
+                        } else {
+                            [g[4 + 3 * r], g[5 + 3 * r], g[6 + 3 * r], g[13 + r]]
+                        }
+                    });
+                    out.push(BatchGrasp {
+                        pose_4x4: Some(matrix(m).map_err(|e| format!("{name}: grasp {k}: {e}"))?),
+                        convention: Some("graspnet".into()),
+                        opening_m: self.opening_m.unwrap_or(g[1]),
+                        kind: Some(format!("file:{k}")),
+                        ..BatchGrasp::empty()
+                    });
+                }
+            }
+            other => {
+                return Err(format!(
+                    "{name}: an array of shape {other:?}: a grasp file is (N, 4, 4) poses or \
+                     graspnetAPI's (N, 17) grasps"
+                ))
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// A `.npy` file's shape and values as f32 (float32 or float64, C order).
+fn read_npy(path: &Path) -> Result<(Vec<u64>, Vec<f32>), String> {
+    let name = path.display();
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {name}: {e}"))?;
+    let npy =
+        npyz::NpyFile::new(&bytes[..]).map_err(|e| format!("{name}: not a .npy file ({e})"))?;
+    if npy.order() != npyz::Order::C {
+        return Err(format!(
+            "{name}: a Fortran-order array; save it in C order (numpy's default)"
+        ));
+    }
+    let shape = npy.shape().to_vec();
+    let size = match npy.dtype() {
+        npyz::DType::Plain(t) if t.type_char() == npyz::TypeChar::Float => t.size_field(),
+        other => {
+            return Err(format!(
+                "{name}: dtype {} is not float32 or float64",
+                other.descr()
+            ))
+        }
+    };
+    let values: Vec<f32> = match size {
+        4 => npy.into_vec::<f32>(),
+        8 => npy
+            .into_vec::<f64>()
+            .map(|v| v.into_iter().map(|x| x as f32).collect()),
+        _ => {
+            return Err(format!(
+                "{name}: a float of {size} bytes: give float32 or float64"
+            ))
+        }
+    }
+    .map_err(|e| format!("{name}: {e}"))?;
+    Ok((shape, values))
 }
 
 /// How settling went for a line.
@@ -278,7 +451,8 @@ impl Batch {
             if l.trim().is_empty() {
                 continue;
             }
-            let b: BatchLine = serde_json::from_str(l).map_err(|e| err(i + 1, e.to_string()))?;
+            let mut b: BatchLine =
+                serde_json::from_str(l).map_err(|e| err(i + 1, e.to_string()))?;
             if b.object.is_some() == b.family.is_some() {
                 return Err(err(
                     i + 1,
@@ -308,6 +482,18 @@ impl Batch {
             }
             if b.samples == Some(0) {
                 return Err(err(i + 1, "`samples` must be at least 1".into()));
+            }
+            if let Some(f) = b.grasp_file.take() {
+                let dir = path.parent().unwrap_or(Path::new("."));
+                let from_file = f.grasps(dir, b.pose.as_ref()).map_err(|e| err(i + 1, e))?;
+                let first = b.grasps.len();
+                for (k, g) in from_file.iter().enumerate() {
+                    if let Err(why) = g.pose() {
+                        return Err(err(i + 1, format!("grasp {}: {why}", first + k)));
+                    }
+                }
+                b.grasps.extend(from_file);
+                b.grasp_file = Some(f);
             }
             lines.push(b);
         }

@@ -22,6 +22,18 @@ pub fn gripper() -> Gripper {
     .unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// A one-scene suite `t` in `dir` whose scene `s` holds `objects` (TOML `[[scenes.objects]]`).
+#[allow(dead_code)]
+pub fn one_scene_suite(dir: &Path, objects: &str) -> graspsim::scene::Suite {
+    let path = dir.join("s.toml");
+    std::fs::write(
+        &path,
+        format!("name = \"t\"\n[[scenes]]\nname = \"s\"\n{objects}"),
+    )
+    .unwrap();
+    graspsim::scene::Suite::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
 /// Runs the `graspsim` binary in `dir` (its mesh cache there too).
 #[allow(dead_code)]
 pub fn graspsim(args: &[&str], dir: &Path) -> std::process::Output {
