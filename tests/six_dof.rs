@@ -243,6 +243,14 @@ fn try_takes_a_4x4_pose_and_trials_take_lines_with_frames() {
     let tried: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(tried["outcome"]["success"], true, "{tried}");
     assert!(tried["grasp"]["frame"]["z_m"].as_f64().unwrap() > 0.09);
+    // Recorded, it replays bit for bit.
+    let rec = dir.path().join("side.mcap");
+    let mut recorded = graspnet.to_vec();
+    recorded.extend(["--record", rec.to_str().unwrap()]);
+    common::assert_succeeded(&try_in(dir.path(), &suite, &recorded));
+    let verify = common::graspsim(&["replay", rec.to_str().unwrap(), "--verify"], dir.path());
+    common::assert_succeeded(&verify);
+    assert!(String::from_utf8_lossy(&verify.stdout).contains("all reproduce bit for bit"));
     // Not a rotation, an unknown convention: refused naming why.
     let stretched = "2,0,0,0,0,1,0,0,0,0,1,0.1,0,0,0,1";
     for (args, why) in [

@@ -93,17 +93,24 @@ class Scene:
     def render(self) -> Frame: ...
     def try_grasp(
         self,
-        grasp: Union[RectangleLike, WorldGrasp],
+        grasp: Optional[Union[RectangleLike, WorldGrasp]] = None,
         gripper: Optional[_Path] = None,
         samples: int = 1,
         uncertainty: Optional[str] = None,
         robust_threshold: Optional[float] = None,
+        *,
+        pose: Optional[Union[npt.ArrayLike, Sequence[Sequence[float]], Sequence[float]]] = None,
+        opening: Optional[float] = None,
+        convention: Optional[str] = None,
     ) -> Outcome:
         """One grasp on a fresh copy of the settled scene; with samples > 1 also under
         uncertainty (none | calibrated | typical | harsh). A world grasp is a dict x_m, y_m,
         yaw_deg, opening_m[, fingertip_z_m] (any other key, 6-DoF ones included, raises
         graspsim.Error) or 4 numbers; one off the table raises, one wider than the hand opens
-        is tried at its widest and `to_dict()["note"]` says so."""
+        is tried at its widest and `to_dict()["note"]` says so. A grasp from any direction is
+        `pose=` (a 4 × 4, or x, y, z, qx, qy, qz, qw) with `opening=` (m) in `convention`'s
+        terms (graspsim, acronym, contact-graspnet, graspgen-franka, graspgen-robotiq-2f-140,
+        graspnet; docs/grasp-frames.md)."""
 
 class Suite:
     """A suite of scenes read from its TOML file."""

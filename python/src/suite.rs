@@ -243,18 +243,34 @@ impl Scene {
     /// gripper config path (default: the scene's). With `samples` N > 1 the grasp is also tried
     /// N − 1 times under `uncertainty` (a preset: none, calibrated, typical, harsh; default the
     /// suite's, else typical), and the outcome carries `p_success`. Sample 0 is the nominal trial.
-    #[pyo3(signature = (grasp, gripper=None, samples=1, uncertainty=None, robust_threshold=None))]
+    /// A grasp from any direction is `pose=` instead of `grasp`: a 4 × 4 (numpy array or nested
+    /// lists) or 7 numbers (x, y, z, qx, qy, qz, qw), in `convention`'s terms (default
+    /// "graspsim"; docs/grasp-frames.md lists them), with `opening` in metres.
+    #[pyo3(signature = (grasp=None, gripper=None, samples=1, uncertainty=None,
+        robust_threshold=None, *, pose=None, opening=None, convention=None))]
+    #[allow(clippy::too_many_arguments)]
     fn try_grasp(
         &self,
         py: Python<'_>,
-        grasp: &Bound<'_, PyAny>,
+        grasp: Option<&Bound<'_, PyAny>>,
         gripper: Option<PathBuf>,
         samples: i64,
         uncertainty: Option<String>,
         robust_threshold: Option<f32>,
+        pose: Option<&Bound<'_, PyAny>>,
+        opening: Option<f32>,
+        convention: Option<String>,
     ) -> PyResult<Outcome> {
         let samples = sample_count(Some(samples))?.unwrap_or(1);
-        let given = given_grasp(grasp)?;
+        let given = match (grasp, pose) {
+            (Some(g), None) => given_grasp(g)?,
+            (None, Some(p)) => GivenGrasp::World(posed_grasp(p, opening, convention.as_deref())?),
+            _ => {
+                return Err(refuse(
+                    "try_grasp takes a grasp, or pose= with opening=: one of them",
+                ))
+            }
+        };
         let gripper = match gripper {
             Some(p) => load_gripper(&self.suite, Some(&p))?,
             None => self.gripper.clone(),
@@ -297,6 +313,45 @@ impl Scene {
 }
 
 /// The grasp `try_grasp` was given: an image rectangle or a world grasp.
+/// A grasp from any direction: `pose` (a 4 × 4, or x, y, z, qx, qy, qz, qw) in `convention`'s
+/// terms, opened `opening` m.
+fn posed_grasp(
+    pose: &Bound<'_, PyAny>,
+    opening: Option<f32>,
+    convention: Option<&str>,
+) -> PyResult<graspsim::grasp::GraspPose> {
+    use graspsim::grasp::convention::{pose_from_matrix, pose_from_quaternion, Convention};
+    let opening = opening.ok_or_else(|| refuse("try_grasp(pose=…) needs opening= (metres)"))?;
+    let convention = Convention::parse(convention.unwrap_or("graspsim")).map_err(refuse)?;
+    // A numpy array reads as nested lists.
+    let listed = match pose.hasattr("tolist")? {
+        true => pose.call_method0("tolist")?,
+        false => pose.clone(),
+    };
+    let frame = if let Ok(rows) = listed.extract::<Vec<Vec<f32>>>() {
+        if rows.len() != 4 || rows.iter().any(|r| r.len() != 4) {
+            return Err(refuse(
+                "a pose is a 4 × 4 (or 7 numbers x, y, z, qx, qy, qz, qw)",
+            ));
+        }
+        pose_from_matrix(&std::array::from_fn(|r| {
+            std::array::from_fn(|c| rows[r][c])
+        }))
+    } else {
+        match listed.extract::<Vec<f32>>().ok().as_deref() {
+            Some(&[x, y, z, qx, qy, qz, qw]) => pose_from_quaternion([x, y, z], [qx, qy, qz, qw]),
+            _ => {
+                return Err(refuse(format!(
+                    "a pose is a 4 × 4 or 7 numbers x, y, z, qx, qy, qz, qw, got {}",
+                    frame::short_repr(pose)
+                )))
+            }
+        }
+    }
+    .map_err(refuse)?;
+    Ok(convention.grasp(&frame, opening))
+}
+
 fn given_grasp(value: &Bound<'_, PyAny>) -> PyResult<GivenGrasp> {
     let rectangle = value.extract::<Rectangle>().is_ok()
         || (value.len().is_ok_and(|n| n == 5 || n == 6) && !value.is_instance_of::<PyDict>());

@@ -155,3 +155,35 @@ def test_a_pinhole_frame_has_its_intrinsics_and_maps_through_its_depth():
         assert below["x_m"] == pytest.approx(cam["center_m"][0], abs=2e-3)
         assert below["y_m"] == pytest.approx(cam["center_m"][1], abs=2e-3)
     assert fx > 0 and below["opening_m"] > 0
+
+
+def test_a_grasp_from_any_direction_is_a_pose_in_a_convention():
+    import numpy as np
+
+    suite_text = (
+        'name = "t"\n[[scenes]]\nname = "bottle"\n[[scenes.objects]]\nshape = "cylinder"\n'
+        "radius_m = 0.03\nheight_m = 0.2\nmass_kg = 0.5\n"
+    )
+    import pathlib
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        path = pathlib.Path(d) / "s.toml"
+        path.write_text(suite_text)
+        bottle = graspsim.Suite(path).settle("bottle")
+        # graspnet's frame from the side: approach along its x, closing along its y.
+        side = np.eye(4)
+        side[2, 3] = 0.1
+        held = bottle.try_grasp(pose=side, opening=0.075, convention="graspnet")
+        assert held.success and held.reason == "held"
+        # The same frame in graspsim's terms, as x, y, z and a quaternion (x, y, z, w).
+        same = bottle.try_grasp(pose=[0, 0, 0.1, -0.5, -0.5, 0.5, 0.5], opening=0.075)
+        assert same.reason == held.reason and abs(same.lift_m - held.lift_m) < 1e-3
+        stretched = side.copy()
+        stretched[0, 0] = 2.0
+        with pytest.raises(graspsim.Error, match="not a rotation"):
+            bottle.try_grasp(pose=stretched, opening=0.075)
+        with pytest.raises(graspsim.Error, match="unknown grasp-frame convention"):
+            bottle.try_grasp(pose=side, opening=0.075, convention="franka")
+        with pytest.raises(graspsim.Error, match="opening"):
+            bottle.try_grasp(pose=side)
