@@ -85,6 +85,10 @@ pub(super) fn palm_touches_table(world: &World, h: &GripperHandles) -> bool {
     let table = &pw.bodies[world.table];
     pw.bodies[h.palm].colliders().iter().any(|&c| {
         let palm = &pw.colliders[c];
+        // Far above the table top (every top-down trial's palm): no query needed.
+        if palm.compute_aabb().mins.z > TOUCH_GAP_M {
+            return false;
+        }
         table.colliders().iter().any(|&t| {
             let top = &pw.colliders[t];
             rapier3d::parry::query::contact(
