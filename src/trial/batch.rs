@@ -388,8 +388,9 @@ pub struct BatchResult {
 /// opened and closed to the same values at the same speed (the cross-check's linkage hands).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct HandPlacement {
-    /// The palm link's frame in the world with the TCP at the grasp height (the pre-grasp is
-    /// the same raised by the trial's pre-grasp height).
+    /// The palm link's frame in the world with the TCP at the grasp (the pre-grasp is the same
+    /// moved back along the approach by the trial's pre-grasp height: straight up for a top-down
+    /// grasp).
     pub palm_link_pose: ObjectPose,
     /// Each finger's driven joint, as the URDF names it.
     pub finger_joints: [String; 2],
