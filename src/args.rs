@@ -595,6 +595,17 @@ impl EvalArgs {
     }
 }
 
+impl Baseline {
+    /// The `--baseline` report, where one is named.
+    pub fn read(&self) -> Result<Option<graspsim::run::Report>> {
+        Ok(self
+            .baseline
+            .as_deref()
+            .map(graspsim::run::report::read)
+            .transpose()?)
+    }
+}
+
 impl LabelArgs {
     /// The shard to label, after the checks no flag's type makes.
     pub fn check(&self) -> Result<Option<Shard>> {

@@ -190,39 +190,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             graspsim::image_io::write_png(&a.picture, &g.picture())?;
             outln!("{}wrote {}", g.describe(), a.picture.display());
         }
-        Command::Merge(a) => {
-            let shards = report::read_all(&a.reports)?;
-            let base = a
-                .baseline
-                .baseline
-                .as_deref()
-                .map(report::read)
-                .transpose()?;
-            let rep = report::merge(shards)?;
-            out!("{}", rep.table());
-            std::fs::create_dir_all(&a.out)
-                .with_context(|| format!("cannot create {}", a.out.display()))?;
-            let path = a.out.join("report.json");
-            write_out(&path, &serde_json::to_string_pretty(&rep)?)?;
-            let page = graspsim::run::review_merged(&a.out, &rep, base.as_ref())?;
-            outln!(
-                "wrote {} and {} from {} shard reports",
-                path.display(),
-                page.display(),
-                a.reports.len()
-            );
-            for r in &rep.recordings {
-                outln!("  recording: {r}");
-            }
-            if let Some(code) = regression_check(base.as_ref(), a.baseline.max_drop, &rep)? {
-                return Ok(code);
-            }
-            return Ok(if rep.interrupted {
-                ExitCode::from(130)
-            } else {
-                ExitCode::SUCCESS
-            });
-        }
+        Command::Merge(a) => return merge_command(a),
         Command::Bench(a) => {
             let inputs = graspsim::bench::BenchInputs::bundled(Path::new(".")).context(
                 "bench runs from the repository root (it needs scenes/default.toml, robots/ and models/)",
@@ -232,6 +200,35 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn merge_command(a: args::MergeArgs) -> Result<ExitCode> {
+    let shards = report::read_all(&a.reports)?;
+    let base = a.baseline.read()?;
+    let rep = report::merge(shards)?;
+    out!("{}", rep.table());
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let path = a.out.join("report.json");
+    write_out(&path, &serde_json::to_string_pretty(&rep)?)?;
+    let page = graspsim::run::review_merged(&a.out, &rep, base.as_ref())?;
+    outln!(
+        "wrote {} and {} from {} shard reports",
+        path.display(),
+        page.display(),
+        a.reports.len()
+    );
+    for r in &rep.recordings {
+        outln!("  recording: {r}");
+    }
+    if let Some(code) = regression_check(base.as_ref(), a.baseline.max_drop, &rep)? {
+        return Ok(code);
+    }
+    Ok(if rep.interrupted {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn label_command(a: args::LabelArgs, cache: &MeshCache) -> Result<ExitCode> {
@@ -334,12 +331,7 @@ fn detect_command(a: DetectArgs) -> Result<()> {
 
 fn run(a: RunArgs, cache: &MeshCache) -> Result<ExitCode> {
     a.check()?;
-    let baseline = a
-        .baseline
-        .baseline
-        .as_deref()
-        .map(report::read)
-        .transpose()?;
+    let baseline = a.baseline.read()?;
     let shard = Shard::choose(a.shard.shard.as_deref())?;
     let suite = Suite::load(&a.suite)?;
     let (suite, out_dir) = match shard {
